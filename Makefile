@@ -1,0 +1,43 @@
+# make demo: set up if needed, then run the main job. make test: set up if needed, then every test.
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.setup-done
+BUILD := build
+PACKAGE_SETUPS := $(wildcard src/*/setup.py src/*/setup.cfg)
+
+# DDS stays on this machine, on a domain of its own; logs stay in the build tree.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_DOMAIN_ID ?= 42
+export ROS_LOG_DIR := $(CURDIR)/$(BUILD)/ros_log
+export NUMBA_CACHE_DIR := $(CURDIR)/$(BUILD)/numba_cache
+
+.PHONY: setup test lint demo demo-teacher bench clean distclean
+
+setup: $(STAMP)
+
+$(STAMP): requirements.txt scripts/setup_venv.sh $(PACKAGE_SETUPS)
+	@bash scripts/setup_venv.sh
+	@touch $@
+
+lint: setup
+	@echo "[lint] ruff over src/ tests/ bench/"
+	@$(PY) -m ruff check src tests bench
+
+test: setup lint
+	@mkdir -p $(ROS_LOG_DIR)
+	@echo "[test] pytest (ROS_DOMAIN_ID base $(ROS_DOMAIN_ID), logs in $(ROS_LOG_DIR))"
+	@$(PY) -m pytest
+
+demo: setup
+	@mkdir -p $(ROS_LOG_DIR)
+	@$(PY) -m sail_bringup.demo $(DEMO_ARGS)
+
+bench: setup
+	@for b in bench/bench_*.py; do echo "[bench] $$b"; $(PY) $$b || exit 1; done
+
+clean:
+	rm -rf $(BUILD) ros2_ws/build ros2_ws/install ros2_ws/log .pytest_cache
+
+distclean: clean
+	rm -rf $(VENV)

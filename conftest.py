@@ -1,0 +1,3 @@
+"""Package tests under src/*/test reuse the fixtures of tests/conftest.py."""
+
+pytest_plugins = ["tests.conftest"]

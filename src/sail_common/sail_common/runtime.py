@@ -1,0 +1,58 @@
+"""The standard ``main()`` of every node, after ros2/demos ``demo_nodes_py``.
+
+``run(NodeClass, args)`` initialises rclpy, spins the node, ends quietly on
+Ctrl-C or an external shutdown, and always destroys the node and shuts down.
+A node that must publish a last message (a zero command) gets its ``on_shutdown``
+called while the context is still valid: for that, rclpy's own SIGINT handler
+is replaced by one that only stops spinning.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import signal
+import sys
+import threading
+
+import rclpy
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+
+def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Spin the node made by ``make_node`` until Ctrl-C, SIGTERM or shutdown; return an exit code."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    executor = SingleThreadedExecutor()
+
+    def request_stop(signum, frame):  # noqa: ARG001 - signal handler signature
+        stop.set()
+        executor.wake()
+
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except InvalidParameterValueException as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            on_shutdown = getattr(node, "on_shutdown", None)
+            if on_shutdown is not None and rclpy.ok():
+                on_shutdown()
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+        for s, h in previous.items():
+            signal.signal(s, h)
+    return code

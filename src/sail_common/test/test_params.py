@@ -1,0 +1,53 @@
+"""ParamSpec validation is pure; declare() is exercised through a real node."""
+
+from dataclasses import dataclass
+
+import pytest
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sail_common.params import ParamSpec, declare
+
+SPECS = [
+    ParamSpec("rate_hz", 40.0, "frame rate", low=1.0, high=1000.0),
+    ParamSpec("boats", ["a", "b"], "boat names"),
+    ParamSpec("mode", "lockstep", "stepping mode", choices=("realtime", "lockstep")),
+    ParamSpec("m", 10, "states", low=1, high=100),
+    ParamSpec("flag", False, "a flag"),
+]
+
+
+@dataclass(frozen=True)
+class Cfg:
+    rate_hz: float
+    boats: list
+    mode: str
+    m: int
+    flag: bool
+
+
+def test_validate_reasons():
+    assert SPECS[0].validate(40.0) is None
+    assert "below its minimum" in SPECS[0].validate(0.5)
+    assert "above its maximum" in SPECS[3].validate(101)
+    assert "not among" in SPECS[2].validate("fast")
+    assert "must be a int" in SPECS[3].validate(True)
+    assert "must be finite" in SPECS[0].validate(float("nan"))
+
+
+def test_declare_reads_into_dataclass_and_refuses_bad_values(ros_context):
+    node = Node("p", context=ros_context, parameter_overrides=[Parameter("m", value=7)])
+    cfg = declare(node, SPECS, Cfg)
+    assert cfg == Cfg(40.0, ["a", "b"], "lockstep", 7, False)
+    result = node.set_parameters([Parameter("mode", value="fast")])[0]
+    assert not result.successful and "not among" in result.reason
+    result = node.set_parameters([Parameter("m", value=500)])[0]
+    assert not result.successful
+    node.destroy_node()
+
+
+def test_declare_refuses_out_of_range_override(ros_context):
+    node = Node("q", context=ros_context, parameter_overrides=[Parameter("rate_hz", value=0.0)])
+    with pytest.raises(InvalidParameterValueException):
+        declare(node, SPECS, Cfg)
+    node.destroy_node()

@@ -1,0 +1,1 @@
+"""The human teacher's keyboard teleop and a scripted tacking teacher (autopilot)."""

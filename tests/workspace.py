@@ -1,0 +1,32 @@
+"""What the workspace holds: packages and the executables that INTERFACES.md names."""
+
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGES = ["sail_common", "sail_sim", "sail_perception", "sail_agent", "sail_teleop", "sail_bringup"]
+# package -> executables (ros2 run PKG EXE), from INTERFACES.md
+EXECUTABLES = {
+    "sail_sim": ["sim_node"],
+    "sail_perception": ["perception_node"],
+    "sail_agent": ["agent_node"],
+    "sail_teleop": ["keyboard_node", "teleop_node", "autopilot_node"],
+}
+# executable -> node name it must take
+NODE_NAMES = {
+    "sim_node": "sail_sim",
+    "perception_node": "sail_perception",
+    "agent_node": "sail_agent",
+    "keyboard_node": "sail_keyboard",
+    "teleop_node": "sail_teleop",
+    "autopilot_node": "sail_autopilot",
+}
+
+
+def existing_executables() -> dict[str, list[str]]:
+    """The executables whose node module exists in the source tree."""
+    found: dict[str, list[str]] = {}
+    for package, exes in EXECUTABLES.items():
+        for exe in exes:
+            if (REPO / "src" / package / package / "nodes" / f"{exe}.py").exists():
+                found.setdefault(package, []).append(exe)
+    return found
