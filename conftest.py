@@ -1,3 +1,3 @@
 """Package tests under src/*/test reuse the fixtures of tests/conftest.py."""
 
-pytest_plugins = ["tests.conftest"]
+from tests.conftest import *  # noqa: F403 - the fixtures, by name

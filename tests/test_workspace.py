@@ -113,5 +113,5 @@ def test_dds_discovery_never_leaves_localhost():
         if ".venv" in path.parts or "build" in path.parts:
             continue
         text = Path(path).read_text(errors="replace")
-        assert "ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET" not in text, path
-        assert "ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT" not in text, path
+        for wide in ("SUBNET", "SYSTEM_DEFAULT"):
+            assert "ROS_AUTOMATIC_DISCOVERY_RANGE=" + wide not in text, path

@@ -17,7 +17,7 @@ setup(
     zip_safe=True,
     maintainer='Sailing RL team',
     maintainer_email='sailing@example.org',
-    description="Shared tabular Q-learning on a Voronoi/k-means partition with the paper's semi-autonomous schedule, and its ROS 2 node.",
+    description="Shared Q-learning on a Voronoi or k-means partition, the paper schedule, and its ROS 2 node.",
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

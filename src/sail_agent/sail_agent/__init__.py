@@ -1,1 +1,1 @@
-"""Shared tabular Q-learning on a Voronoi/k-means partition with the paper's semi-autonomous schedule, and its ROS 2 node."""
+"""Shared Q-learning on a Voronoi or k-means partition, the paper schedule, and its ROS 2 node."""
