@@ -1,0 +1,146 @@
+"""Tabular Q-learning over m discrete states x 3 actions, the paper's update and selection rule.
+
+Update (paper, section 3.1): Q(s, a) <- (1 - alpha) Q(s, a) + alpha (r + gamma max_a' Q(s', a')).
+Selection (section 5): the greedy action with probability 1 - epsilon, otherwise a
+softmax draw with P(a) proportional to exp(beta Q(s, a)). Greedy ties (Q starts
+at 0 everywhere) are broken uniformly at random, so a fresh table does not always
+turn left. Each selection consumes exactly two uniforms, u_mode and u_pick, so the
+number of random draws per frame is fixed and a resumed run repeats them exactly.
+Entropy (section 6, with the logarithm the printed formula lacks): H(s) = -sum P log2 P
+of that softmax; its maximum is log2 3.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from sail_agent.core.actions import N_ACTIONS
+
+MAX_ENTROPY_BITS = math.log2(N_ACTIONS)
+
+
+@numba.njit(cache=True, inline="always")
+def _update(q, cell, action, reward, next_cell, alpha, gamma):
+    row = q[next_cell]
+    best_next = row[0]
+    for a in range(1, row.shape[0]):
+        if row[a] > best_next:
+            best_next = row[a]
+    q[cell, action] = (1.0 - alpha) * q[cell, action] + alpha * (reward + gamma * best_next)
+
+
+@numba.njit(cache=True, inline="always")
+def _select(row, u_mode, u_pick, epsilon, beta, greedy_only):
+    n = row.shape[0]
+    best = row[0]
+    for a in range(1, n):
+        if row[a] > best:
+            best = row[a]
+    if greedy_only or u_mode >= epsilon:
+        n_ties = 0
+        for a in range(n):
+            if row[a] == best:
+                n_ties += 1
+        k = min(int(u_pick * n_ties), n_ties - 1)
+        for a in range(n):
+            if row[a] == best:
+                if k == 0:
+                    return a
+                k -= 1
+        return n - 1  # not reached
+    total = 0.0
+    for a in range(n):
+        total += math.exp(beta * (row[a] - best))  # shifted by the max: no overflow
+    threshold = u_pick * total
+    cumulative = 0.0
+    for a in range(n - 1):
+        cumulative += math.exp(beta * (row[a] - best))
+        if threshold < cumulative:
+            return a
+    return n - 1
+
+
+@numba.njit(cache=True)
+def update_batch(q, cells, actions, rewards, next_cells, mask, alpha, gamma):
+    """Apply the update for every masked transition, in index order (so results are deterministic)."""
+    for b in range(cells.shape[0]):
+        if mask[b]:
+            _update(q, cells[b], actions[b], rewards[b], next_cells[b], alpha, gamma)
+
+
+@numba.njit(cache=True)
+def select_batch(q, cells, uniforms, epsilon, beta, greedy_only, out):
+    """Select an action per cell; ``uniforms`` is (B, 2): (u_mode, u_pick) per boat."""
+    for b in range(cells.shape[0]):
+        out[b] = _select(q[cells[b]], uniforms[b, 0], uniforms[b, 1], epsilon, beta, greedy_only)
+    return out
+
+
+def softmax(q_rows: np.ndarray, beta: float) -> np.ndarray:
+    """P(a|s) proportional to exp(beta Q(s, a)), row-wise, stable (the max is subtracted)."""
+    z = beta * np.asarray(q_rows, dtype=np.float64)
+    z = z - z.max(axis=-1, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def selection_probabilities(q_rows: np.ndarray, epsilon: float, beta: float) -> np.ndarray:
+    """The exact action probabilities of the mixture rule: (1 - eps) greedy (ties shared) + eps softmax."""
+    q_rows = np.atleast_2d(np.asarray(q_rows, dtype=np.float64))
+    greedy = (q_rows == q_rows.max(axis=1, keepdims=True)).astype(np.float64)
+    greedy /= greedy.sum(axis=1, keepdims=True)
+    return (1.0 - epsilon) * greedy + epsilon * softmax(q_rows, beta)
+
+
+def entropy_bits(q_rows: np.ndarray, beta: float) -> np.ndarray:
+    """Action-selection entropy H(s) = -sum P log2 P of the softmax, per row; in [0, log2 3]."""
+    p = softmax(q_rows, beta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = np.where(p > 0.0, p * np.log2(p), 0.0)
+    return -terms.sum(axis=-1)
+
+
+class QLearner:
+    """One zero-initialised Q-table (m, 3) with the paper's update and mixture selection."""
+
+    def __init__(self, m: int, alpha: float, gamma: float, epsilon: float, beta: float,
+                 q: np.ndarray | None = None):
+        self.alpha = float(alpha)
+        self.gamma = float(gamma)
+        self.epsilon = float(epsilon)
+        self.beta = float(beta)
+        if q is None:
+            self.q = np.zeros((m, N_ACTIONS), dtype=np.float64)
+        else:
+            q = np.array(q, dtype=np.float64, order="C", copy=True)
+            if q.shape != (m, N_ACTIONS):
+                raise ValueError(f"Q-table shape {q.shape} does not match ({m}, {N_ACTIONS})")
+            self.q = q
+
+    @property
+    def m(self) -> int:
+        """Number of discrete states."""
+        return self.q.shape[0]
+
+    def update(self, cells, actions, rewards, next_cells, mask=None) -> None:
+        """Update Q for each transition (cells[i], actions[i], rewards[i], next_cells[i]) where mask[i]."""
+        cells = np.asarray(cells, dtype=np.int64)
+        if mask is None:
+            mask = np.ones(cells.shape[0], dtype=np.bool_)
+        update_batch(self.q, cells, np.asarray(actions, dtype=np.int64), np.asarray(rewards, dtype=np.float64),
+                     np.asarray(next_cells, dtype=np.int64), np.asarray(mask, dtype=np.bool_),
+                     self.alpha, self.gamma)
+
+    def select(self, cells, rng: np.random.Generator, greedy_only: bool = False) -> np.ndarray:
+        """Choose an action per cell, drawing two uniforms per cell from ``rng``."""
+        cells = np.asarray(cells, dtype=np.int64)
+        uniforms = rng.random((cells.shape[0], 2))
+        out = np.empty(cells.shape[0], dtype=np.int64)
+        return select_batch(self.q, cells, uniforms, self.epsilon, self.beta, greedy_only, out)
+
+    def entropy(self) -> np.ndarray:
+        """H(s) in bits for every state."""
+        return entropy_bits(self.q, self.beta)
