@@ -1,0 +1,136 @@
+"""Numba kernels of the nearness Fourier transform (the per-frame hot path).
+
+Two kernels around one ``np.exp`` call on the whole batch (numpy's SIMD exp beats
+numba's scalar one by about 5x):
+
+1. ``scaled_exponents``: x = d * (-1/lambda) for every ray of every signal, clamped
+   at ``FLUSH_EXPONENT`` so that ``np.exp`` stays on its fast vector path (+inf,
+   -inf exponents and underflow fall back to a scalar path that costs 2-40x more).
+2. ``fold_and_project``: nearness values at or below exp(FLUSH_EXPONENT) count as
+   exactly 0 (so +inf ranges give exactly 0); the signal is folded about the bow
+   (rays i and R - i), which halves the multiply-adds, and projected onto the
+   cosine and sine rows of a precomputed basis with the weights folded in.
+
+Every row is computed by the same code whatever the batch size, so a boat's state
+does not depend on the batch it was computed in (bit for bit).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+# exp(-700) ~ 1e-304: below it np.exp hits its slow underflow path; nearness that small is 0.
+FLUSH_EXPONENT = -700.0
+FLUSH_NEARNESS = math.exp(FLUSH_EXPONENT)
+
+
+@numba.njit(cache=True, inline="always")
+def _scale_into(ranges, offset, neg_inv_length_scale, exponents):  # pragma: no cover - compiled
+    for b in range(ranges.shape[0]):
+        for i in range(ranges.shape[1]):
+            x = np.float64(ranges[b, i]) * neg_inv_length_scale
+            if x < FLUSH_EXPONENT:  # False for NaN: NaN propagates
+                x = FLUSH_EXPONENT
+            exponents[b, offset + i] = x
+
+
+@numba.njit(cache=True)
+def scaled_exponents(ranges, neg_inv_length_scale, exponents):  # pragma: no cover - compiled
+    """exponents[b, i] = max(ranges[b, i] * neg_inv_length_scale, FLUSH_EXPONENT), in float64."""
+    _scale_into(ranges, 0, neg_inv_length_scale, exponents)
+
+
+@numba.njit(cache=True)
+def scaled_exponents_pair(first, second, neg_inv_length_scale, exponents):  # pragma: no cover - compiled
+    """The same for two signals side by side: first in columns [0, R), second in [R, 2R)."""
+    _scale_into(first, 0, neg_inv_length_scale, exponents)
+    _scale_into(second, first.shape[1], neg_inv_length_scale, exponents)
+
+
+@numba.njit(cache=True, inline="always")
+def _flushed(value):  # pragma: no cover - compiled
+    return 0.0 if value <= FLUSH_NEARNESS else value  # NaN is kept
+
+
+@numba.njit(cache=True, fastmath={"reassoc", "contract"})
+def fold_and_project(nearness, n_signals, basis, harmonics, rotation, wind, wind_weight, out):  # pragma: no cover
+    """Weighted Fourier coefficients of each signal, then the weighted wind, into ``out`` rows.
+
+    nearness (B, S*R) with R = 4Q; basis (S, 2, Kmax+1, P): cosine [s, 0] and sine [s, 1] rows
+    over the rays 0..Q of the first quadrant, zero-padded to P >= Q+1 (a multiple of 16, so
+    the SIMD loop has no scalar remainder); harmonics (S,) ints; rotation (Kmax+1, 2) cos, sin
+    of k*angle_min (1, 0 when rays start at the bow: exact); wind (B, W) with W in {0, 2};
+    out (B, sum(2N_s+1) + W).
+
+    Folding: the mirror image about the bow (ray i and R - i) splits l into the parts that
+    cos and sin see; the half turn (i and R/2 - i) splits each again into the parts that even
+    and odd harmonics see. Every harmonic is then one dot product over Q+1 rays instead of R.
+    Reassociation only lets those dot products use SIMD lanes; no NaN/inf assumption is made.
+    """
+    n_boats = nearness.shape[0]
+    n_rays = nearness.shape[1] // n_signals
+    half = n_rays // 2
+    quarter = n_rays // 4
+    # [b, 0]: cos part for even k, [b, 1]: cos part for odd k, [b, 2]: sin part for odd k, [b, 3]: even k
+    padded = basis.shape[3]
+    folded = np.zeros((n_boats, 4, padded))
+    col = 0
+    for s in range(n_signals):
+        base = s * n_rays
+        for b in range(n_boats):
+            row = nearness[b, base : base + n_rays]
+            # mirrored about the bow: c_i = l_i + l_(R-i), s_i = l_i - l_(R-i), for i in 0..R/2
+            c0 = _flushed(row[0])
+            ch = _flushed(row[half])
+            folded[b, 0, 0] = c0 + ch
+            folded[b, 1, 0] = c0 - ch
+            folded[b, 2, 0] = 0.0
+            folded[b, 3, 0] = 0.0
+            for i in range(1, quarter):
+                left = _flushed(row[i])
+                right = _flushed(row[n_rays - i])
+                left_far = _flushed(row[half - i])
+                right_far = _flushed(row[half + i])
+                c_near = left + right
+                s_near = left - right
+                c_far = left_far + right_far
+                s_far = left_far - right_far
+                folded[b, 0, i] = c_near + c_far
+                folded[b, 1, i] = c_near - c_far
+                folded[b, 2, i] = s_near + s_far
+                folded[b, 3, i] = s_near - s_far
+            # the beam rays (i = R/4) are their own half-turn images
+            left = _flushed(row[quarter])
+            right = _flushed(row[n_rays - quarter])
+            folded[b, 0, quarter] = left + right
+            folded[b, 1, quarter] = 0.0  # cos(k pi/2) = 0 for odd k
+            folded[b, 2, quarter] = left - right
+            folded[b, 3, quarter] = 0.0  # sin(k pi/2) = 0 for even k
+        for k in range(harmonics[s] + 1):
+            odd = k % 2
+            cos_row = basis[s, 0, k]
+            sin_row = basis[s, 1, k]
+            ck = rotation[k, 0]
+            sk = rotation[k, 1]
+            for b in range(n_boats):
+                cos_part = folded[b, odd]
+                sin_part = folded[b, 3 - odd]
+                a = 0.0
+                c = 0.0
+                for i in range(padded):
+                    a += cos_part[i] * cos_row[i]
+                    c += sin_part[i] * sin_row[i]
+                if k == 0:
+                    out[b, col] = a
+                    continue
+                # rays start at angle_min: turn each harmonic back to the bow frame
+                a, c = a * ck - c * sk, a * sk + c * ck
+                out[b, col + 2 * k - 1] = a
+                out[b, col + 2 * k] = c
+        col += 2 * harmonics[s] + 1
+    for b in range(n_boats):
+        for w in range(wind.shape[1]):
+            out[b, col + w] = wind[b, w] * wind_weight
