@@ -1,0 +1,21 @@
+"""The ROS-free core of the sailing world: config, course, world, referee, sensors.
+
+See ``World``'s docstring for the spec (state, units, frames, rewards, events).
+"""
+
+from sail_sim.core.config import WorldConfig
+from sail_sim.core.course import MIN_START_CLEARANCE_M, Course, CourseError, default_course
+from sail_sim.core.world import EVENT_NAMES, Observation, StepResult, World, steady_state_polar
+
+__all__ = [
+    "EVENT_NAMES",
+    "MIN_START_CLEARANCE_M",
+    "Course",
+    "CourseError",
+    "Observation",
+    "StepResult",
+    "World",
+    "WorldConfig",
+    "default_course",
+    "steady_state_polar",
+]

@@ -1,0 +1,42 @@
+"""A straightforward NumPy ray caster: every ray against every edge, one boat at a time.
+
+It is the yardstick for the numba kernels: the tests check the kernels against it and the
+benchmark reports the kernels' speed beside it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+RAY_ANGLES_RAD = np.deg2rad(np.arange(360.0))
+
+
+def reference_ranges(x: float, y: float, yaw: float, polygon: np.ndarray) -> np.ndarray:
+    """(360,) ranges from (x, y) along rays yaw + j deg to the polygon's outline, +inf on a miss."""
+    theta = yaw + RAY_ANGLES_RAD
+    d = np.stack([np.cos(theta), np.sin(theta)], axis=1)[:, None, :]  # (R, 1, 2)
+    a = polygon[None, :, :]  # (1, K, 2)
+    e = (np.roll(polygon, -1, axis=0) - polygon)[None, :, :]
+    q = a - np.array([x, y])
+    denom = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]  # cross(d, e)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (q[..., 0] * e[..., 1] - q[..., 1] * e[..., 0]) / denom  # along the ray
+        s = (q[..., 0] * d[..., 1] - q[..., 1] * d[..., 0]) / denom  # along the edge
+    hit = (denom != 0) & (t >= 0) & (s >= 0) & (s <= 1)
+    return np.where(hit, t, np.inf).min(axis=1)
+
+
+def reference_scans(pose: np.ndarray, boundary: np.ndarray, targets: list[np.ndarray],
+                    target_index: np.ndarray, inside_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both scans of every boat, boat by boat: (B, 360) target and boundary ranges."""
+    n = len(pose)
+    target_ranges = np.empty((n, 360))
+    boundary_ranges = np.empty((n, 360))
+    for b in range(n):
+        x, y, yaw = pose[b]
+        boundary_ranges[b] = reference_ranges(x, y, yaw, boundary)
+        if inside_target[b]:
+            target_ranges[b] = 0.0
+        else:
+            target_ranges[b] = reference_ranges(x, y, yaw, targets[target_index[b]])
+    return target_ranges, boundary_ranges

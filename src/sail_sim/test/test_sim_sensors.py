@@ -1,0 +1,114 @@
+"""Range sensors: exact ray-polygon distances, by hand and against the NumPy reference."""
+
+import math
+
+import numpy as np
+import pytest
+from sail_sim.core import Course, World, default_course
+from sail_sim.core.reference import reference_ranges
+
+RECT = [(0.0, 0.0), (100.0, 0.0), (100.0, 50.0), (0.0, 50.0)]
+TARGET = [(60.0, 10.0), (80.0, 10.0), (80.0, 30.0), (60.0, 30.0)]
+OTHER = [(5.0, 5.0), (15.0, 5.0), (15.0, 15.0), (5.0, 15.0)]
+
+
+def rect_world(x, y, yaw):
+    world = World(course=Course(boundary=RECT, targets=(TARGET, OTHER), starts=[(50.0, 25.0, 0.0)]), boat_names=["b"])
+    world.place_boat(0, x, y, yaw)
+    return world.observe()
+
+
+def test_hand_computed_ranges_in_a_rectangle_heading_east():
+    obs = rect_world(30.0, 20.0, 0.0)
+    b = obs.boundary_ranges[0]
+    assert b[0] == pytest.approx(70.0, abs=1e-12)  # bow: east wall
+    assert b[90] == pytest.approx(30.0, abs=1e-12)  # port: north wall
+    assert b[180] == pytest.approx(30.0, abs=1e-12)  # stern: west wall
+    assert b[270] == pytest.approx(20.0, abs=1e-12)  # starboard: south wall
+    assert b[45] == pytest.approx(30.0 * math.sqrt(2.0), abs=1e-9)  # towards the north wall at 45 deg
+    t = obs.target_ranges[0]
+    assert t[0] == pytest.approx(30.0, abs=1e-12)  # the target's west edge, dead ahead
+    assert np.isinf(t[90]) and np.isinf(t[180]) and np.isinf(t[270])
+    assert t[18] == pytest.approx(30.0 / math.cos(math.radians(18.0)), abs=1e-9)
+    # The target (x 60..80, y 10..30) spans atan(10/30) = 18.43 deg either side: rays 0..18 and 342..359 hit.
+    hits = np.flatnonzero(np.isfinite(t))
+    assert hits.tolist() == list(range(0, 19)) + list(range(342, 360))
+    assert np.isfinite(b).all()
+
+
+def test_hand_computed_ranges_heading_north_are_rotated():
+    obs = rect_world(30.0, 20.0, math.pi / 2)
+    b = obs.boundary_ranges[0]
+    assert [b[0], b[90], b[180], b[270]] == pytest.approx([30.0, 30.0, 20.0, 70.0], abs=1e-12)
+    t = obs.target_ranges[0]
+    assert t[270] == pytest.approx(30.0, abs=1e-12) and np.isinf(t[0]) and np.isinf(t[90])
+
+
+def test_inside_the_target_the_range_is_zero():
+    obs = rect_world(70.0, 20.0, 0.3)
+    assert (obs.target_ranges[0] == 0.0).all()
+
+
+def test_rays_through_vertices_still_hit():
+    # From the centre of a square, rays at 45, 135, 225, 315 deg pass exactly through corners.
+    world = World(course=Course(boundary=[(-10.0, -10.0), (10.0, -10.0), (10.0, 10.0), (-10.0, 10.0)],
+                                targets=([(-1, -1), (1, -1), (1, 1), (-1, 1)], [(-1, 4), (1, 4), (1, 6), (-1, 6)]),
+                                starts=[(0.0, -5.0, 0.0)]), boat_names=["b"])
+    world.place_boat(0, 0.0, 0.0, 0.0)
+    b = world.observe().boundary_ranges[0]
+    assert np.isfinite(b).all()
+    for j in (45, 135, 225, 315):
+        assert b[j] == pytest.approx(10.0 * math.sqrt(2.0), rel=1e-9)
+
+
+def test_kernel_matches_the_numpy_reference_on_the_concave_default_course():
+    course = default_course()
+    world = World(course=course, boat_names=[f"b{i}" for i in range(8)])
+    rng = np.random.default_rng(7)
+    checked = 0
+    while checked < 400:
+        xy = rng.uniform([-100.0, -40.0], [100.0, 40.0], size=(8, 2))
+        if not course.inside_area(xy).all():
+            continue
+        yaw = rng.uniform(-math.pi, math.pi, 8)
+        for b in range(8):
+            world.place_boat(b, float(xy[b, 0]), float(xy[b, 1]), float(yaw[b]))
+        obs = world.observe()
+        for b in range(8):
+            x, y, psi = obs.pose[b]
+            ref_boundary = reference_ranges(x, y, psi, course.boundary)
+            ref_target = reference_ranges(x, y, psi, course.targets[obs.target_index[b]])
+            np.testing.assert_allclose(obs.boundary_ranges[b], ref_boundary, rtol=1e-9, atol=1e-9)
+            if course.inside_target(obs.target_index[b], obs.pose[b:b + 1, :2])[0]:
+                assert (obs.target_ranges[b] == 0.0).all()
+            else:
+                np.testing.assert_array_equal(np.isinf(obs.target_ranges[b]), np.isinf(ref_target))
+                np.testing.assert_allclose(obs.target_ranges[b], ref_target, rtol=1e-9, atol=1e-9)
+        checked += 8
+
+
+def test_the_scan_follows_the_current_target():
+    world = World()
+    yaw = math.radians(-20.0)  # close-hauled, clear of the dead zone
+    world.place_boat(0, 50.0, 0.0, yaw, velocity_body_mps=(8.0, 0.0))
+    before = world.observe().target_ranges[0, 0]
+    assert before == pytest.approx(10.0 / math.cos(yaw), rel=1e-12)  # east target's west edge at x = 60
+    for _ in range(200):
+        if world.step(np.zeros(3)).target_reached[0]:
+            break
+    obs = world.observe()
+    assert obs.target_index[0] == 1
+    x, y, yaw = obs.pose[0]
+    np.testing.assert_allclose(obs.target_ranges[0], reference_ranges(x, y, yaw, world.course.targets[1]),
+                               rtol=1e-9)
+
+
+def test_apparent_wind_is_true_wind_minus_boat_velocity_in_the_body_frame():
+    world = World()
+    world.place_boat(0, 0.0, 0.0, 0.7, velocity_body_mps=(3.0, -0.5))
+    obs = world.observe()
+    c, s = math.cos(0.7), math.sin(0.7)
+    boat_map = np.array([c * 3.0 + s * 0.5, s * 3.0 - c * 0.5])
+    rel = obs.true_wind_map - boat_map
+    expected = np.array([c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]])
+    np.testing.assert_allclose(obs.apparent_wind_body[0], expected, atol=1e-12)
