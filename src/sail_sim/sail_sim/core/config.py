@@ -21,7 +21,7 @@ class WorldConfig:
 
     frame_rate_hz: float = 40.0
     # True wind: speed, and the direction it blows FROM, CCW from east (22.5 = East-North-East).
-    true_wind_speed_mps: float = 10.0
+    true_wind_speed_mps: float = 8.0
     true_wind_from_deg: float = 22.5
     # Heading: the commanded yaw rate is clamped to this many degrees per frame.
     max_turn_deg_per_frame: float = 1.0
@@ -29,7 +29,7 @@ class WorldConfig:
     boat_mass_kg: float = 10.0
     sail_coeff_n_per_mps2: float = 5.0
     surge_drag_coeff_n_per_mps2: float = 1.0
-    sway_drag_coeff_n_per_mps2: float = 40.0
+    sway_drag_coeff_n_per_mps2: float = 200.0
     # Referee: a stall is speed below stall_speed_mps while heading within the dead zone,
     # i.e. within dead_zone_half_angle_deg of the direction the true wind blows from.
     dead_zone_half_angle_deg: float = 30.0
