@@ -1,0 +1,20 @@
+# sim_node's parameters with their defaults (ros2 run sail_sim sim_node --ros-args --params-file ...).
+# Descriptions and ranges: ros2 param describe /sail_sim <name>; lockstep_boats ['*'] = all boats.
+sail_sim:
+  ros__parameters:
+    boats: [teacher, robot1, robot2]
+    mode: realtime
+    lockstep_boats: ['*']
+    lockstep_timeout: 1.0
+    course_file: ''
+    seed: 0
+    frame_rate_hz: 40.0
+    true_wind_speed_mps: 8.0
+    true_wind_from_deg: 22.5
+    max_turn_deg_per_frame: 1.0
+    contact_resets_to_start: false
+    dead_zone_half_angle_deg: 30.0
+    stall_speed_mps: 1.0
+    wind_shift_std_deg: 0.0
+    wind_gust_std_fraction: 0.0
+    markers_rate_hz: 5.0

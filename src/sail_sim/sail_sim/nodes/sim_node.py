@@ -1,0 +1,413 @@
+"""sim_node (node ``sail_sim``): the sailing world of ``sail_sim.core`` on the ROS graph.
+
+Per boat in ``boats`` (relative names, so a namespace applies): publishes ``<boat>/odom``
+(nav_msgs/Odometry, pose in ``map``, twist in ``<boat>/base_link``, ``twist.angular.z`` the
+yaw rate applied during the last frame), ``<boat>/apparent_wind`` (Vector3Stamped),
+``<boat>/scan/target`` and ``<boat>/scan/boundary`` (LaserScan, 360 rays, +inf misses),
+``<boat>/reward`` (Float32, every frame; 0 at frame 0 and after nothing has been sailed),
+``<boat>/event`` (String, on events only: ``target_reached:<target>``, ``round_complete``,
+``boundary_contact``, ``stall``); serves ``<boat>/set_anchored`` (std_srvs/SetBool) and
+subscribes ``<boat>/cmd_vel`` (Twist, COMMAND QoS; ``angular.z`` is the yaw rate).
+World: ``/clock`` (from the frame count), ``wind`` (true wind in map), ``course/markers``
+(MarkerArray, latched, refreshed at ``markers_rate_hz`` of wall time), ``~/reset``
+(std_srvs/Trigger: every boat back to its start; the clock goes on), ``~/input_faults``.
+
+All outputs of frame k carry ``frame_stamp(k)``. Per-frame streams use ``stream_qos(mode)``.
+
+Stepping (``mode``): ``realtime`` steps on a 40 Hz steady wall timer with the latest
+commands. ``lockstep`` publishes frame k, then steps as soon as every boat in
+``lockstep_boats`` (``['*']``, the default, = all boats) has sent one cmd_vel after it (one
+step per completed answer set, from the callback that completes it); a steady-clock timer steps anyway after
+``lockstep_timeout`` s, logging (throttled) and counting on ``~/input_faults`` the boats
+that did not answer. Service requests apply to the world at once, hence before the next
+step. A non-finite ``angular.z`` is dropped and counted; in lockstep it still answers the
+frame (the boat did answer, with no valid command), and the boat's last valid command holds.
+Lockstep starts publishing frame 0 once every lockstep boat's cmd_vel has a publisher.
+"""
+
+from __future__ import annotations
+
+import array
+from dataclasses import dataclass
+import math
+import sys
+import time
+
+from geometry_msgs.msg import Point, Twist, Vector3Stamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sail_common.clock import frame_stamp
+from sail_common.faults import FaultCounter
+from sail_common.params import ParamSpec, declare
+from sail_common.qos import COMMAND, LATCHED, STEPPING_MODES, stream_qos
+from sail_common.runtime import run
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import ColorRGBA, Float32, String
+from std_srvs.srv import SetBool, Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+
+from sail_sim.core import Course, CourseError, World, WorldConfig, default_course
+
+_D = WorldConfig()
+RANGE_MAX_M = 1.0e6  # LaserScan.range_max: finite and beyond any course
+ALL_BOATS = "*"
+
+
+def _names_ok(value: list) -> str | None:
+    if any(not n or not n.replace("_", "a").isalnum() or n[0].isdigit() for n in value):
+        return f"boat names must be non-empty ROS name tokens, got {value}"
+    if len(set(value)) != len(value):
+        return f"boat names must be unique, got {value}"
+    return None
+
+
+SPECS = [
+    ParamSpec("boats", ["teacher", "robot1", "robot2"], "names of the boats, each under /<boat>/",
+              read_only=True, check=lambda v: _names_ok(v) or (None if v else "boats must not be empty")),
+    ParamSpec("mode", "realtime", "stepping mode", choices=STEPPING_MODES, read_only=True),
+    ParamSpec("lockstep_boats", [ALL_BOATS], f"boats the lockstep waits for; [{ALL_BOATS!r}] = all boats",
+              read_only=True, check=lambda v: None if v == [ALL_BOATS] else _names_ok(v)),
+    ParamSpec("lockstep_timeout", 1.0, "wall time (s) lockstep waits for answers before it steps anyway",
+              low=0.001, high=3600.0, read_only=True),
+    ParamSpec("course_file", "", "YAML course file; '' = the default course", read_only=True),
+    ParamSpec("seed", 0, "seed of the wind variation", low=0, high=2**31 - 1, read_only=True),
+    ParamSpec("frame_rate_hz", _D.frame_rate_hz, "frames per second of sim time", low=1.0, high=1000.0,
+              read_only=True),
+    ParamSpec("true_wind_speed_mps", _D.true_wind_speed_mps, "true wind speed (m/s)", low=0.0, high=50.0,
+              read_only=True),
+    ParamSpec("true_wind_from_deg", _D.true_wind_from_deg,
+              "direction the true wind blows FROM, CCW from east (deg; 22.5 = ENE)", low=-360.0, high=360.0,
+              read_only=True),
+    ParamSpec("max_turn_deg_per_frame", _D.max_turn_deg_per_frame, "largest heading change per frame (deg)",
+              low=0.01, high=45.0, read_only=True),
+    ParamSpec("contact_resets_to_start", _D.contact_resets_to_start,
+              "on boundary contact put the boat back to its start (else it stays just inside)", read_only=True),
+    ParamSpec("dead_zone_half_angle_deg", _D.dead_zone_half_angle_deg,
+              "half-angle of the dead zone around the wind-from direction (deg)", low=0.0, high=180.0,
+              read_only=True),
+    ParamSpec("stall_speed_mps", _D.stall_speed_mps, "below this speed in the dead zone a boat has stalled (m/s)",
+              low=0.0, high=50.0, read_only=True),
+    ParamSpec("wind_shift_std_deg", _D.wind_shift_std_deg, "std of seeded wind shifts (deg); 0 = off",
+              low=0.0, high=90.0, read_only=True),
+    ParamSpec("wind_gust_std_fraction", _D.wind_gust_std_fraction,
+              "std of seeded gusts as a fraction of the wind speed; 0 = off", low=0.0, high=1.0, read_only=True),
+    ParamSpec("markers_rate_hz", 5.0, "wall-clock rate of /course/markers updates", low=0.1, high=100.0,
+              read_only=True),
+]
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """The node's parameters (see SPECS for descriptions and ranges)."""
+
+    boats: list
+    mode: str
+    lockstep_boats: list
+    lockstep_timeout: float
+    course_file: str
+    seed: int
+    frame_rate_hz: float
+    true_wind_speed_mps: float
+    true_wind_from_deg: float
+    max_turn_deg_per_frame: float
+    contact_resets_to_start: bool
+    dead_zone_half_angle_deg: float
+    stall_speed_mps: float
+    wind_shift_std_deg: float
+    wind_gust_std_fraction: float
+    markers_rate_hz: float
+
+    def world_config(self) -> WorldConfig:
+        """The WorldConfig these parameters select (the rest at its defaults)."""
+        return WorldConfig(
+            frame_rate_hz=self.frame_rate_hz, true_wind_speed_mps=self.true_wind_speed_mps,
+            true_wind_from_deg=self.true_wind_from_deg, max_turn_deg_per_frame=self.max_turn_deg_per_frame,
+            contact_resets_to_start=self.contact_resets_to_start,
+            dead_zone_half_angle_deg=self.dead_zone_half_angle_deg, stall_speed_mps=self.stall_speed_mps,
+            wind_shift_std_deg=self.wind_shift_std_deg, wind_gust_std_fraction=self.wind_gust_std_fraction,
+            seed=self.seed)
+
+
+def _scan(frame_id: str) -> LaserScan:
+    msg = LaserScan()
+    msg.header.frame_id = frame_id
+    msg.angle_min = 0.0
+    msg.angle_increment = math.radians(1.0)
+    msg.angle_max = math.radians(359.0)
+    msg.range_min = 0.0
+    msg.range_max = RANGE_MAX_M
+    return msg
+
+
+class _BoatIO:
+    """One boat's publishers and reusable messages."""
+
+    def __init__(self, node: SimNode, boat: str, qos):
+        self.name = boat
+        self.odom_pub = node.create_publisher(Odometry, f"{boat}/odom", qos)
+        self.wind_pub = node.create_publisher(Vector3Stamped, f"{boat}/apparent_wind", qos)
+        self.target_pub = node.create_publisher(LaserScan, f"{boat}/scan/target", qos)
+        self.boundary_pub = node.create_publisher(LaserScan, f"{boat}/scan/boundary", qos)
+        self.reward_pub = node.create_publisher(Float32, f"{boat}/reward", qos)
+        self.event_pub = node.create_publisher(String, f"{boat}/event", qos)
+        base = f"{boat}/base_link"
+        self.odom = Odometry()
+        self.odom.header.frame_id = "map"
+        self.odom.child_frame_id = base
+        self.wind = Vector3Stamped()
+        self.wind.header.frame_id = base
+        self.target = _scan(base)
+        self.boundary = _scan(base)
+        self.reward = Float32()
+
+
+class SimNode(Node):
+    """The world: wind, boats, course, range sensors, rewards (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("sail_sim", **kwargs)
+        self.params = p = declare(self, SPECS, SimParams)
+        lockstep = p.boats if p.lockstep_boats == [ALL_BOATS] else p.lockstep_boats
+        unknown = sorted(set(lockstep) - set(p.boats))
+        if unknown:
+            raise_invalid("lockstep_boats", p.lockstep_boats, f"lockstep_boats {unknown} are not among boats {p.boats}")
+        try:
+            course = Course.from_yaml(p.course_file) if p.course_file else default_course()
+        except CourseError as exc:
+            raise_invalid("course_file", p.course_file, str(exc))
+        self.world = World(p.world_config(), course, p.boats, seed=p.seed)
+        self.faults = FaultCounter(self)
+        qos = stream_qos(p.mode)
+        self._rate = p.frame_rate_hz
+        self._boats = [_BoatIO(self, b, qos) for b in p.boats]
+        self._cmd = np.zeros(len(p.boats))
+        self._last_reward = np.zeros(len(p.boats))
+        self._last_events: list[list[str]] = [[] for _ in p.boats]
+        self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
+        self._true_wind_pub = self.create_publisher(Vector3Stamped, "wind", qos)
+        self._markers_pub = self.create_publisher(MarkerArray, "course/markers", LATCHED)
+        self._clock_msg = ClockMsg()
+        self._true_wind_msg = Vector3Stamped()
+        self._true_wind_msg.header.frame_id = "map"
+        for i, b in enumerate(p.boats):
+            self.create_subscription(Twist, f"{b}/cmd_vel", lambda m, i=i: self._on_cmd(i, m), COMMAND)
+            self.create_service(SetBool, f"{b}/set_anchored", lambda req, res, i=i: self._on_anchor(i, req, res))
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._lockstep_index = [p.boats.index(b) for b in lockstep]
+        self._pending: set[int] = set()
+        self._started = False
+        self._deadline = math.inf
+        self.lockstep_timeouts = 0
+        self.frames_published = 0
+        if p.mode == "realtime":
+            self.create_timer(1.0 / p.frame_rate_hz, self._on_realtime_tick, clock=self._steady)
+            self._publish_frame()
+        else:
+            self.create_timer(min(0.05, p.lockstep_timeout / 4.0), self._on_lockstep_check, clock=self._steady)
+        self.create_timer(1.0 / p.markers_rate_hz, self._publish_markers, clock=self._steady)
+        self._publish_markers()
+        self.get_logger().info(
+            f"{p.mode} world with boats {p.boats}, wind {p.true_wind_speed_mps} m/s from {p.true_wind_from_deg} deg"
+            + (f", lockstep on {lockstep}" if p.mode == "lockstep" else ""))
+
+    # --- inputs --------------------------------------------------------------------------
+
+    def _on_cmd(self, i: int, msg: Twist) -> None:
+        rate = msg.angular.z
+        if math.isfinite(rate):
+            self._cmd[i] = rate
+        else:
+            self.faults.drop(f"{self.params.boats[i]}/cmd_vel", "non-finite angular.z")
+        if self._pending:
+            self._pending.discard(i)
+            if not self._pending:
+                self._advance()
+
+    def _on_anchor(self, i: int, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        self.world.set_anchored(i, bool(request.data))
+        response.success = True
+        response.message = f"{self.params.boats[i]} {'anchored' if request.data else 'released'}"
+        return response
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.world.reset_boats(np.ones(self.world.n_boats, dtype=bool))
+        response.success = True
+        response.message = f"every boat back to its start at frame {self.world.frame}"
+        return response
+
+    # --- stepping ------------------------------------------------------------------------
+
+    def _on_realtime_tick(self) -> None:
+        self._step_and_publish()
+
+    def _on_lockstep_check(self) -> None:
+        if not self._started:
+            if all(self.count_publishers(self._topic(i, "cmd_vel")) > 0 for i in self._lockstep_index):
+                self._started = True
+                self._publish_frame()
+                self._await_answers()
+            return
+        if self._pending and time.monotonic() > self._deadline:
+            missing = [self.params.boats[i] for i in sorted(self._pending)]
+            self.lockstep_timeouts += 1
+            for boat in missing:
+                self.faults.drop(f"{boat}/cmd_vel", "no answer within lockstep_timeout")
+            self.get_logger().warning(
+                f"lockstep: no answer from {missing} within {self.params.lockstep_timeout} s at frame "
+                f"{self.world.frame}; going on with their last commands", throttle_duration_sec=2.0)
+            self._pending.clear()
+            self._advance()
+
+    def _advance(self) -> None:
+        self._step_and_publish()
+        self._await_answers()
+
+    def _await_answers(self) -> None:
+        self._pending = set(self._lockstep_index)
+        self._deadline = time.monotonic() + self.params.lockstep_timeout
+
+    def _step_and_publish(self) -> None:
+        result = self.world.step(self._cmd)  # commands are finite: the callback filters them
+        self._last_reward = result.reward
+        names = self.world.course.target_names
+        for b in range(self.world.n_boats):
+            events = result.events(b)
+            if events and events[0] == "target_reached":
+                reached = (self.world.target_index[b] - 1) % len(names)
+                events[0] = f"target_reached:{names[reached]}"
+            self._last_events[b] = events
+        self._publish_frame()
+
+    def _topic(self, i: int, leaf: str) -> str:
+        name = f"{self.params.boats[i]}/{leaf}"
+        ns = self.get_namespace().rstrip("/")
+        return f"{ns}/{name}"
+
+    # --- outputs -------------------------------------------------------------------------
+
+    def _publish_frame(self) -> None:
+        obs = self.world.observe()
+        stamp = frame_stamp(obs.frame, self._rate)
+        self._clock_msg.clock = stamp
+        self._clock_pub.publish(self._clock_msg)
+        tw = self._true_wind_msg
+        tw.header.stamp = stamp
+        tw.vector.x, tw.vector.y = float(obs.true_wind_map[0]), float(obs.true_wind_map[1])
+        self._true_wind_pub.publish(tw)
+        target = obs.target_ranges.astype(np.float32)
+        boundary = obs.boundary_ranges.astype(np.float32)
+        for b, io in enumerate(self._boats):
+            for event in self._last_events[b]:
+                io.event_pub.publish(String(data=event))
+            io.reward.data = float(self._last_reward[b])
+            io.reward_pub.publish(io.reward)
+            x, y, yaw = obs.pose[b]
+            odom = io.odom
+            odom.header.stamp = stamp
+            odom.pose.pose.position.x = float(x)
+            odom.pose.pose.position.y = float(y)
+            odom.pose.pose.orientation.z = math.sin(0.5 * yaw)
+            odom.pose.pose.orientation.w = math.cos(0.5 * yaw)
+            odom.twist.twist.linear.x = float(obs.velocity_body[b, 0])
+            odom.twist.twist.linear.y = float(obs.velocity_body[b, 1])
+            odom.twist.twist.angular.z = float(obs.applied_yaw_rate_radps[b])
+            io.odom_pub.publish(odom)
+            io.wind.header.stamp = stamp
+            io.wind.vector.x = float(obs.apparent_wind_body[b, 0])
+            io.wind.vector.y = float(obs.apparent_wind_body[b, 1])
+            io.wind_pub.publish(io.wind)
+            io.target.header.stamp = stamp
+            io.target.ranges = array.array("f", target[b].tobytes())
+            io.target_pub.publish(io.target)
+            io.boundary.header.stamp = stamp
+            io.boundary.ranges = array.array("f", boundary[b].tobytes())
+            io.boundary_pub.publish(io.boundary)
+        self._last_reward = np.zeros(self.world.n_boats)
+        self._last_events = [[] for _ in self._boats]
+        self.frames_published += 1
+
+    def _publish_markers(self) -> None:
+        self._markers_pub.publish(course_markers(self.world, frame_stamp(self.world.frame, self._rate)))
+
+
+def raise_invalid(name, value, reason):
+    from rclpy.exceptions import InvalidParameterValueException
+
+    raise InvalidParameterValueException(name, value, reason)
+
+
+def _color(r, g, b, a=1.0) -> ColorRGBA:
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def _outline(marker_id, ns, polygon, color, stamp, width=0.5) -> Marker:
+    m = Marker(ns=ns, id=marker_id, type=Marker.LINE_STRIP, action=Marker.ADD)
+    m.header.frame_id = "map"
+    m.header.stamp = stamp
+    m.pose.orientation.w = 1.0
+    m.scale.x = width
+    m.color = color
+    m.points = [Point(x=float(x), y=float(y)) for x, y in list(polygon) + [polygon[0]]]
+    return m
+
+
+def course_markers(world: World, stamp) -> MarkerArray:
+    """Navigable area, targets (the first boat's current one bright), boats, wind, dead-zone sectors."""
+    obs = world.observe()
+    course = world.course
+    markers = [_outline(0, "boundary", course.boundary, _color(0.1, 0.1, 0.1), stamp)]
+    current = int(obs.target_index[0])
+    for k, target in enumerate(course.targets):
+        bright = k == current
+        markers.append(_outline(k, "targets", target, _color(0.0, 0.8 if bright else 0.4, 0.0, 1.0 if bright else 0.4),
+                                stamp, 1.0 if bright else 0.5))
+    wind = obs.true_wind_map
+    speed = float(np.linalg.norm(wind))
+    centre = course.boundary.mean(axis=0)
+    arrow = Marker(ns="wind", id=0, type=Marker.ARROW, action=Marker.ADD)
+    arrow.header.frame_id = "map"
+    arrow.header.stamp = stamp
+    arrow.pose.orientation.w = 1.0
+    arrow.scale.x, arrow.scale.y, arrow.scale.z = 1.0, 2.0, 2.0
+    arrow.color = _color(0.2, 0.4, 1.0)
+    tail = centre - 2.0 * wind
+    arrow.points = [Point(x=float(tail[0]), y=float(tail[1])), Point(x=float(centre[0]), y=float(centre[1]))]
+    markers.append(arrow)
+    from_rad = math.atan2(-wind[1], -wind[0]) if speed > 0 else 0.0
+    half = math.radians(world.config.dead_zone_half_angle_deg)
+    for b, name in enumerate(world.boat_names):
+        x, y, yaw = obs.pose[b]
+        boat = Marker(ns="boats", id=b, type=Marker.ARROW, action=Marker.ADD, text=name)
+        boat.header.frame_id = "map"
+        boat.header.stamp = stamp
+        boat.pose.position.x, boat.pose.position.y = float(x), float(y)
+        boat.pose.orientation.z, boat.pose.orientation.w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+        boat.scale.x, boat.scale.y, boat.scale.z = 4.0, 1.5, 1.5
+        boat.color = _color(0.9, 0.3, 0.0) if b == 0 else _color(0.6, 0.0, 0.8)
+        markers.append(boat)
+        sector = Marker(ns="dead_zone", id=b, type=Marker.TRIANGLE_LIST, action=Marker.ADD)
+        sector.header.frame_id = "map"
+        sector.header.stamp = stamp
+        sector.pose.orientation.w = 1.0
+        sector.scale.x = sector.scale.y = sector.scale.z = 1.0
+        sector.color = _color(0.5, 0.5, 0.5, 0.3)
+        edges = np.linspace(from_rad - half, from_rad + half, 9)
+        radius = 10.0
+        for a0, a1 in zip(edges[:-1], edges[1:], strict=True):
+            sector.points += [Point(x=float(x), y=float(y)),
+                              Point(x=float(x + radius * math.cos(a0)), y=float(y + radius * math.sin(a0))),
+                              Point(x=float(x + radius * math.cos(a1)), y=float(y + radius * math.sin(a1)))]
+        markers.append(sector)
+    return MarkerArray(markers=markers)
+
+
+def main(args=None):
+    sys.exit(run(SimNode, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,276 @@
+"""sim_node through a real rclpy executor: topics, types, stamps, both stepping modes, services, faults."""
+
+import json
+import math
+from pathlib import Path
+
+from geometry_msgs.msg import Twist, Vector3Stamped
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sail_common.clock import frame_stamp, stamp_ns
+from sail_common.qos import COMMAND, LATCHED, stream_qos
+from sail_sim.core import WorldConfig
+from sail_sim.nodes.sim_node import SPECS, SimNode
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Float32, String
+from std_srvs.srv import SetBool, Trigger
+from visualization_msgs.msg import MarkerArray
+import yaml
+
+from tests.conftest import MessageCollector, spin_until, wait_for_count
+
+CONFIG = Path(__file__).resolve().parents[1] / "config" / "sim.yaml"
+RATE = 40.0
+
+
+def test_shipped_yaml_holds_the_declared_defaults():
+    shipped = yaml.safe_load(CONFIG.read_text())["sail_sim"]["ros__parameters"]
+    assert shipped == {s.name: s.default for s in SPECS}
+    defaults = WorldConfig()
+    for name in ("frame_rate_hz", "true_wind_speed_mps", "true_wind_from_deg", "max_turn_deg_per_frame",
+                 "contact_resets_to_start", "dead_zone_half_angle_deg", "stall_speed_mps", "wind_shift_std_deg",
+                 "wind_gust_std_fraction", "seed"):
+        assert shipped[name] == getattr(defaults, name), name
+
+
+class Harness:
+    """The sim node plus a peer node that commands the boats and records every output."""
+
+    def __init__(self, ros_context, executor, boats=("a", "b"), mode="lockstep", **params):
+        overrides = [Parameter("boats", value=list(boats)), Parameter("mode", value=mode)]
+        overrides += [Parameter(k, value=v) for k, v in params.items()]
+        self.sim = SimNode(context=ros_context, parameter_overrides=overrides)
+        self.peer = Node("peer", context=ros_context)
+        self.executor = executor
+        executor.add_node(self.sim)
+        executor.add_node(self.peer)
+        qos = stream_qos(mode)
+        self.boats = boats
+        self.got = {}
+        for b in boats:
+            for leaf, kind in (("odom", Odometry), ("apparent_wind", Vector3Stamped), ("scan/target", LaserScan),
+                               ("scan/boundary", LaserScan), ("reward", Float32), ("event", String)):
+                self.got[f"{b}/{leaf}"] = MessageCollector(self.peer, kind, f"{b}/{leaf}", qos).messages
+        self.got["clock"] = MessageCollector(self.peer, Clock, "/clock", qos).messages
+        self.got["wind"] = MessageCollector(self.peer, Vector3Stamped, "wind", qos).messages
+        for b in boats:
+            wait_for_count(executor, lambda b=b: self.sim.count_subscribers(f"/{b}/odom"), 1)
+            wait_for_count(executor, lambda b=b: self.sim.count_subscribers(f"/{b}/scan/boundary"), 1)
+            wait_for_count(executor, lambda b=b: self.sim.count_subscribers(f"/{b}/reward"), 1)
+        wait_for_count(executor, lambda: self.sim.count_subscribers("/clock"), 1)
+        wait_for_count(executor, lambda: self.sim.count_subscribers("/wind"), 1)
+        # Lockstep starts when every cmd_vel has a publisher: only now, with every output subscribed.
+        self.cmd = {b: self.peer.create_publisher(Twist, f"{b}/cmd_vel", COMMAND) for b in boats}
+
+    def frames(self, boat):
+        return len(self.got[f"{boat}/odom"])
+
+    def wait_frames(self, n, boat=None, timeout_s=10.0):
+        boats = [boat] if boat else self.boats
+        spin_until(self.executor, lambda: all(self.frames(b) >= n and len(self.got[f"{b}/reward"]) >= n
+                                              and len(self.got[f"{b}/scan/target"]) >= n for b in boats)
+                   and len(self.got["clock"]) >= n and len(self.got["wind"]) >= n,
+                   timeout_s, f"{n} frames")
+
+    def send(self, boat, yaw_rate):
+        msg = Twist()
+        msg.angular.z = float(yaw_rate)
+        self.cmd[boat].publish(msg)
+
+    def call(self, kind, name, request, timeout_s=10.0):
+        client = self.peer.create_client(kind, name)
+        spin_until(self.executor, client.service_is_ready, timeout_s, f"service {name}")
+        future = client.call_async(request)
+        spin_until(self.executor, future.done, timeout_s, f"response of {name}")
+        self.peer.destroy_client(client)
+        return future.result()
+
+
+@pytest.fixture
+def lockstep(ros_context, executor):
+    return Harness(ros_context, executor, lockstep_timeout=30.0)
+
+
+def test_lockstep_frame_zero_has_every_topic_type_frame_and_stamp(lockstep):
+    h = lockstep
+    h.wait_frames(1)
+    stamp = frame_stamp(0, RATE)
+    assert h.got["clock"][0].clock == stamp and h.got["wind"][0].header.stamp == stamp
+    w = h.got["wind"][0].vector
+    assert math.degrees(math.atan2(-w.y, -w.x)) == pytest.approx(22.5)
+    for b in h.boats:
+        odom = h.got[f"{b}/odom"][0]
+        assert odom.header.stamp == stamp and odom.header.frame_id == "map"
+        assert odom.child_frame_id == f"{b}/base_link"
+        aw = h.got[f"{b}/apparent_wind"][0]
+        assert aw.header.stamp == stamp and aw.header.frame_id == f"{b}/base_link"
+        for leaf in ("scan/target", "scan/boundary"):
+            scan = h.got[f"{b}/{leaf}"][0]
+            assert scan.header.stamp == stamp and scan.header.frame_id == f"{b}/base_link"
+            assert len(scan.ranges) == 360
+            assert scan.angle_min == 0.0
+            assert scan.angle_increment == pytest.approx(math.radians(1.0))
+            assert scan.angle_max == pytest.approx(math.radians(359.0))
+            assert scan.range_min == 0.0 and math.isfinite(scan.range_max)
+        assert np.isfinite(h.got[f"{b}/scan/boundary"][0].ranges).all()
+        assert np.isinf(h.got[f"{b}/scan/target"][0].ranges).any()  # the target does not fill every direction
+        assert h.got[f"{b}/reward"][0].data == 0.0  # nothing sailed before frame 0
+    # The ranges are the world's own, in float32.
+    obs = h.sim.world.observe()
+    received = np.array(h.got["a/scan/boundary"][0].ranges)
+    np.testing.assert_array_equal(received, obs.boundary_ranges[0].astype(np.float32))
+
+
+def test_lockstep_steps_once_per_complete_answer_set(lockstep):
+    h = lockstep
+    h.wait_frames(1)
+    turn = math.radians(1.0) * RATE
+    for k in range(1, 16):
+        h.send("a", 10.0)  # more than the maximum: clamped
+        spin_until(h.executor, lambda: h.sim._pending == {1}, 5.0, "a's answer")
+        assert h.sim.frames_published == k  # still waiting on b
+        h.send("b", -0.5 * turn)
+        h.wait_frames(k + 1)
+    assert h.sim.frames_published == 16 and h.sim.world.frame == 15
+    for b in h.boats:
+        for leaf in ("odom", "apparent_wind", "scan/target", "scan/boundary", "reward"):
+            stamps = [stamp_ns(m.header.stamp) if hasattr(m, "header") else None for m in h.got[f"{b}/{leaf}"]]
+            assert len(stamps) == 16, (b, leaf)
+            if stamps[0] is not None:
+                assert stamps == [stamp_ns(frame_stamp(k, RATE)) for k in range(16)]
+        rewards = [m.data for m in h.got[f"{b}/reward"]]
+        assert rewards == [0.0] + [-1.0] * 15
+    assert [stamp_ns(m.clock) for m in h.got["clock"]] == [stamp_ns(frame_stamp(k, RATE)) for k in range(16)]
+    odom_a = h.got["a/odom"]
+    assert all(m.twist.twist.angular.z == pytest.approx(turn) for m in odom_a[1:])
+    yaw = [2 * math.atan2(m.pose.pose.orientation.z, m.pose.pose.orientation.w) for m in odom_a]
+    assert np.allclose(np.diff(np.unwrap(yaw)), math.radians(1.0), atol=1e-9)
+    assert all(m.twist.twist.angular.z == pytest.approx(-0.5 * turn) for m in h.got["b/odom"][1:])
+
+
+def test_lockstep_survives_a_boat_that_never_answers(ros_context, executor):
+    h = Harness(ros_context, executor, lockstep_timeout=0.05)
+    h.wait_frames(1)
+    for k in range(1, 4):
+        h.send("a", 0.0)
+        h.wait_frames(k + 1)
+    assert h.sim.lockstep_timeouts >= 3
+    assert h.sim.faults.counts.get("b/cmd_vel:no answer within lockstep_timeout", 0) >= 3
+    assert "a/cmd_vel:no answer within lockstep_timeout" not in h.sim.faults.counts
+
+
+def test_nan_commands_are_dropped_counted_and_still_answer(ros_context, executor):
+    h = Harness(ros_context, executor, boats=("a",), lockstep_timeout=30.0)
+    faults = MessageCollector(h.peer, String, "/sail_sim/input_faults", LATCHED)
+    h.wait_frames(1)
+    turn = math.radians(1.0) * RATE
+    h.send("a", 0.5 * turn)
+    h.wait_frames(2)
+    for k, bad in enumerate((math.nan, math.inf, -math.inf), start=3):
+        h.send("a", bad)
+        h.wait_frames(k)  # a malformed command still answers the frame
+    assert h.sim.faults.counts == {"a/cmd_vel:non-finite angular.z": 3}
+    spin_until(h.executor, lambda: faults.messages and json.loads(faults.messages[-1].data).get(
+        "a/cmd_vel:non-finite angular.z") == 3, 5.0, "published fault counts")
+    # The last valid command held through the malformed ones.
+    assert [m.twist.twist.angular.z for m in h.got["a/odom"][1:]] == pytest.approx([0.5 * turn] * 4)
+
+
+def test_anchor_and_reset_services(lockstep):
+    h = lockstep
+    h.wait_frames(1)
+    start = h.got["a/odom"][0].pose.pose.position
+    for k in range(1, 41):
+        h.send("a", 0.0)
+        h.send("b", 0.0)
+        h.wait_frames(k + 1)
+    result = h.call(SetBool, "a/set_anchored", SetBool.Request(data=True))
+    assert result.success and "anchored" in result.message
+    n = h.frames("a")
+    for k in range(n, n + 10):
+        h.send("a", 1.0)
+        h.send("b", 0.0)
+        h.wait_frames(k + 1)
+    anchored = h.got["a/odom"][n:]
+    assert len({(m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.orientation.z) for m in anchored}) == 1
+    assert all(m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0 for m in anchored)
+    assert [m.data for m in h.got["a/reward"][n:]] == [0.0] * 10
+    assert h.got["b/odom"][-1].pose.pose.position != h.got["b/odom"][-2].pose.pose.position
+    assert h.got["a/odom"][-1].pose.pose.position != start
+    result = h.call(Trigger, "/sail_sim/reset", Trigger.Request())
+    assert result.success
+    assert h.call(SetBool, "a/set_anchored", SetBool.Request(data=False)).success
+    frames = h.frames("a")
+    h.send("a", 0.0)
+    h.send("b", 0.0)
+    h.wait_frames(frames + 1)
+    after = h.got["a/odom"][-1]
+    assert stamp_ns(after.header.stamp) == stamp_ns(frame_stamp(frames, RATE))  # the clock went on
+    assert math.hypot(after.pose.pose.position.x - start.x, after.pose.pose.position.y - start.y) < 0.1
+
+
+def test_events_are_published_with_their_reward(lockstep):
+    h = lockstep
+    h.wait_frames(1)
+    h.sim.world.place_boat("a", 59.5, 0.0, math.radians(-30.0), velocity_body_mps=(6.0, 0.0))
+    k = 1
+    while not h.got["a/event"] and k < 40:
+        h.send("a", 0.0)
+        h.send("b", 0.0)
+        h.wait_frames(k + 1)
+        k += 1
+    assert [m.data for m in h.got["a/event"]] == ["target_reached:east"]
+    assert h.got["a/reward"][-1].data == 1000.0 and not h.got["b/event"]
+
+
+def test_realtime_mode_publishes_frames_clock_and_latched_markers(ros_context, executor):
+    h = Harness(ros_context, executor, mode="realtime")
+    h.wait_frames(5)
+    h.send("a", 10.0)
+    spin_until(h.executor, lambda: any(m.twist.twist.angular.z > 0 for m in h.got["a/odom"]), 10.0, "a turning")
+    for b in h.boats:
+        stamps = [stamp_ns(m.header.stamp) for m in h.got[f"{b}/odom"]]
+        assert all(s % stamp_ns(frame_stamp(1, RATE)) == 0 for s in stamps) and stamps == sorted(set(stamps))
+    assert all(len(m.ranges) == 360 for m in h.got["b/scan/target"])
+    late = MessageCollector(h.peer, MarkerArray, "course/markers", LATCHED)
+    late.wait(h.executor, 1)
+    namespaces = {m.ns for m in late.messages[0].markers}
+    assert {"boundary", "targets", "wind", "boats", "dead_zone"} <= namespaces
+
+
+@pytest.mark.parametrize("name, value, reason", [
+    ("mode", "fast", "not among"),
+    ("lockstep_timeout", 0.0, "out of range"),
+    ("true_wind_speed_mps", 100.0, "out of range"),
+    ("lockstep_boats", ["zed"], "not among boats"),
+    ("boats", ["a", "a"], "unique"),
+    ("course_file", "/nonexistent/course.yaml", "cannot read"),
+])
+def test_refused_parameters_name_the_reason(ros_context, name, value, reason):
+    with pytest.raises(InvalidParameterValueException, match=reason):
+        SimNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
+
+
+def test_parameters_are_read_only_after_start(ros_context, executor):
+    node = SimNode(context=ros_context, parameter_overrides=[Parameter("mode", value="lockstep")])
+    result = node.set_parameters([Parameter("true_wind_speed_mps", value=3.0)])[0]
+    assert not result.successful and "read-only" in result.reason
+    node.destroy_node()
+
+
+def test_a_course_file_is_loaded(ros_context, tmp_path):
+    from sail_sim.core import default_course
+
+    data = default_course().to_dict()
+    data["starts"] = [[-30.0, -20.0, 90.0]]
+    path = tmp_path / "course.yaml"
+    path.write_text(yaml.safe_dump(data))
+    node = SimNode(context=ros_context, parameter_overrides=[Parameter("course_file", value=str(path)),
+                                                              Parameter("mode", value="lockstep")])
+    assert node.world.observe().pose[:, :2].tolist() == [[-30.0, -20.0]] * 3
+    node.destroy_node()
