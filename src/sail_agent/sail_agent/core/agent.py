@@ -41,6 +41,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import os
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -56,9 +57,8 @@ class InvalidInput(ValueError):
     """A present boat's input is malformed (the frame is refused and nothing changes)."""
 
 
-@dataclass(frozen=True)
-class Decision:
-    """What one frame decided, for every boat in ``boat_names`` order."""
+class Decision(NamedTuple):
+    """What one frame decided, for every boat in ``boat_names`` order (a NamedTuple: cheap per frame)."""
 
     step: int                     # frames seen so far, this one included
     phase: Phase                  # phase from this frame on
