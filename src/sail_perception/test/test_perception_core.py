@@ -274,7 +274,8 @@ def test_scan_fault_names_the_problem():
     ok = np.full(R, np.inf, dtype=np.float32)
     assert scan_fault(ok, R) is None
     assert scan_fault(np.zeros(R), R) is None
-    assert scan_fault(np.zeros(359), R) == "359 rays, expected 360"
+    assert scan_fault(np.zeros(359), R) == "wrong ray count"
+    assert scan_fault(np.zeros((1, 360)), R) == "wrong ray count"
     bad = ok.copy()
     bad[10] = np.nan
     assert scan_fault(bad, R) == "NaN range"

@@ -6,8 +6,11 @@ weights, float32) and ``kernels`` for the hot path.
 
 from sail_perception.core.nearness_fourier import (
     BOUNDARY_BLOCK,
+    NAN_RANGE,
+    NEGATIVE_RANGE,
     TARGET_BLOCK,
     WIND_BLOCK,
+    WRONG_RAY_COUNT,
     NearnessFourier,
     PerceptionConfig,
     Reconstruction,
@@ -18,8 +21,11 @@ from sail_perception.core.nearness_fourier import (
 
 __all__ = [
     "BOUNDARY_BLOCK",
+    "NAN_RANGE",
+    "NEGATIVE_RANGE",
     "TARGET_BLOCK",
     "WIND_BLOCK",
+    "WRONG_RAY_COUNT",
     "NearnessFourier",
     "PerceptionConfig",
     "Reconstruction",

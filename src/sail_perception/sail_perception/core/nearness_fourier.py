@@ -106,14 +106,23 @@ def config_problems(config: PerceptionConfig) -> list[str]:
     return problems
 
 
+WRONG_RAY_COUNT = "wrong ray count"
+NAN_RANGE = "NaN range"
+NEGATIVE_RANGE = "negative range"
+
+
 def scan_fault(ranges: np.ndarray, n_rays: int) -> str | None:
-    """Why a scan's ranges are unusable (wrong count, NaN, negative), or None. +inf is valid."""
+    """Why a scan's ranges are unusable, or None; +inf (a miss) is valid.
+
+    The answer is one of the fixed phrases WRONG_RAY_COUNT, NAN_RANGE, NEGATIVE_RANGE
+    (-inf is negative), so that fault counts keyed by it stay few.
+    """
     if ranges.ndim != 1 or ranges.shape[0] != n_rays:
-        return f"{ranges.size} rays, expected {n_rays}"
+        return WRONG_RAY_COUNT
     lowest = ranges.min()  # one pass: NaN propagates through min
     if lowest >= 0:
         return None
-    return "NaN range" if np.isnan(lowest) else "negative range"
+    return NAN_RANGE if np.isnan(lowest) else NEGATIVE_RANGE
 
 
 class Reconstruction(NamedTuple):
