@@ -1,0 +1,103 @@
+"""agent_node with the real sim_node and three perception_nodes in one executor, lockstep.
+
+A small teacher node (the tacking rule of agent_teacher.py) drives /teacher/cmd_vel
+from what the graph publishes. The teacher's first round is recorded, the partition
+is built, the robots are released through /<boat>/set_anchored, they move, and Q
+changes; the sim's frames and the agent's steps stay in step.
+"""
+
+import math
+
+from agent_teacher import TackingTeacher
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sail_agent.core import Phase, yaw_rate_of_action
+from sail_agent.nodes.agent_node import AgentNode
+from sail_common.qos import COMMAND, LATCHED, LOCKSTEP
+from sail_perception.nodes.perception_node import PerceptionNode
+from sail_sim.core import default_course
+from sail_sim.nodes.sim_node import SimNode
+from std_msgs.msg import Float32, String
+
+from tests.conftest import MessageCollector, spin_until
+
+BOATS = ["teacher", "robot1", "robot2"]
+WIND_FROM_DEG = 22.5
+WIND_SPEED_MPS = 8.0
+
+
+class TeacherNode(Node):
+    """Acts on every teacher odom: the tacking rule, with the target index counted from rewards."""
+
+    def __init__(self, **kwargs):
+        super().__init__("test_teacher", **kwargs)
+        self.rule = TackingTeacher(default_course())
+        self.targets = 0
+        self.poses = {b: [] for b in BOATS}
+        wind_from = math.radians(WIND_FROM_DEG)
+        self.wind = -WIND_SPEED_MPS * np.array([math.cos(wind_from), math.sin(wind_from)])
+        self.pub = self.create_publisher(Twist, "/teacher/cmd_vel", COMMAND)
+        self.create_subscription(Float32, "/teacher/reward", self._on_reward, LOCKSTEP)
+        for b in BOATS:
+            self.create_subscription(Odometry, f"/{b}/odom", lambda m, b=b: self._on_odom(b, m), LOCKSTEP)
+
+    def _on_reward(self, msg):
+        if msg.data >= 1000.0:
+            self.targets += 1
+
+    def _on_odom(self, boat, msg):
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        self.poses[boat].append((p.x, p.y))
+        if boat == "teacher":
+            action = self.rule.act((p.x, p.y, yaw), self.targets % 2, self.wind)
+            cmd = Twist()
+            cmd.angular.z = float(yaw_rate_of_action(action))
+            self.pub.publish(cmd)
+
+
+@pytest.fixture
+def graph(ros_context, executor):
+    lockstep = Parameter("mode", value="lockstep")
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        lockstep, Parameter("lockstep_timeout", value=5.0), Parameter("true_wind_speed_mps", value=WIND_SPEED_MPS),
+        Parameter("true_wind_from_deg", value=WIND_FROM_DEG)])
+    perception = [PerceptionNode(context=ros_context, namespace=b, parameter_overrides=[lockstep]) for b in BOATS]
+    agent = AgentNode(context=ros_context, parameter_overrides=[
+        lockstep, Parameter("m", value=30), Parameter("teach_rounds", value=10), Parameter("seed", value=2),
+        Parameter("missing_boat_timeout_s", value=2.0)])
+    teacher = TeacherNode(context=ros_context)
+    nodes = [sim, *perception, agent, teacher]
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        yield sim, agent, teacher
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+
+
+@pytest.mark.slow
+def test_robots_are_released_after_the_first_round_move_and_learn(graph, executor):
+    sim, agent, teacher = graph
+    phases = MessageCollector(teacher, String, "/sail_agent/phase", LATCHED)
+    spin_until(executor, lambda: agent.agent.phase is Phase.TEACH, 240.0, "the teacher's first round")
+    released_at = agent.agent.step_count
+    assert 800 < released_at < 2500
+    robots_before = {b: teacher.poses[b][-1] for b in BOATS[1:]}
+    assert all(np.allclose(teacher.poses[b][0], teacher.poses[b][-1]) for b in BOATS[1:]), "robots moved while anchored"
+    q_at_release = agent.agent.q.copy()
+    assert not q_at_release.any()
+    spin_until(executor, lambda: agent.agent.step_count >= released_at + 300, 120.0, "300 frames after release")
+    for b in BOATS[1:]:
+        assert np.hypot(*np.subtract(teacher.poses[b][-1], robots_before[b])) > 5.0, f"{b} did not move"
+    assert np.count_nonzero(agent.agent.q) > 0
+    assert [m.data for m in phases.messages] == ["record", "teach"]
+    # Every frame the sim published reached the agent complete: no boat was ever missing.
+    assert agent.faults.total == 0
+    assert len(teacher.poses["teacher"]) - agent.agent.step_count in (0, 1)
