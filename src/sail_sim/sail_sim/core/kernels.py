@@ -135,7 +135,7 @@ def first_crossing(x0, y0, x1, y1, verts):
     return best
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def cast_polygon(px, py, yaw, verts, start, end, out, ray_cos, ray_sin, deg):
     """Exact ranges along 360 body-frame rays (1 deg, CCW from the bow) to the polygon's outline.
 
@@ -171,7 +171,7 @@ def cast_polygon(px, py, yaw, verts, start, end, out, ray_cos, ray_sin, deg):
         j0 = math.ceil(lo)
         j1 = math.floor(lo + delta)
         for jr in range(j0, j1 + 1):
-            j = jr % 360
+            j = jr - 360 if jr >= 360 else jr  # lo is in [0, 360) and a span is below 180 deg
             dx = c * ray_cos[j] - s * ray_sin[j]
             dy = s * ray_cos[j] + c * ray_sin[j]
             denom = dx * ey - dy * ex
@@ -181,7 +181,7 @@ def cast_polygon(px, py, yaw, verts, start, end, out, ray_cos, ray_sin, deg):
                     out[j] = t
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def observe_kernel(state, istate, boundary, target_verts, target_offsets, wind, ray_cos, ray_sin,
                    target_ranges, boundary_ranges, apparent_wind):
     """Both scans and the apparent wind of every boat."""
