@@ -77,12 +77,14 @@ def test_core_imports_without_rclpy(package):
     ros_modules = {"rclpy", "std_msgs", "geometry_msgs", "sensor_msgs", "nav_msgs",
                    "visualization_msgs", "rosgraph_msgs", "std_srvs", "builtin_interfaces",
                    "rcl_interfaces", "sail_common"}
+    if package == "sail_common":
+        return  # the ROS plumbing itself
     core_files = [
         p for p in (REPO / "src" / package / package).rglob("*.py")
         if "nodes" not in p.relative_to(REPO / "src" / package).parts
-        and package not in ("sail_common",)
-        and p.name not in ("graph.py", "demo.py", "ros_io.py")
     ]
+    if package == "sail_bringup":  # the graph runner is ROS glue; the headless experiment is not
+        core_files = [p for p in core_files if p.name.startswith(("experiment", "report", "exp_"))]
     for path in core_files:
         imported = set()
         for node in ast.walk(ast.parse(path.read_text())):

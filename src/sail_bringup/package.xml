@@ -14,6 +14,7 @@
   <depend>nav_msgs</depend>
   <depend>rosgraph_msgs</depend>
   <depend>std_srvs</depend>
+  <depend>sail_common</depend>
   <depend>sail_sim</depend>
   <depend>sail_perception</depend>
   <depend>sail_agent</depend>

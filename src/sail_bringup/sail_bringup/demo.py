@@ -1,0 +1,212 @@
+"""``make demo``: the whole sailing graph, run for a bounded number of frames, with a run folder.
+
+Starts ``sim_node`` (lockstep), one ``perception_node`` per boat, ``agent_node`` and the scripted
+teacher ``autopilot_node`` (or, with ``--teacher keyboard``, realtime mode with ``keyboard_node``
+in this terminal and ``teleop_node``), composed in this process on one executor (default) or
+each as its own process (``--processes``, the executables ``ros2 run`` runs). A progress line
+every few seconds gives frames/s, the schedule phase, rounds and boundary contacts per boat and
+the last summed reward. At the end (the frame budget, the schedule's end, or Ctrl-C) it writes
+the run folder: the agent checkpoint, ``scene.png`` (the boats' tracks on the course),
+``summed_reward.csv`` and ``summed_reward.png``; no process is left behind.
+
+``--checkpoint FILE --evaluate`` starts the agent from a checkpoint (for example one written by
+``sail-experiment``) with the robots acting greedily, to show a learned policy sailing.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+import csv
+from dataclasses import replace
+import os
+from pathlib import Path
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from sail_bringup.graph import InProcessGraph, ProcessGraph, venv_prefix
+from sail_bringup.monitor import Monitor
+from sail_bringup.scenario import TEACHERS, GraphConfig, graph_specs
+
+DEFAULT_FRAMES = 24_000  # the first round, ten teaching rounds and the start of anchor mode
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="sail-demo", description=__doc__.split("\n\n")[0])
+    p.add_argument("--frames", type=int, default=DEFAULT_FRAMES, help="frames to run (default %(default)s)")
+    p.add_argument("--out", type=Path, default=None, help="run folder (default runs/demo-<time>)")
+    p.add_argument("--processes", action="store_true", help="one process per node instead of one executor")
+    p.add_argument("--teacher", choices=TEACHERS, default="autopilot", help="who teaches (default %(default)s)")
+    p.add_argument("--m", type=int, default=100, help="number of discrete states (default %(default)s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--discretiser", choices=("random", "kmeans"), default="random")
+    p.add_argument("--teach-rounds", type=int, default=10)
+    p.add_argument("--anchor-steps", type=int, default=500_000)
+    p.add_argument("--measure-every", type=int, default=1_000,
+                   help="frames per summed-reward row (the paper: 10,000; default %(default)s for a short demo)")
+    p.add_argument("--checkpoint", type=Path, default=None, help="start the agent from this checkpoint")
+    p.add_argument("--evaluate", action="store_true", help="robots act greedily without learning (needs --checkpoint)")
+    p.add_argument("--progress-every", type=float, default=3.0, help="seconds between progress lines")
+    p.add_argument("--course", default="", help="course YAML file (default: the built-in course)")
+    args = p.parse_args(argv)
+    if args.frames < 1:
+        p.error("--frames must be at least 1")
+    if args.evaluate and args.checkpoint is None:
+        p.error("--evaluate needs --checkpoint (a learned Q-table to act on)")
+    if args.checkpoint is not None and not args.checkpoint.is_file():
+        p.error(f"--checkpoint {args.checkpoint}: no such file")
+    return args
+
+
+def graph_config(args: argparse.Namespace, run_dir: Path) -> GraphConfig:
+    checkpoint = run_dir / "agent_checkpoint.npz"
+    if args.checkpoint is not None:
+        shutil.copyfile(args.checkpoint, checkpoint)  # the original stays untouched
+    return replace(
+        GraphConfig(),
+        teacher=args.teacher, m=args.m, seed=args.seed, discretiser=args.discretiser,
+        teach_rounds=args.teach_rounds, anchor_steps=args.anchor_steps,
+        measure_every_steps=args.measure_every, checkpoint_path=str(checkpoint),
+        resume=args.checkpoint is not None, evaluate=args.evaluate, course_file=args.course,
+    )
+
+
+class StopFlag:
+    """Set by SIGINT/SIGTERM: the loop ends, then everything is shut down in order."""
+
+    def __init__(self):
+        self.set = False
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, self._handle)
+
+    def _handle(self, signum, frame):  # noqa: ARG002 - signal handler signature
+        self.set = True
+
+
+def run(args: argparse.Namespace) -> int:
+    run_dir = args.out or Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    cfg = graph_config(args, run_dir)
+    specs = graph_specs(cfg)
+    stop = StopFlag()
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    executor = SingleThreadedExecutor(context=context)
+    monitor = Monitor(list(cfg.boats), cfg.teacher_boat, context=context)
+    executor.add_node(monitor)
+    graph = processes = keyboard = None
+    print(f"[demo] run folder {run_dir}; {len(specs)} nodes "
+          f"({'one process each' if args.processes else 'one executor'}), {cfg.mode} mode, "
+          f"teacher: {cfg.teacher}, m = {cfg.m}, {args.frames} frames")
+    code = 0
+    try:
+        if args.processes:
+            processes = ProcessGraph(specs, run_dir / "logs")
+        else:
+            graph = InProcessGraph(specs, context, executor)
+        if cfg.teacher == "keyboard":
+            keyboard = start_keyboard(run_dir)
+        code = supervise(args, monitor, executor, stop, processes, keyboard)
+    finally:
+        if keyboard is not None:
+            stop_process(keyboard)
+        if graph is not None:
+            graph.destroy()
+        if processes is not None:
+            processes.stop()
+        write_outputs(run_dir, monitor, cfg)
+        executor.remove_node(monitor)
+        monitor.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+    print(f"[demo] wrote {run_dir}: agent_checkpoint.npz, scene.png, summed_reward.csv, summed_reward.png")
+    return code
+
+
+def supervise(args, monitor: Monitor, executor, stop: StopFlag, processes, keyboard) -> int:
+    """Spin until the frame budget, the schedule's end, Ctrl-C, or a dead node."""
+    started = time.monotonic()
+    next_report = started + args.progress_every
+    while not stop.set and monitor.frame < args.frames and monitor.phase != "done":
+        executor.spin_once(timeout_sec=0.05)
+        now = time.monotonic()
+        if now >= next_report:
+            print(monitor.progress_line(), flush=True)
+            next_report = now + args.progress_every
+        if processes is not None and processes.dead():
+            print(f"[demo] error: node process ended: {processes.dead()}", file=sys.stderr)
+            return 1
+        if keyboard is not None and keyboard.poll() is not None:
+            print("[demo] the keyboard teacher quit")
+            break
+    print(monitor.progress_line(), flush=True)
+    elapsed = time.monotonic() - started
+    print(f"[demo] {monitor.frame} frames in {elapsed:.1f} s ({monitor.frame / max(elapsed, 1e-9):.0f} frames/s)"
+          + (" - interrupted" if stop.set else ""))
+    return 0
+
+
+def start_keyboard(run_dir: Path) -> subprocess.Popen:
+    """keyboard_node in this terminal (it needs the terminal on stdin), as ros2 run would start it."""
+    exe = venv_prefix() / "lib" / "sail_teleop" / "keyboard_node"
+    print("[demo] teach with the arrow keys (left/right turn, space straight); Ctrl-C ends")
+    return subprocess.Popen([str(exe)], stdin=sys.stdin, stdout=sys.stdout, stderr=open(run_dir / "keyboard.log", "wb"))
+
+
+def stop_process(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def write_outputs(run_dir: Path, monitor: Monitor, cfg: GraphConfig) -> None:
+    """The scene with the tracks, and the summed reward as CSV and plot."""
+    monitor.render_scene(run_dir / "scene.png", course_file=cfg.course_file)
+    rows = monitor.summed_reward_rows
+    with open(run_dir / "summed_reward.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["step", "summed_reward"])
+        w.writerows([int(step), float(total)] for step, total in rows)
+    plot_summed_reward(rows, run_dir / "summed_reward.png", cfg.measure_every_steps)
+
+
+def plot_summed_reward(rows, path: Path, window: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=100)
+    if rows:
+        steps, totals = zip(*rows, strict=True)
+        ax.plot(steps, totals, marker="o", ms=3)
+    else:
+        ax.text(0.5, 0.5, "no complete measurement window yet", ha="center", transform=ax.transAxes)
+    ax.set_xlabel("step (frames)")
+    ax.set_ylabel(f"summed reward of all boats per {window:,} steps")
+    ax.set_title("Summed reward during learning")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return run(parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

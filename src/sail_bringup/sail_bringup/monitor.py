@@ -1,0 +1,99 @@
+"""A node that watches the graph for the runner: frames, phase, rounds, contacts, rewards, tracks."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+import time
+
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sail_common.clock import stamp_ns
+from sail_common.qos import LATCHED, SENSOR
+from std_msgs.msg import Float64MultiArray, String
+
+TRACK_EVERY_FRAMES = 10
+
+
+def yaw_of(q) -> float:
+    """Yaw (rad) of a quaternion about z."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+class Monitor(Node):
+    """Counts what the graph reports; the runner prints and saves it."""
+
+    def __init__(self, boats: list[str], teacher_boat: str, frame_rate_hz: float = 40.0, **kwargs):
+        super().__init__("sail_monitor", **kwargs)
+        self.boats = boats
+        self.teacher_boat = teacher_boat
+        self.frame_rate_hz = frame_rate_hz
+        self.frame = 0
+        self.phase = "?"
+        self.rounds = dict.fromkeys(boats, 0)
+        self.contacts = dict.fromkeys(boats, 0)
+        self.summed_reward_rows: list[tuple[float, float]] = []
+        self.poses = {b: None for b in boats}
+        self.tracks = {b: [] for b in boats}
+        self._odom_frames = dict.fromkeys(boats, 0)
+        self._rate_mark = (time.monotonic(), 0)
+        self.create_subscription(Clock, "/clock", self._on_clock, SENSOR)
+        self.create_subscription(String, "/sail_agent/phase", self._on_phase, LATCHED)
+        self.create_subscription(Float64MultiArray, "/sail_agent/summed_reward", self._on_reward_row, LATCHED)
+        for b in boats:
+            self.create_subscription(String, f"/{b}/event", lambda m, b=b: self._on_event(b, m), 50)
+            self.create_subscription(Odometry, f"/{b}/odom", lambda m, b=b: self._on_odom(b, m), SENSOR)
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.frame = max(self.frame, round(stamp_ns(msg.clock) * self.frame_rate_hz / 1e9))
+
+    def _on_phase(self, msg: String) -> None:
+        if msg.data != self.phase:
+            self.get_logger().info(f"phase: {self.phase} -> {msg.data} at frame {self.frame}")
+        self.phase = msg.data
+
+    def _on_reward_row(self, msg: Float64MultiArray) -> None:
+        if len(msg.data) == 2 and (not self.summed_reward_rows or msg.data[0] > self.summed_reward_rows[-1][0]):
+            self.summed_reward_rows.append((msg.data[0], msg.data[1]))
+
+    def _on_event(self, boat: str, msg: String) -> None:
+        kind = msg.data.split(":", 1)[0]
+        if kind == "round_complete":
+            self.rounds[boat] += 1
+        elif kind == "boundary_contact":
+            self.contacts[boat] += 1
+
+    def _on_odom(self, boat: str, msg: Odometry) -> None:
+        p = msg.pose.pose.position
+        self.poses[boat] = (p.x, p.y, yaw_of(msg.pose.pose.orientation))
+        self._odom_frames[boat] += 1
+        if self._odom_frames[boat] % TRACK_EVERY_FRAMES == 0:
+            self.tracks[boat].append((p.x, p.y))
+
+    def progress_line(self) -> str:
+        """One line: frames/s since the last line, phase, rounds and contacts, last summed reward."""
+        now = time.monotonic()
+        t0, f0 = self._rate_mark
+        rate = (self.frame - f0) / max(now - t0, 1e-9)
+        self._rate_mark = (now, self.frame)
+        boats = "  ".join(f"{b}: {self.rounds[b]} rounds {self.contacts[b]} contacts" for b in self.boats)
+        reward = (f"summed reward {self.summed_reward_rows[-1][1]:,.0f} at step {self.summed_reward_rows[-1][0]:,.0f}"
+                  if self.summed_reward_rows else "summed reward: -")
+        return f"[demo] frame {self.frame:>7,}  {rate:6.0f} frames/s  phase {self.phase:<8} {boats}  {reward}"
+
+    def render_scene(self, path: Path, course_file: str = "") -> None:
+        """The course with the boats at their last poses and their tracks (the paper's Fig. 1)."""
+        from sail_sim.core import Course, World, default_course
+        from sail_sim.render import Tracks, render_scene
+
+        course = Course.from_yaml(course_file) if course_file else default_course()
+        world = World(course=course, boat_names=tuple(self.boats))
+        tracks = Tracks(len(self.boats), length=max(1, max(len(t) for t in self.tracks.values())))
+        for b, name in enumerate(self.boats):
+            if self.poses[name] is not None:
+                world.place_boat(b, *self.poses[name])
+            tracks.points[b].extend(self.tracks[name])
+        render_scene(world, path, tracks, title=f"frame {self.frame:,}, phase {self.phase}")
+
+
