@@ -9,7 +9,7 @@ sail_sim:
     course_file: ''
     seed: 0
     frame_rate_hz: 40.0
-    true_wind_speed_mps: 8.0
+    true_wind_speed_mps: 10.0
     true_wind_from_deg: 22.5
     max_turn_deg_per_frame: 1.0
     contact_resets_to_start: false

@@ -21,7 +21,7 @@ class WorldConfig:
 
     frame_rate_hz: float = 40.0
     # True wind: speed, and the direction it blows FROM, CCW from east (22.5 = East-North-East).
-    true_wind_speed_mps: float = 8.0
+    true_wind_speed_mps: float = 10.0
     true_wind_from_deg: float = 22.5
     # Heading: the commanded yaw rate is clamped to this many degrees per frame.
     max_turn_deg_per_frame: float = 1.0
