@@ -1,0 +1,218 @@
+"""The configuration of one headless run and of the paper's grid, and their command-line flags.
+
+One ``ExperimentConfig`` holds every number of a run: the agent's (``AgentConfig``), the
+world's (``WorldConfig``), the perception's (``PerceptionConfig``), the scripted teacher's
+(``AutopilotConfig``), the course, and the trainer's own (wire-exact mode, evaluation,
+checkpoint interval, tracks). Its defaults are the paper's wherever the paper gives a value,
+because they are the cores' defaults. Every field of the four core configs has a flag:
+agent fields by their own name (``--alpha``, ``--anchor-steps``), the others with a section
+prefix (``--world-true-wind-speed-mps``, ``--perception-length-scale-m``,
+``--teacher-<field>``); ``--steps`` is the agent's ``total_steps``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass, field, fields, replace
+import json
+import math
+from typing import Any
+
+from sail_agent.core import DEFAULT_TURN_RATE_RADPS, DISCRETISERS, AgentConfig
+from sail_perception.core import PerceptionConfig
+from sail_sim.core import Course, WorldConfig, default_course
+
+PAPER_GRID_M = (10, 20, 50, 100, 200, 500)
+PAPER_GRID_SEEDS = (0, 1)
+PAPER_STEPS = 3_000_000
+# Agent fields that get their own flags (or none): m, seed, total_steps and evaluate are set per run.
+_AGENT_OWN_FLAGS = ("m", "seed", "total_steps", "evaluate", "discretiser")
+
+
+def autopilot_config_class():
+    """sail_teleop's AutopilotConfig (imported late: sail_teleop loads sail_sim on first use)."""
+    from sail_teleop.core import AutopilotConfig
+
+    return AutopilotConfig
+
+
+@dataclass(frozen=True)
+class TrainerConfig:
+    """What the headless trainer itself decides (not a core's business)."""
+
+    boats: tuple[str, ...] = ("teacher", "robot1", "robot2")
+    teacher_boats: tuple[str, ...] = ("teacher",)
+    # Round to float32 wherever the ROS messages do (LaserScan ranges, Float32MultiArray state,
+    # Float32 reward), so that the lockstep node graph follows the same trajectory.
+    wire_exact: bool = False
+    turn_rate_radps: float = DEFAULT_TURN_RATE_RADPS  # yaw rate of a turn action (1 deg per frame)
+    checkpoint_every_steps: int = 250_000  # frames between resume files (and agent checkpoints)
+    track_last_steps: int = 20_000  # the last frames of training whose poses are kept (Fig. 1)
+    track_every_steps: int = 4  # keep every n-th pose of them
+    evaluate_rounds: int = 0  # K: greedy evaluation rounds after training (0 = none)
+    evaluate_max_steps: int = 20_000  # frames an evaluation round may last before it counts as failed
+    evaluate_start_jitter_m: float = 5.0  # evaluation starts: uniform in a disc of this radius about a start
+    evaluate_heading_jitter_deg: float = 45.0  # and a heading uniform within +- this of the start's
+
+    def __post_init__(self):
+        problems = []
+        if not self.boats or len(set(self.boats)) != len(self.boats):
+            problems.append(f"boats must be non-empty and distinct, got {list(self.boats)}")
+        if not set(self.teacher_boats) <= set(self.boats) or len(self.teacher_boats) != 1:
+            problems.append(f"teacher_boats must be one of the boats, got {list(self.teacher_boats)}")
+        for name in ("checkpoint_every_steps", "track_every_steps", "evaluate_max_steps"):
+            if getattr(self, name) < 1:
+                problems.append(f"{name} = {getattr(self, name)} must be >= 1")
+        for name in ("track_last_steps", "evaluate_rounds"):
+            if getattr(self, name) < 0:
+                problems.append(f"{name} = {getattr(self, name)} must be >= 0")
+        for name in ("turn_rate_radps", "evaluate_start_jitter_m", "evaluate_heading_jitter_deg"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                problems.append(f"{name} = {value} must be finite and >= 0")
+        if problems:
+            raise ValueError("invalid TrainerConfig: " + "; ".join(problems))
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """Every number of one run."""
+
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    teacher: Any = None  # sail_teleop AutopilotConfig (None: its defaults)
+    course: dict = field(default_factory=lambda: default_course().to_dict())  # Course.to_dict() form
+    trainer: TrainerConfig = field(default_factory=TrainerConfig)
+
+    def __post_init__(self):
+        if self.teacher is None:
+            object.__setattr__(self, "teacher", autopilot_config_class()())
+
+    @property
+    def run_name(self) -> str:
+        """The run's folder name: discretiser, m and seed."""
+        return f"{self.agent.discretiser}_m{self.agent.m:03d}_seed{self.agent.seed}"
+
+    def make_course(self) -> Course:
+        return Course.from_dict(self.course)
+
+    def as_dict(self) -> dict:
+        """Every value, JSON-ready (tuples become lists)."""
+        return json.loads(json.dumps({
+            "agent": asdict(self.agent), "world": asdict(self.world), "perception": asdict(self.perception),
+            "teacher": asdict(self.teacher), "course": self.course, "trainer": asdict(self.trainer),
+        }))
+
+    @classmethod
+    def from_dict(cls, data: dict) -> ExperimentConfig:
+        trainer = dict(data["trainer"])
+        for name in ("boats", "teacher_boats"):
+            trainer[name] = tuple(trainer[name])
+        return cls(agent=AgentConfig(**data["agent"]), world=WorldConfig(**data["world"]),
+                   perception=PerceptionConfig(**data["perception"]),
+                   teacher=autopilot_config_class()(**data["teacher"]), course=data["course"],
+                   trainer=TrainerConfig(**trainer))
+
+    def training_differences(self, other: ExperimentConfig) -> list[str]:
+        """The values (as 'section.name: ours vs theirs') that make ``other`` a different training run;
+        the evaluation settings may differ, since evaluation runs after training from the checkpoint."""
+        ours, theirs = self.as_dict(), other.as_dict()
+        for d in (ours, theirs):
+            for name in list(d["trainer"]):
+                if name.startswith("evaluate_"):
+                    del d["trainer"][name]
+        out = []
+        for section in ours:
+            a, b = ours[section], theirs.get(section)
+            if section == "course":
+                if a != b:
+                    out.append("course differs")
+                continue
+            for name in sorted(set(a) | set(b or {})):
+                if a.get(name) != (b or {}).get(name):
+                    out.append(f"{section}.{name}: {a.get(name)!r} vs {(b or {}).get(name)!r}")
+        return out
+
+
+# --- command-line flags ---------------------------------------------------------------------
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _parse_bool(text: str) -> bool:
+    lowered = text.strip().lower()
+    if lowered in ("1", "true", "yes", "on"):
+        return True
+    if lowered in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+def _add_dataclass_flags(group, cls, dest_prefix: str, flag_prefix: str, skip: Iterable[str] = ()) -> None:
+    defaults = cls()
+    for f in fields(cls):
+        if f.name in skip:
+            continue
+        default = getattr(defaults, f.name)
+        kind = _parse_bool if isinstance(default, bool) else type(default)
+        if kind not in (_parse_bool, int, float, str):
+            continue  # tuples and the like are not flags
+        group.add_argument(_flag(flag_prefix + f.name), dest=dest_prefix + f.name, type=kind, default=None,
+                           metavar=type(default).__name__.upper(), help=f"default: {default}")
+
+
+def add_flags(parser: argparse.ArgumentParser) -> None:
+    """Every paper parameter and every core config field as a flag; ``None`` means the default."""
+    run = parser.add_argument_group("run")
+    run.add_argument("--m", type=int, default=100, help="number of Voronoi generators (default: 100)")
+    run.add_argument("--seed", type=int, default=0, help="seed of the agent, world and evaluation (default: 0)")
+    run.add_argument("--steps", type=int, default=PAPER_STEPS, help=f"frames to train (default: {PAPER_STEPS:,})")
+    run.add_argument("--discretiser", choices=(*DISCRETISERS, "both"), default="random",
+                     help="how the generators are chosen: the paper's random pick, k-means, or both (grid)")
+    run.add_argument("--course", default=None, help="course YAML file (default: sail_sim's default course)")
+    _add_dataclass_flags(parser.add_argument_group("agent (sail_agent AgentConfig)"), AgentConfig, "agent.", "",
+                         skip=_AGENT_OWN_FLAGS)
+    _add_dataclass_flags(parser.add_argument_group("world (sail_sim WorldConfig)"), WorldConfig, "world.",
+                         "world_", skip=("seed",))
+    _add_dataclass_flags(parser.add_argument_group("perception (sail_perception PerceptionConfig)"),
+                         PerceptionConfig, "perception.", "perception_")
+    _add_dataclass_flags(parser.add_argument_group("teacher (sail_teleop AutopilotConfig)"),
+                         autopilot_config_class(), "teacher.", "teacher_", skip=("seed",))
+    trainer = parser.add_argument_group("trainer")
+    trainer.add_argument("--wire-exact", action="store_true",
+                         help="round ranges, state and reward to float32 as the ROS messages do")
+    trainer.add_argument("--evaluate", type=int, default=None, metavar="K",
+                         help="after training, K greedy rounds without updates from varied starts")
+    _add_dataclass_flags(trainer, TrainerConfig, "trainer.", "",
+                         skip=("wire_exact", "evaluate_rounds", "boats", "teacher_boats"))
+
+
+def _section_values(args: argparse.Namespace, prefix: str) -> dict:
+    return {k[len(prefix):]: v for k, v in vars(args).items() if k.startswith(prefix) and v is not None}
+
+
+def config_from_args(args: argparse.Namespace, m: int, seed: int, discretiser: str) -> ExperimentConfig:
+    """The run configuration from parsed flags, for one (m, seed, discretiser)."""
+    agent = AgentConfig(**{**_section_values(args, "agent."), "m": m, "seed": seed, "total_steps": args.steps,
+                           "discretiser": discretiser})
+    world = WorldConfig(**{**_section_values(args, "world."), "seed": seed})
+    perception = PerceptionConfig(**_section_values(args, "perception."))
+    teacher_cls = autopilot_config_class()
+    teacher_values = _section_values(args, "teacher.")
+    if "seed" in {f.name for f in fields(teacher_cls)}:
+        teacher_values["seed"] = seed
+    teacher = teacher_cls(**teacher_values)
+    course = (Course.from_yaml(args.course) if args.course else default_course()).to_dict()
+    trainer_values = _section_values(args, "trainer.")
+    trainer = TrainerConfig(**trainer_values, wire_exact=bool(args.wire_exact),
+                            evaluate_rounds=args.evaluate or 0)
+    return ExperimentConfig(agent=agent, world=world, perception=perception, teacher=teacher, course=course,
+                            trainer=trainer)
+
+
+def with_schedule(config: ExperimentConfig, **agent_values) -> ExperimentConfig:
+    """A copy with some agent values replaced (tests, tools)."""
+    return replace(config, agent=replace(config.agent, **agent_values))

@@ -1,0 +1,351 @@
+"""sail-experiment: the paper's whole procedure headless, in one process per run, on the nodes' cores.
+
+    sail-experiment --m M --seed S --steps N --out DIR [--discretiser random|kmeans] [--evaluate K]
+    sail-experiment --grid paper --jobs J --out DIR [--discretiser random|kmeans|both] [--evaluate K]
+
+Each run writes into ``DIR/<discretiser>_m<M>_seed<S>/``: ``summed_reward.csv``,
+``summary.json``, ``checkpoint.npz`` (the agent's, loadable by agent_node) and ``tracks.npz``.
+A run whose summary.json exists is skipped (after checking that it was configured the same);
+an interrupted run (Ctrl-C, SIGTERM, or a crash after a periodic checkpoint) resumes from its
+``run_state.pkl`` and ends exactly as an uninterrupted run would. See exp_trainer for the loop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+from pathlib import Path
+import signal
+import sys
+import time
+
+from sail_bringup.exp_config import (
+    PAPER_GRID_M,
+    PAPER_GRID_SEEDS,
+    ExperimentConfig,
+    add_flags,
+    config_from_args,
+)
+from sail_bringup.exp_trainer import (
+    SUMMARY_NAME,
+    RunStateError,
+    Trainer,
+    attach_evaluation,
+    evaluate_run,
+)
+
+LOG_EVERY_S = 30.0
+
+
+class RunMismatch(RuntimeError):
+    """A finished run in the output folder was configured differently."""
+
+
+def run_folder(out: str | os.PathLike, config: ExperimentConfig) -> Path:
+    return Path(out) / config.run_name
+
+
+def finished_summary(config: ExperimentConfig, folder: Path) -> dict | None:
+    """The summary of a finished run with the same training configuration, None if not finished;
+    RunMismatch if a finished run there was trained differently."""
+    path = folder / SUMMARY_NAME
+    if not path.exists():
+        return None
+    summary = json.loads(path.read_text())
+    differences = config.training_differences(ExperimentConfig.from_dict(summary["config"]))
+    if differences:
+        raise RunMismatch(f"{folder}: a finished run configured differently is there: " + "; ".join(differences)
+                          + " (use another --out, or delete that folder)")
+    return summary
+
+
+def _evaluation_wanted(config: ExperimentConfig, summary: dict) -> bool:
+    k = config.trainer.evaluate_rounds
+    if not k:
+        return False
+    done = summary.get("evaluation")
+    if not done:
+        return True
+    t = config.trainer
+    wanted = {"evaluate_rounds": k, "evaluate_max_steps": t.evaluate_max_steps,
+              "evaluate_start_jitter_m": t.evaluate_start_jitter_m,
+              "evaluate_heading_jitter_deg": t.evaluate_heading_jitter_deg}
+    return done.get("settings") != wanted
+
+
+def run_one(config: ExperimentConfig, out: str | os.PathLike, progress=None, should_stop=None) -> dict:
+    """Train (or resume, or skip) one run, then evaluate it if asked. Returns
+    {"status": "skipped" | "trained" | "evaluated" | "interrupted", "run", "summary", "step"}."""
+    folder = run_folder(out, config)
+    summary = finished_summary(config, folder)
+    status = "skipped"
+    if summary is None:
+        trainer = Trainer(config, folder)
+        if progress is not None:
+            progress(trainer.step, config.agent.total_steps)
+        outcome = trainer.train(progress, should_stop)
+        if outcome.status == "interrupted":
+            return {"status": "interrupted", "run": config.run_name, "summary": None, "step": outcome.step}
+        summary = trainer.write_results()
+        status = "trained"
+    elif progress is not None:
+        progress(config.agent.total_steps, config.agent.total_steps)
+    if _evaluation_wanted(config, summary):
+        summary = attach_evaluation(folder, evaluate_run(config, folder, config.trainer.evaluate_rounds))
+        status = "evaluated" if status == "skipped" else status
+    return {"status": status, "run": config.run_name, "summary": summary, "step": summary["steps"]}
+
+
+def summary_line(result: dict) -> str:
+    """One line per finished run."""
+    s = result["summary"]
+    if s is None:
+        return f"{result['run']}: interrupted at step {result['step']:,}; run again to resume"
+    reg = s["regression"] or {}
+    boats = s["config"]["trainer"]["boats"]
+    teachers = s["config"]["trainer"]["teacher_boats"]
+    robots = [b for b in boats if b not in teachers]
+    contacts = sum(s["per_boat"][b]["boundary_contacts"] for b in robots)
+    rounds = sum(s["per_boat"][b]["rounds"] for b in robots)
+    rate = s["boat_steps_per_s"]
+    line = (f"{result['run']} [{result['status']}]: {s['steps']:,} steps in {s['wall_time_s']:.0f} s "
+            f"({rate:,.0f} boat-steps/s), slope {reg.get('slope', float('nan')):.5f}, "
+            f"intercept {reg.get('intercept', float('nan')):,.0f}, robots {rounds} rounds / {contacts} contacts")
+    ev = s.get("evaluation")
+    if ev:
+        line += (f"; eval robots success {ev['robots']['success_rate']:.0%} "
+                 f"(teacher {ev['teacher']['success_rate']:.0%}) over {ev['rounds']} rounds")
+    return line
+
+
+# --- progress ---------------------------------------------------------------------------------
+
+class Progress:
+    """tqdm bars (one overall, one per active run) on a terminal, or a log line every LOG_EVERY_S otherwise."""
+
+    def __init__(self, mode: str, runs: list[str], totals: dict[str, int], show_overall: bool):
+        if mode == "auto":
+            mode = "bar" if sys.stderr.isatty() else "log"
+        self.mode = mode
+        self.totals = totals
+        self.done = dict.fromkeys(runs, 0)
+        self.started = time.monotonic()
+        self.last_log = 0.0
+        self.bars: dict[str, object] = {}
+        self.free_positions: list[int] = []
+        self.overall = None
+        if mode == "bar":
+            from tqdm import tqdm
+
+            self._tqdm = tqdm
+            if show_overall:
+                self.overall = tqdm(total=sum(totals.values()), desc="grid", unit="step", unit_scale=True,
+                                    position=0, dynamic_ncols=True, smoothing=0.05)
+
+    def start(self, run: str, step: int) -> None:
+        """A run's first report: the step it starts from (0, resumed, or all of it when skipped)."""
+        if self.overall is not None and step > self.done[run]:
+            self.overall.update(step - self.done[run])
+        self.done[run] = step
+        if self.mode == "bar" and step < self.totals[run]:
+            position = self.free_positions.pop(0) if self.free_positions else len(self.bars) + 1
+            bar = self._tqdm(total=self.totals[run], initial=step, desc=run, unit="step", unit_scale=True,
+                             position=position if self.overall is not None else 0,
+                             leave=self.overall is None, dynamic_ncols=True)
+            bar.position_index = position
+            self.bars[run] = bar
+
+    def update(self, run: str, step: int) -> None:
+        delta = step - self.done[run]
+        self.done[run] = step
+        if self.mode == "bar":
+            bar = self.bars.get(run)
+            if bar is not None:
+                bar.update(delta)
+            if self.overall is not None:
+                self.overall.update(delta)
+        elif self.mode == "log":
+            now = time.monotonic()
+            if now - self.last_log >= LOG_EVERY_S:
+                self.last_log = now
+                self.log_line()
+
+    def log_line(self) -> None:
+        done, total = sum(self.done.values()), sum(self.totals.values())
+        elapsed = time.monotonic() - self.started
+        active = ", ".join(f"{r} {s / self.totals[r]:.0%}" for r, s in self.done.items()
+                           if 0 < s < self.totals[r])
+        print(f"[{elapsed:7.0f} s] {done:,}/{total:,} steps ({done / max(total, 1):.1%}); {active}", flush=True)
+
+    def finish(self, run: str, line: str) -> None:
+        bar = self.bars.pop(run, None)
+        if bar is not None:
+            self.free_positions.append(bar.position_index)
+            bar.close()
+        self.write(line)
+
+    def write(self, line: str) -> None:
+        if self.mode == "bar":
+            self._tqdm.write(line)
+        elif self.mode == "log" or self.mode == "none":
+            print(line, flush=True)
+
+    def close(self) -> None:
+        for bar in self.bars.values():
+            bar.close()
+        if self.overall is not None:
+            self.overall.close()
+
+
+# --- stopping -----------------------------------------------------------------------------------
+
+class StopFlag:
+    """Set by SIGINT/SIGTERM (or a multiprocessing Event); runs check it between chunks and save."""
+
+    def __init__(self, event=None):
+        self.event = event
+        self.raised = False
+
+    def install(self) -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handler)
+
+    def _handler(self, signum, frame) -> None:
+        self.raised = True
+        if self.event is not None:
+            self.event.set()
+
+    def __call__(self, step: int = 0) -> bool:
+        return self.raised or (self.event is not None and self.event.is_set())
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(queue, event) -> None:
+    _WORKER["queue"] = queue
+    _WORKER["stop"] = StopFlag(event)
+    _WORKER["stop"].install()
+
+
+def _worker_run(config_dict: dict, out: str) -> dict:
+    config = ExperimentConfig.from_dict(config_dict)
+    queue = _WORKER["queue"]
+
+    def progress(step, total):
+        queue.put((config.run_name, step))
+
+    try:
+        return run_one(config, out, progress, _WORKER["stop"])
+    except (RunStateError, RunMismatch) as exc:
+        return {"status": "error", "run": config.run_name, "summary": None, "step": 0, "error": str(exc)}
+
+
+# --- the command --------------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sail-experiment", description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--out", required=True, help="output folder; each run gets a subfolder")
+    parser.add_argument("--grid", choices=("paper",), default=None,
+                        help="run the paper's grid: m in {10, 20, 50, 100, 200, 500} x seeds {0, 1}")
+    parser.add_argument("--grid-m", default=None, help="comma-separated m values of the grid (overrides paper's)")
+    parser.add_argument("--grid-seeds", default=None, help="comma-separated seeds of the grid (overrides paper's)")
+    parser.add_argument("--jobs", type=int, default=1, help="runs at a time, each in its own process (grid)")
+    parser.add_argument("--progress", choices=("auto", "bar", "log", "none"), default="auto",
+                        help="tqdm bars on a terminal, periodic log lines otherwise")
+    add_flags(parser)
+    return parser
+
+
+def grid_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
+    ms = [int(v) for v in args.grid_m.split(",")] if args.grid_m else list(PAPER_GRID_M)
+    seeds = [int(v) for v in args.grid_seeds.split(",")] if args.grid_seeds else list(PAPER_GRID_SEEDS)
+    discretisers = ("random", "kmeans") if args.discretiser == "both" else (args.discretiser,)
+    # the largest m first: they take longest, so the pool ends with short runs
+    return [config_from_args(args, m, seed, d) for m in sorted(ms, reverse=True) for d in discretisers
+            for seed in seeds]
+
+
+def run_grid(configs: list[ExperimentConfig], out: str, jobs: int, progress_mode: str) -> int:
+    totals = {c.run_name: c.agent.total_steps for c in configs}
+    progress = Progress(progress_mode, list(totals), totals, show_overall=True)
+    for c in configs:
+        if (run_folder(out, c) / SUMMARY_NAME).exists():
+            progress.start(c.run_name, c.agent.total_steps)
+    ctx = multiprocessing.get_context("spawn")
+    queue, event = ctx.Queue(), ctx.Event()
+    stop = StopFlag(event)
+    stop.install()
+    failures = 0
+    started = time.monotonic()
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    seen_first = set()
+    with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx, initializer=_worker_init,
+                             initargs=(queue, event)) as pool:
+        pending = {pool.submit(_worker_run, c.as_dict(), str(out)): c.run_name for c in configs}
+        while pending:
+            finished, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            while not queue.empty():
+                run, step = queue.get()
+                if run not in seen_first:  # the first report of a run is where it starts (resumed or 0)
+                    seen_first.add(run)
+                    progress.start(run, step)
+                else:
+                    progress.update(run, step)
+            for future in finished:
+                run = pending.pop(future)
+                try:
+                    result = future.result()
+                except Exception as exc:  # noqa: BLE001 - one failed run must not stop the grid
+                    result = {"status": "error", "run": run, "summary": None, "step": 0, "error": repr(exc)}
+                if result["status"] == "error":
+                    failures += 1
+                    progress.finish(run, f"{run}: FAILED: {result['error']}")
+                else:
+                    failures += result["status"] == "interrupted"
+                    progress.finish(run, summary_line(result))
+    progress.close()
+    print(f"grid: {len(configs)} runs under {out} in {time.monotonic() - started:.0f} s"
+          + (f", {failures} not finished" if failures else ""), flush=True)
+    return 130 if stop() else (1 if failures else 0)
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(args.out).resolve().parent / ".numba_cache"))
+    try:
+        if args.grid or args.grid_m or args.grid_seeds:
+            return run_grid(grid_configs(args), args.out, args.jobs, args.progress)
+        if args.discretiser == "both":
+            configs = grid_configs(argparse.Namespace(**{**vars(args), "grid_m": str(args.m),
+                                                        "grid_seeds": str(args.seed)}))
+            return run_grid(configs, args.out, 1, args.progress)
+        config = config_from_args(args, args.m, args.seed, args.discretiser)
+        progress = Progress(args.progress, [config.run_name], {config.run_name: args.steps}, show_overall=False)
+        stop = StopFlag()
+        stop.install()
+        first = []
+
+        def report(step, total):
+            if not first:
+                first.append(step)
+                progress.start(config.run_name, step)
+            else:
+                progress.update(config.run_name, step)
+
+        result = run_one(config, args.out, report, stop)
+        progress.finish(config.run_name, summary_line(result))
+        progress.close()
+        return 130 if result["status"] == "interrupted" else 0
+    except (RunStateError, RunMismatch, ValueError) as exc:
+        print(f"sail-experiment: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
