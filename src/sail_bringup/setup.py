@@ -21,7 +21,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-
+            'sail-experiment = sail_bringup.experiment:main',
+            'sail-report = sail_bringup.report:main',
         ],
     },
 )
