@@ -37,6 +37,7 @@ from geometry_msgs.msg import Point, Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sail_common.clock import frame_stamp
@@ -142,17 +143,25 @@ def _scan(frame_id: str) -> LaserScan:
     return msg
 
 
+def _stream_publisher(node: Node, kind, topic: str, qos):
+    """A per-frame publisher without rclpy's default QoS-event handlers: each would add a waitable
+    to every executor wait, which costs the lockstep loop more than the warnings are worth here
+    (a subscriber with an incompatible QoS still gets its own warning)."""
+    return node.create_publisher(kind, topic, qos,
+                                 event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
+
 class _BoatIO:
     """One boat's publishers and reusable messages."""
 
     def __init__(self, node: SimNode, boat: str, qos):
         self.name = boat
-        self.odom_pub = node.create_publisher(Odometry, f"{boat}/odom", qos)
-        self.wind_pub = node.create_publisher(Vector3Stamped, f"{boat}/apparent_wind", qos)
-        self.target_pub = node.create_publisher(LaserScan, f"{boat}/scan/target", qos)
-        self.boundary_pub = node.create_publisher(LaserScan, f"{boat}/scan/boundary", qos)
-        self.reward_pub = node.create_publisher(Float32, f"{boat}/reward", qos)
-        self.event_pub = node.create_publisher(String, f"{boat}/event", qos)
+        self.odom_pub = _stream_publisher(node, Odometry, f"{boat}/odom", qos)
+        self.wind_pub = _stream_publisher(node, Vector3Stamped, f"{boat}/apparent_wind", qos)
+        self.target_pub = _stream_publisher(node, LaserScan, f"{boat}/scan/target", qos)
+        self.boundary_pub = _stream_publisher(node, LaserScan, f"{boat}/scan/boundary", qos)
+        self.reward_pub = _stream_publisher(node, Float32, f"{boat}/reward", qos)
+        self.event_pub = _stream_publisher(node, String, f"{boat}/event", qos)
         base = f"{boat}/base_link"
         self.odom = Odometry()
         self.odom.header.frame_id = "map"
@@ -186,14 +195,15 @@ class SimNode(Node):
         self._cmd = np.zeros(len(p.boats))
         self._last_reward = np.zeros(len(p.boats))
         self._last_events: list[list[str]] = [[] for _ in p.boats]
-        self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
-        self._true_wind_pub = self.create_publisher(Vector3Stamped, "wind", qos)
+        self._clock_pub = _stream_publisher(self, ClockMsg, "/clock", qos)
+        self._true_wind_pub = _stream_publisher(self, Vector3Stamped, "wind", qos)
         self._markers_pub = self.create_publisher(MarkerArray, "course/markers", LATCHED)
         self._clock_msg = ClockMsg()
         self._true_wind_msg = Vector3Stamped()
         self._true_wind_msg.header.frame_id = "map"
         for i, b in enumerate(p.boats):
-            self.create_subscription(Twist, f"{b}/cmd_vel", lambda m, i=i: self._on_cmd(i, m), COMMAND)
+            self.create_subscription(Twist, f"{b}/cmd_vel", lambda m, i=i: self._on_cmd(i, m), COMMAND,
+                                     event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
             self.create_service(SetBool, f"{b}/set_anchored", lambda req, res, i=i: self._on_anchor(i, req, res))
         self.create_service(Trigger, "~/reset", self._on_reset)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
