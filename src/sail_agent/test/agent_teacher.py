@@ -5,7 +5,7 @@ It steers for the centre of the current target; when that lies within
 off the wind and tacks (turns through the wind, the short way) when it is
 ``lane_half_width_m`` north or south of the target's centre; ``gybe=True`` turns
 the long way instead. It sees only what a boat observes (pose, target index, true
-wind). On the default course it sails a round in about 1,300 to 2,000 frames
+wind). On the default course with an 8 m/s wind it sails a round in about 1,300 to 2,000 frames
 without touching the boundary or stalling.
 """
 

@@ -86,6 +86,7 @@ def graph(ros_context, executor):
 def test_robots_are_released_after_the_first_round_move_and_learn(graph, executor):
     sim, agent, teacher = graph
     phases = MessageCollector(teacher, String, "/sail_agent/phase", LATCHED)
+    phases.wait(executor, 1, timeout_s=20.0)
     spin_until(executor, lambda: agent.agent.phase is Phase.TEACH, 240.0, "the teacher's first round")
     released_at = agent.agent.step_count
     assert 800 < released_at < 2500

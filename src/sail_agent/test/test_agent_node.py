@@ -105,6 +105,7 @@ def graph(ros_context, executor, tmp_path):
 def test_schedule_in_the_node_anchors_before_commanding(graph, executor):
     agent, harness, node = graph
     phases = MessageCollector(node, String, "/sail_agent/phase", LATCHED)
+    phases.wait(executor, 1)  # matched before the frames start, so no phase message is missed
     harness.frame_answered()
     # Frame 0: robots anchored and teacher released before any command went out.
     first_cmd = next(k for k, e in enumerate(harness.log) if e[0] == "cmd")
@@ -133,6 +134,7 @@ def test_schedule_in_the_node_anchors_before_commanding(graph, executor):
 def test_malformed_and_missing_messages_never_stall_the_others(graph, executor):
     agent, harness, node = graph
     faults = MessageCollector(node, String, "/sail_agent/input_faults", LATCHED)
+    faults.wait(executor, 1)
     harness.frame_answered()
     harness.frame_answered(state_of={"robot2": np.zeros(D + 3)})
     harness.frame_answered(state_of={"robot1": np.array([np.nan] * D)})
@@ -194,6 +196,7 @@ def test_mismatched_checkpoint_refuses_to_start(ros_context, tmp_path):
 def test_summed_reward_topic(graph, executor):
     agent, harness, node = graph
     rewards = MessageCollector(node, Float64MultiArray, "/sail_agent/summed_reward", LATCHED)
+    spin_until(executor, lambda: rewards.subscription.get_publisher_count() >= 1, 10.0, "summed_reward matched")
     for k in range(8):
         harness.frame_answered(rewards=(float(k), -1.0, 2.0))
     spin_until(executor, lambda: len(rewards.messages) >= 2, 5.0, "summed reward messages")

@@ -10,15 +10,17 @@ import numpy as np
 import pytest
 from sail_agent.core import AgentConfig, Discretiser, Phase, SharedAgent, action_of_yaw_rate, yaw_rate_of_action
 from sail_perception.core import NearnessFourier, PerceptionConfig
-from sail_sim.core import World
+from sail_sim.core import World, WorldConfig
 
 BOATS = ("teacher", "robot1", "robot2")
+# The wind the scripted teacher is tuned for (it sails clean rounds at 8 m/s), pinned against default changes.
+WORLD = WorldConfig(true_wind_speed_mps=8.0)
 CONFIG = AgentConfig(m=50, teach_rounds=1, anchor_steps=1000, total_steps=6500, measure_every_steps=500,
                      epsilon=0.1, seed=5)
 
 
 def headless(config: AgentConfig, frames: int):
-    world = World(boat_names=BOATS)
+    world = World(WORLD, boat_names=BOATS)
     perception = NearnessFourier(PerceptionConfig())
     agent = SharedAgent(config, BOATS, ["teacher"], perception.state_size)
     teacher = TackingTeacher(world.course)
