@@ -14,6 +14,7 @@ from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import ReliabilityPolicy
+from sail_common.clock import stamp_ns
 from sail_common.qos import LATCHED, stream_qos
 from sail_perception.core import NearnessFourier
 from sail_perception.nodes.perception_node import PerceptionNode
@@ -271,3 +272,35 @@ def test_other_scanner_geometry_is_accepted_when_configured(ros_context, executo
     data = np.array(msg.data)
     # a1 > 0 (ahead), b1 ~ 0 (symmetric about the bow) in the bow frame, whatever angle_min is
     assert data[1] > 0.1 and abs(data[2]) < 1e-6
+
+
+def test_the_handlers_never_raise_on_arbitrary_messages(ros_context):
+    """Hypothesis drives the node's callbacks directly: every message either pairs or is counted."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    node = PerceptionNode(context=ros_context, namespace=NS)
+    any_float = st.floats(allow_nan=True, allow_infinity=True, width=32)
+    scans = st.builds(
+        lambda k, n, fill, angle_min, increment: scan(k, np.full(n, fill), angle_min, increment),
+        st.integers(0, 50), st.sampled_from([0, 1, 359, 360, 361, 720]), any_float,
+        st.sampled_from([0.0, -math.pi, 1e-3]), st.sampled_from([ONE_DEG, -ONE_DEG, 2 * ONE_DEG]),
+    )
+    winds = st.builds(wind, st.integers(0, 50), st.floats(), st.floats())
+
+    @settings(max_examples=200, deadline=None)
+    @given(st.lists(st.tuples(st.integers(0, 2), scans, winds), max_size=6))
+    def feed(messages):
+        for slot, scan_msg, wind_msg in messages:
+            msg = wind_msg if slot == 2 else scan_msg
+            before = (node.faults.total, node.states_published)
+            if slot == 2:
+                node.on_wind(msg)
+            else:
+                node.on_scan(slot, msg)
+            if (node.faults.total, node.states_published) == before:  # neither dropped nor published: kept
+                assert node._pending[stamp_ns(msg.header.stamp)][slot] is not None
+            assert len(node._pending) <= node.params.pairing_buffer
+
+    feed()
+    node.destroy_node()
