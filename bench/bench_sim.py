@@ -5,7 +5,10 @@ beside a straightforward NumPy reference measured in the same run (per boat: the
 physics in NumPy scalars, then every ray against every edge by broadcasting), and the ratio.
 Targets: >= 100k boat-steps/s per core for physics + scans; <= ~20 us per frame for 3 boats.
 
-Run: ``NUMBA_CACHE_DIR=build/numba_cache .venv/bin/python bench/bench_sim.py [--seconds S]``
+It also measures sim_node in lockstep in one process, answered by an echo peer that sends
+cmd_vel as soon as each boat's odom arrives (the sim's share of the graph's >= 400 frames/s).
+
+Run: ``NUMBA_CACHE_DIR=build/numba_cache .venv/bin/python bench/bench_sim.py [--seconds S] [--no-node]``
 """
 
 from __future__ import annotations
@@ -13,6 +16,8 @@ from __future__ import annotations
 import argparse
 import math
 import os
+from pathlib import Path
+import sys
 import time
 
 os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", "build", "numba_cache"))
@@ -75,9 +80,54 @@ def rate_of(step_and_observe, seconds: float) -> float:
     return best
 
 
+def node_lockstep_rate(seconds: float, boats=("teacher", "robot1", "robot2")) -> tuple[float, int]:
+    """Frames/s of sim_node in lockstep, in-process with an echo peer; and its lockstep timeouts."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sail_common.qos import COMMAND, stream_qos
+    from sail_sim.nodes.sim_node import SimNode
+
+    from tests.conftest import DOMAIN_ID  # a ROS domain of this process's own, discovery on localhost
+
+    context = Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    executor = SingleThreadedExecutor(context=context)
+    try:
+        sim = SimNode(context=context, parameter_overrides=[Parameter("mode", value="lockstep"),
+                                                             Parameter("boats", value=list(boats))])
+        peer = Node("bench_echo", context=context)
+        executor.add_node(sim)
+        executor.add_node(peer)
+        publishers = {}
+        for b in boats:
+            peer.create_subscription(Odometry, f"{b}/odom", lambda _msg, b=b: publishers[b].publish(Twist()),
+                                     stream_qos("lockstep"))
+        deadline = time.monotonic() + 20.0
+        while any(sim.count_subscribers(f"/{b}/odom") < 1 for b in boats) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        for b in boats:
+            publishers[b] = peer.create_publisher(Twist, f"{b}/cmd_vel", COMMAND)
+        while sim.frames_published < 20 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        first, t0 = sim.frames_published, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            executor.spin_once(timeout_sec=0.05)
+        return (sim.frames_published - first) / (time.perf_counter() - t0), sim.lockstep_timeouts
+    finally:
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=1.5, help="measuring time per case and implementation")
+    parser.add_argument("--no-node", action="store_true", help="skip the sim_node lockstep measurement")
     args = parser.parse_args()
     config = WorldConfig()
     print("sail_sim.core: World.step + World.observe (physics, referee, both 360-ray scans) per frame")
@@ -120,6 +170,9 @@ def main() -> int:
         if n_boats == 3:
             ok &= 1e6 / fast_rate <= TARGET_US_PER_FRAME_3_BOATS * 1.5
         ok &= fast_rate * n_boats >= TARGET_BOAT_STEPS_PER_S or n_boats == 1
+    if not args.no_node:
+        fps, timeouts = node_lockstep_rate(max(2.0, 2 * args.seconds))
+        print(f"sim_node lockstep, 3 boats, in-process echo peer: {fps:,.0f} frames/s ({timeouts} timeouts)")
     print(f"targets: >= {TARGET_BOAT_STEPS_PER_S:,} boat-steps/s (3 and 36 boats), "
           f"~{TARGET_US_PER_FRAME_3_BOATS:.0f} us/frame for 3 boats: {'met' if ok else 'NOT met'}")
     return 0
