@@ -164,6 +164,20 @@ def test_lockstep_survives_a_boat_that_never_answers(ros_context, executor):
     assert "a/cmd_vel:no answer within lockstep_timeout" not in h.sim.faults.counts
 
 
+def test_lockstep_waits_only_for_the_lockstep_boats(ros_context, executor):
+    h = Harness(ros_context, executor, lockstep_boats=["a"], lockstep_timeout=30.0)
+    h.wait_frames(1)
+    for k in range(1, 6):
+        h.send("a", 0.0)
+        h.wait_frames(k + 1)
+    assert h.sim.frames_published == 6 and h.sim.lockstep_timeouts == 0
+    h.send("b", 10.0)  # b's command applies from the next step, without being waited for
+    spin_until(h.executor, lambda: h.sim._cmd[1] == 10.0, 5.0, "b's command")
+    h.send("a", 0.0)
+    h.wait_frames(7)
+    assert h.got["b/odom"][-1].twist.twist.angular.z == pytest.approx(math.radians(1.0) * RATE)
+
+
 def test_nan_commands_are_dropped_counted_and_still_answer(ros_context, executor):
     h = Harness(ros_context, executor, boats=("a",), lockstep_timeout=30.0)
     faults = MessageCollector(h.peer, String, "/sail_sim/input_faults", LATCHED)
