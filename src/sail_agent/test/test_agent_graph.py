@@ -102,3 +102,24 @@ def test_robots_are_released_after_the_first_round_move_and_learn(graph, executo
     # Every frame the sim published reached the agent complete: no boat was ever missing.
     assert agent.faults.total == 0
     assert len(teacher.poses["teacher"]) - agent.agent.step_count in (0, 1)
+
+
+def test_realtime_mode_follows_the_frames(ros_context, executor):
+    realtime = Parameter("mode", value="realtime")
+    sim = SimNode(context=ros_context, parameter_overrides=[realtime])
+    perception = [PerceptionNode(context=ros_context, namespace=b, parameter_overrides=[realtime]) for b in BOATS]
+    agent = AgentNode(context=ros_context, parameter_overrides=[realtime, Parameter("m", value=30)])
+    probe = Node("realtime_probe", context=ros_context)
+    commands = MessageCollector(probe, Twist, "/robot1/cmd_vel", COMMAND)
+    nodes = [sim, *perception, agent, probe]
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        spin_until(executor, lambda: agent.agent.step_count >= 40, 30.0, "40 realtime frames")
+        commands.wait(executor, 20)
+        assert agent.agent.phase is Phase.RECORD and agent.faults.total == 0
+        assert np.all(sim.world.anchored[1:]) and not sim.world.anchored[0]
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()

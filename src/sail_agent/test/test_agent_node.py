@@ -201,3 +201,16 @@ def test_summed_reward_topic(graph, executor):
         harness.frame_answered(rewards=(float(k), -1.0, 2.0))
     spin_until(executor, lambda: len(rewards.messages) >= 2, 5.0, "summed reward messages")
     assert [list(m.data) for m in rewards.messages] == [[4.0, 0 + 1 + 2 + 3 + 4.0], [8.0, 4 + 5 + 6 + 7 + 4.0]]
+
+
+def test_config_file_lists_every_parameter_with_its_default():
+    from pathlib import Path
+
+    from sail_agent.nodes.agent_node import SPECS
+    import yaml
+
+    path = Path(__file__).resolve().parents[1] / "config" / "agent.yaml"
+    values = yaml.safe_load(path.read_text())["sail_agent"]["ros__parameters"]
+    assert list(values) == [s.name for s in SPECS]
+    for spec in SPECS:
+        assert values[spec.name] == spec.default, spec.name

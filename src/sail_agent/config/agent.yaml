@@ -1,0 +1,27 @@
+# agent_node parameters (the defaults); use with --ros-args --params-file agent.yaml
+sail_agent:
+  ros__parameters:
+    boats: [teacher, robot1, robot2]  # every boat the agent serves, in update order
+    teacher_boats: [teacher]  # boats driven by the teacher (their applied actions teach Q)
+    mode: "realtime"  # stepping mode of the sim (QoS of the per-frame streams)
+    state_size: 72  # length of every state vector; other lengths are dropped
+    m: 100  # number of Voronoi generators (discrete states)
+    alpha: 0.001  # learning rate
+    gamma: 0.999  # discount per frame
+    epsilon: 0.1  # probability of a softmax instead of a greedy choice
+    beta: 0.1  # softmax inverse temperature (1/reward unit)
+    discretiser: "random"  # how generators are chosen from the recorded states
+    kmeans_iterations: 20  # Lloyd iterations of k-means
+    record_rounds: 1  # teacher rounds recorded before partitioning
+    teach_rounds: 10  # teacher rounds per teaching phase
+    anchor_steps: 500000  # frames per anchor phase
+    total_steps: 3000000  # frames until the schedule is done
+    measure_every_steps: 10000  # window of the summed-reward measurement
+    target_reward: 1000.0  # a reward >= this means a boat entered its target
+    seed: 0  # seed of the agent's random generator
+    evaluate: false  # greedy acting without updates or schedule (needs resume from a checkpoint)
+    checkpoint_path: ""  # checkpoint file ('' = no checkpoints)
+    checkpoint_interval_steps: 100000  # frames between periodic checkpoints (0 = only on shutdown and on request)
+    resume: false  # load checkpoint_path at start if it exists (it must match these parameters)
+    turn_rate_radps: 0.6981317007977318  # yaw rate of a turn action, rad/s (1 deg per frame)
+    missing_boat_timeout_s: 0.5  # wall time after which a frame goes on without a silent boat
