@@ -5,6 +5,7 @@ from __future__ import annotations
 import array
 import json
 import math
+import time
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3Stamped
@@ -204,16 +205,14 @@ def test_realtime_mode_uses_sensor_data_qos_and_still_answers(ros_context, execu
     assert rig.node._publisher.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
     assert {s.qos_profile.reliability for s in rig.node.subscriptions} == {ReliabilityPolicy.BEST_EFFORT}
     t, b = random_ranges(), random_ranges(0.0)
-    k = 0
-
-    def answered():
-        nonlocal k
-        if not rig.states.messages:  # best effort may lose a frame: send the next one
-            k += 1
-            rig.triple(k, t, b, (1.0, 2.0))
-        return bool(rig.states.messages)
-
-    spin_until(executor, answered, 10.0, "a state in realtime mode")
+    for k in range(1, 21):  # best effort may lose a message: then the next frame must do
+        rig.triple(k, t, b, (1.0, 2.0))
+        deadline = time.monotonic() + 1.0
+        while not rig.states.messages and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        if rig.states.messages:
+            break
+    assert rig.states.messages, "no state in realtime mode after 20 frames"
     np.testing.assert_array_equal(np.array(rig.states.messages[0].data, np.float32), expected_state(t, b, (1.0, 2.0)))
 
 

@@ -127,6 +127,9 @@ class PerceptionNode(Node):
                 "harmonics_target/harmonics_boundary", (p.harmonics_target, p.harmonics_boundary), str(exc)
             ) from exc
         self.core = NearnessFourier(config)
+        # Compile (or load from the numba cache) for the wire's read-only float32 views now, not on frame 1.
+        no_hits = np.frombuffer(array.array("f", [math.inf] * p.n_rays), dtype=np.float32)
+        self.core.state(no_hits, no_hits, np.zeros(2), dtype=np.float32)
         self.faults = FaultCounter(self)
         qos = stream_qos(p.mode)
         self._layout = MultiArrayLayout(
