@@ -2,6 +2,8 @@
 
 import math
 
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
 from sail_sim.core import Course, World, default_course
@@ -112,3 +114,36 @@ def test_apparent_wind_is_true_wind_minus_boat_velocity_in_the_body_frame():
     rel = obs.true_wind_map - boat_map
     expected = np.array([c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]])
     np.testing.assert_allclose(obs.apparent_wind_body[0], expected, atol=1e-12)
+
+
+def _star_polygon(radii, phase):
+    """A simple (star-shaped about the origin, usually concave) polygon from radii at even angles."""
+    angles = phase + np.linspace(0.0, 2 * math.pi, len(radii), endpoint=False)
+    return np.stack([radii * np.cos(angles), radii * np.sin(angles)], axis=1)
+
+
+@settings(max_examples=60, deadline=None)
+@given(radii=st.lists(st.floats(5.0, 60.0), min_size=3, max_size=14), phase=st.floats(0.0, 1.0),
+       frac=st.floats(0.0, 0.9), bearing=st.floats(-math.pi, math.pi), yaw=st.floats(-math.pi, math.pi))
+def test_kernel_matches_the_reference_on_random_concave_polygons(radii, phase, frac, bearing, yaw):
+    from sail_sim.core import kernels
+
+    poly = np.ascontiguousarray(_star_polygon(np.array(radii), phase))
+    # A point inside: along a bearing from the centre, a fraction of the way to the outline.
+    to_outline = reference_ranges(0.0, 0.0, bearing, poly)[0]
+    x, y = frac * to_outline * math.cos(bearing), frac * to_outline * math.sin(bearing)
+    assume(kernels.distance_to_edges(x, y, poly, 0, len(poly)) > 1e-3)
+    out = np.empty(360)
+    kernels.cast_polygon(x, y, yaw, poly, 0, len(poly), out, kernels.RAY_COS, kernels.RAY_SIN, np.empty(len(poly)))
+    ref = reference_ranges(x, y, yaw, poly)
+    assert np.isfinite(out).all()  # from inside, every ray meets the outline
+    np.testing.assert_allclose(out, ref, rtol=1e-7, atol=1e-7)
+    # From outside (beyond the farthest vertex), rays miss or hit exactly as the reference says.
+    far = 1.5 * float(np.max(radii))
+    ox, oy = far * math.cos(bearing), far * math.sin(bearing)
+    kernels.cast_polygon(ox, oy, yaw, poly, 0, len(poly), out, kernels.RAY_COS, kernels.RAY_SIN, np.empty(len(poly)))
+    ref = reference_ranges(ox, oy, yaw, poly)
+    grazing = np.isinf(out) != np.isinf(ref)
+    assert grazing.sum() <= 2  # only rays that graze a vertex may differ in hit/miss
+    both = np.isfinite(out) & np.isfinite(ref)
+    np.testing.assert_allclose(out[both], ref[both], rtol=1e-6, atol=1e-6)
