@@ -7,9 +7,10 @@ numba's scalar one by about 5x):
    at ``FLUSH_EXPONENT`` so that ``np.exp`` stays on its fast vector path (+inf,
    -inf exponents and underflow fall back to a scalar path that costs 2-40x more).
 2. ``fold_and_project``: nearness values at or below exp(FLUSH_EXPONENT) count as
-   exactly 0 (so +inf ranges give exactly 0); the signal is folded about the bow
-   (rays i and R - i), which halves the multiply-adds, and projected onto the
-   cosine and sine rows of a precomputed basis with the weights folded in.
+   exactly 0 (so +inf ranges give exactly 0); each signal is folded into quadrants
+   (mirror about the bow, then half turn), so that every harmonic is one dot product
+   over R/4 + 1 rays, against a precomputed basis with the normalisation and the
+   weights folded in.
 
 Every row is computed by the same code whatever the batch size, so a boat's state
 does not depend on the batch it was computed in (bit for bit).
