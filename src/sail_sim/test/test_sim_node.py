@@ -178,6 +178,14 @@ def test_lockstep_waits_only_for_the_lockstep_boats(ros_context, executor):
     assert h.got["b/odom"][-1].twist.twist.angular.z == pytest.approx(math.radians(1.0) * RATE)
 
 
+def test_lockstep_starts_without_a_controller_after_the_timeout(ros_context, executor):
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter("mode", value="lockstep"),
+                                                             Parameter("lockstep_timeout", value=0.05)])
+    executor.add_node(sim)
+    spin_until(executor, lambda: sim.frames_published >= 3, 10.0, "frames without any controller")
+    assert sim.lockstep_timeouts >= 2
+
+
 def test_nan_commands_are_dropped_counted_and_still_answer(ros_context, executor):
     h = Harness(ros_context, executor, boats=("a",), lockstep_timeout=30.0)
     faults = MessageCollector(h.peer, String, "/sail_sim/input_faults", LATCHED)

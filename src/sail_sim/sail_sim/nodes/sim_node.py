@@ -22,7 +22,8 @@ step per completed answer set, from the callback that completes it); a steady-cl
 that did not answer. Service requests apply to the world at once, hence before the next
 step. A non-finite ``angular.z`` is dropped and counted; in lockstep it still answers the
 frame (the boat did answer, with no valid command), and the boat's last valid command holds.
-Lockstep starts publishing frame 0 once every lockstep boat's cmd_vel has a publisher.
+Lockstep publishes frame 0 once every lockstep boat's cmd_vel has a publisher, or after
+``lockstep_timeout`` s without (with a warning), so a missing node never hangs the start.
 """
 
 from __future__ import annotations
@@ -210,6 +211,7 @@ class SimNode(Node):
         self._lockstep_index = [p.boats.index(b) for b in lockstep]
         self._pending: set[int] = set()
         self._started = False
+        self._start_deadline = time.monotonic() + p.lockstep_timeout
         self._deadline = math.inf
         self.lockstep_timeouts = 0
         self.frames_published = 0
@@ -256,10 +258,16 @@ class SimNode(Node):
 
     def _on_lockstep_check(self) -> None:
         if not self._started:
-            if all(self.count_publishers(self._topic(i, "cmd_vel")) > 0 for i in self._lockstep_index):
-                self._started = True
-                self._publish_frame()
-                self._await_answers()
+            silent = [self.params.boats[i] for i in self._lockstep_index
+                      if self.count_publishers(self._topic(i, "cmd_vel")) == 0]
+            if silent and time.monotonic() < self._start_deadline:
+                return
+            if silent:
+                self.get_logger().warning(f"lockstep: no cmd_vel publisher for {silent} after "
+                                          f"{self.params.lockstep_timeout} s; starting anyway")
+            self._started = True
+            self._publish_frame()
+            self._await_answers()
             return
         if self._pending and time.monotonic() > self._deadline:
             missing = [self.params.boats[i] for i in sorted(self._pending)]
