@@ -84,7 +84,7 @@ def graph(ros_context, executor, tmp_path):
               Parameter("teach_rounds", value=1), Parameter("anchor_steps", value=6),
               Parameter("missing_boat_timeout_s", value=0.3), Parameter("epsilon", value=0.5),
               Parameter("checkpoint_path", value=str(tmp_path / "agent.npz")),
-              Parameter("checkpoint_interval_steps", value=0), Parameter("measure_every_steps", value=4)]
+              Parameter("checkpoint_interval_steps", value=5), Parameter("measure_every_steps", value=4)]
     agent = AgentNode(context=ros_context, parameter_overrides=params)
     node = Node("agent_test_harness", context=ros_context)
     executor.add_node(agent)
@@ -152,10 +152,11 @@ def test_malformed_and_missing_messages_never_stall_the_others(graph, executor):
     assert agent.agent.step_count == 6
 
 
-def test_checkpoint_service_and_resume(graph, executor, ros_context, tmp_path):
+def test_checkpoint_interval_service_shutdown_and_resume(graph, executor, ros_context, tmp_path):
     agent, harness, node = graph
     for _ in range(12):
         harness.frame_answered(rewards=(1000.0, 0.0, 0.0))
+    assert SharedAgent.load(tmp_path / "agent.npz").step_count == 10  # the interval: every 5 frames
     client = node.create_client(Trigger, "/sail_agent/save_checkpoint")
     spin_until(executor, client.service_is_ready, 10.0, "save_checkpoint service")
     future = client.call_async(Trigger.Request())
@@ -175,6 +176,13 @@ def test_checkpoint_service_and_resume(graph, executor, ros_context, tmp_path):
         np.testing.assert_array_equal(resumed.agent.q, agent.agent.q)
     finally:
         resumed.destroy_node()
+    # On shutdown: a last checkpoint and straight-ahead commands for every robot.
+    harness.frame_answered(rewards=(1000.0, 0.0, 0.0))
+    before = {b: len(c) for b, c in harness.cmds.items()}
+    agent.on_shutdown()
+    assert SharedAgent.load(tmp_path / "agent.npz").step_count == 13
+    spin_until(executor, lambda: all(len(harness.cmds[b]) > before[b] for b in harness.cmds), 5.0, "last commands")
+    assert all(harness.cmds[b][-1] == 0.0 for b in harness.cmds)
 
 
 def test_mismatched_checkpoint_refuses_to_start(ros_context, tmp_path):

@@ -78,7 +78,8 @@ class Measurements:
 
 @numba.njit(cache=True)
 def _prepare(states, rewards, applied, present, is_teacher, target_reward, targets):
-    """Validate present boats' inputs; on success count targets and return (-1, code, summed reward)."""
+    """Validate present boats' inputs: (boat, fault code, 0) on a fault; else count targets and return
+    (-1, targets of the slowest teacher, summed reward of present boats)."""
     n_boats, d = states.shape
     for b in range(n_boats):
         if not present[b]:
@@ -91,45 +92,57 @@ def _prepare(states, rewards, applied, present, is_teacher, target_reward, targe
         if is_teacher[b] and (applied[b] < 0 or applied[b] > 2):
             return b, 3, 0.0
     total = 0.0
+    slowest_teacher = -1
     for b in range(n_boats):
         if present[b]:
             total += rewards[b]
             if rewards[b] >= target_reward:
                 targets[b] += 1
-    return -1, 0, total
+        if is_teacher[b] and (slowest_teacher < 0 or targets[b] < slowest_teacher):
+            slowest_teacher = targets[b]
+    return -1, max(slowest_teacher, 0), total
 
 
 _INPUT_FAULTS = {1: "non-finite state", 2: "non-finite reward", 3: "applied action not in 0..2"}
 
 
+# Rows of the per-phase-pair role matrix and of the per-boat transition memory.
+IS_TEACHER, LEARNS_OLD, ACTS_NEW, LEARNS_NEW = 0, 1, 2, 3
+PREV_CELL, PREV_ACTION, HAS_PREV = 0, 1, 2
+
+
 @numba.njit(cache=True)
-def _frame(states, has_partition, generator_norms, dots, cells, q, alpha, gamma, epsilon, beta,
-           greedy_only, rewards, applied, present, is_teacher, learns_old, acts_new, learns_new,
-           prev_cell, prev_action, has_prev, uniforms, actions):
-    """Steps 4 and 5 of SharedAgent.step (see the module docstring), in one compiled pass."""
-    n_boats = states.shape[0]
+def _frame(has_partition, generator_norms, dots, cells, q, learning, greedy_only, rewards, applied, present,
+           roles, memory, uniforms, actions):
+    """Steps 4 and 5 of SharedAgent.step (see the module docstring), in one compiled pass.
+
+    ``learning`` = (alpha, gamma, epsilon, beta); ``roles`` (4, B) bool and ``memory``
+    (3, B) int64 rows as named above; few arguments keep the call's dispatch cheap.
+    """
+    n_boats = present.shape[0]
+    alpha, gamma, epsilon, beta = learning[0], learning[1], learning[2], learning[3]
     if has_partition:
         cells_from_dots(dots, generator_norms, cells)
         for b in range(n_boats):
-            if present[b] and learns_old[b] and has_prev[b]:
-                a = applied[b] if is_teacher[b] else prev_action[b]
-                _update(q, prev_cell[b], a, rewards[b], cells[b], alpha, gamma)
+            if present[b] and roles[LEARNS_OLD, b] and memory[HAS_PREV, b]:
+                a = applied[b] if roles[IS_TEACHER, b] else memory[PREV_ACTION, b]
+                _update(q, memory[PREV_CELL, b], a, rewards[b], cells[b], alpha, gamma)
     for b in range(n_boats):
         if not present[b]:
-            has_prev[b] = False
+            memory[HAS_PREV, b] = 0
             continue
-        if is_teacher[b]:
+        if roles[IS_TEACHER, b]:
             actions[b] = applied[b]
-        elif acts_new[b] and has_partition:
+        elif roles[ACTS_NEW, b] and has_partition:
             actions[b] = _select(q[cells[b]], uniforms[b, 0], uniforms[b, 1], epsilon, beta, greedy_only)
         else:
             actions[b] = STRAIGHT
-        if has_partition and learns_new[b]:
-            prev_cell[b] = cells[b]
-            prev_action[b] = actions[b]
-            has_prev[b] = True
+        if has_partition and roles[LEARNS_NEW, b]:
+            memory[PREV_CELL, b] = cells[b]
+            memory[PREV_ACTION, b] = actions[b]
+            memory[HAS_PREV, b] = 1
         else:
-            has_prev[b] = False
+            memory[HAS_PREV, b] = 0
 
 
 @dataclass(frozen=True)
@@ -194,9 +207,11 @@ class SharedAgent:
         self.step_count = 0
         self.targets = np.zeros(n, dtype=np.int64)
         self.actions = np.full(n, STRAIGHT, dtype=np.int64)
-        self.prev_cell = np.zeros(n, dtype=np.int64)
-        self.prev_action = np.full(n, STRAIGHT, dtype=np.int64)
-        self.has_prev = np.zeros(n, dtype=np.bool_)
+        self._memory = np.zeros((3, n), dtype=np.int64)
+        self._memory[PREV_ACTION] = STRAIGHT
+        self.prev_cell, self.prev_action = self._memory[PREV_CELL], self._memory[PREV_ACTION]
+        self._role_pairs: dict[tuple[Phase, Phase], np.ndarray] = {}
+        self._learning = np.array([config.alpha, config.gamma, config.epsilon, config.beta])
         self._cells = np.zeros(n, dtype=np.int64)
         self._uniforms = np.zeros((n, 2), dtype=np.float64)
         self._all_present = np.ones(n, dtype=np.bool_)
@@ -223,6 +238,11 @@ class SharedAgent:
         return self._roles[self.phase].anchored
 
     @property
+    def has_prev(self) -> np.ndarray:
+        """(B,) bool: which boats have a transition pending (updated at the next frame)."""
+        return self._memory[HAS_PREV].astype(bool)
+
+    @property
     def q(self) -> np.ndarray:
         """The shared Q-table (m, 3), live."""
         return self.learner.q
@@ -241,10 +261,10 @@ class SharedAgent:
         if states.shape != (n, d) or rewards.shape != (n,) or applied.shape != (n,) or present.shape != (n,):
             raise InvalidInput(f"expected states ({n}, {d}), rewards, applied actions and present ({n},); got "
                                f"{states.shape}, {rewards.shape}, {applied.shape}, {present.shape}")
-        boat, code, frame_sum = _prepare(states, rewards, applied, present, self.is_teacher,
+        boat, code_or_targets, frame_sum = _prepare(states, rewards, applied, present, self.is_teacher,
                                          self.config.target_reward, self.targets)
         if boat >= 0:
-            raise InvalidInput(f"boat {self.boat_names[boat]}: {_INPUT_FAULTS[code]}")
+            raise InvalidInput(f"boat {self.boat_names[boat]}: {_INPUT_FAULTS[code_or_targets]}")
         self.step_count += 1
         step = self.step_count
         self._window_sum += frame_sum
@@ -254,28 +274,31 @@ class SharedAgent:
             self._summed_rows.append(row)
             self._window_sum = 0.0
 
-        old = self._roles[self.phase]
+        old_phase = self.phase
+        old = self._roles[old_phase]
         change = None
         if not self.config.evaluate:
             if self.schedule.phase is Phase.RECORD:
                 self._record(states, present)
-            change = self.schedule.advance(step, self.teacher_targets(), len(self._recorded))
+            change = self.schedule.advance(step, code_or_targets, len(self._recorded))
             if change is not None and change.previous is Phase.RECORD and self.discretiser is None:
                 self._set_partition(Discretiser.from_recorded(
                     np.asarray(self._recorded), self.config.m, self.config.discretiser, self.rng,
                     self.config.kmeans_iterations))
                 self._recorded, self._recorded_keys = [], set()
-        new = self._roles[self.phase]
+        new_phase = self.phase
+        new = self._roles[new_phase]
+        roles = self._role_pairs.get((old_phase, new_phase))
+        if roles is None:
+            roles = self._role_pairs[(old_phase, new_phase)] = np.array(
+                [self.is_teacher, old.learns, new.acts, new.learns], dtype=np.bool_)
         self.rng.random(out=self._uniforms)
-        c = self.config
         has_partition = self.discretiser is not None
         if has_partition:
             np.matmul(states, self._generators_t, out=self._dots)
-        _frame(states, has_partition, self._generator_norms, self._dots,
-               self._cells, self.learner.q, c.alpha, c.gamma, c.epsilon, c.beta, c.evaluate, rewards, applied,
-               present, self.is_teacher, old.learns, new.acts, new.learns, self.prev_cell, self.prev_action,
-               self.has_prev, self._uniforms, self.actions)
-        return Decision(step, self.phase, self.actions.copy(), new.anchored, change, row)
+        _frame(has_partition, self._generator_norms, self._dots, self._cells, self.learner.q, self._learning,
+               self.config.evaluate, rewards, applied, present, roles, self._memory, self._uniforms, self.actions)
+        return Decision(step, new_phase, self.actions.copy(), new.anchored, change, row)
 
     def _record(self, states: np.ndarray, present: np.ndarray) -> None:
         # A stalled teacher repeats its state: keep distinct states only, so m of them suffice.
@@ -377,8 +400,9 @@ class SharedAgent:
         self.step_count = int(header["step"])
         self.schedule.restore(header["schedule"])
         self.rng.bit_generator.state = header["rng"]
-        for name in ("targets", "actions", "prev_cell", "prev_action", "has_prev"):
+        for name in ("targets", "actions", "prev_cell", "prev_action"):
             getattr(self, name)[:] = arrays[name]
+        self._memory[HAS_PREV] = arrays["has_prev"]
         self._recorded = [row.copy() for row in arrays["recorded"]]
         self._recorded_keys = {row.tobytes() for row in self._recorded}
         self._summed_rows = [(int(s), float(v)) for s, v in arrays["summed_reward"]]
