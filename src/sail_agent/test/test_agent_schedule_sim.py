@@ -19,7 +19,8 @@ CONFIG = AgentConfig(m=50, teach_rounds=1, anchor_steps=1000, total_steps=6500, 
                      epsilon=0.1, seed=5)
 
 
-def headless(config: AgentConfig, frames: int):
+def headless(config: AgentConfig, frames: int, swap_at: int | None = None, swap=None):
+    """Run the loop; at frame ``swap_at`` replace the agent by ``swap(agent)`` (checkpoint round trip)."""
     world = World(WORLD, boat_names=BOATS)
     perception = NearnessFourier(PerceptionConfig())
     agent = SharedAgent(config, BOATS, ["teacher"], perception.state_size)
@@ -28,7 +29,9 @@ def headless(config: AgentConfig, frames: int):
     rewards = np.zeros(len(BOATS))
     log = {"pose": [], "phase": [], "changes": [], "teacher_states": [], "anchored": []}
     anchored = np.zeros(len(BOATS), dtype=bool)
-    for _ in range(frames):
+    for frame in range(frames):
+        if frame == swap_at:
+            agent = swap(agent)
         obs = world.observe()
         x = perception.state(obs.target_ranges, obs.boundary_ranges, obs.apparent_wind_body)
         applied = action_of_yaw_rate(obs.applied_yaw_rate_radps, turn_rate)
@@ -101,3 +104,16 @@ def test_kmeans_beats_random_picks_on_recorded_teacher_states(run):
     spread = {method: Discretiser.from_recorded(recorded, 50, method, np.random.default_rng(1))
               .mean_squared_distance(recorded) for method in ("random", "kmeans")}
     assert spread["kmeans"] < spread["random"]
+
+
+def test_resume_from_a_checkpoint_on_the_real_sim_is_exact(run, tmp_path):
+    reference, _, _ = run
+
+    def round_trip(agent):
+        agent.save(tmp_path / "agent.npz")
+        return SharedAgent.load(tmp_path / "agent.npz", CONFIG, BOATS, ["teacher"], agent.state_size)
+
+    resumed, _, log = headless(CONFIG, 6600, swap_at=3000, swap=round_trip)
+    np.testing.assert_array_equal(resumed.q, reference.q)
+    np.testing.assert_array_equal(resumed.measurements.summed_reward, reference.measurements.summed_reward)
+    assert resumed.schedule.history == reference.schedule.history
