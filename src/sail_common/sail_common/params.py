@@ -21,7 +21,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
-from rclpy.exceptions import InvalidParameterValueException
+from rclpy.exceptions import InvalidParameterValueException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -119,7 +119,13 @@ class ParamSpec:
 
 
 def _value(node: Node, spec: ParamSpec) -> Any:
-    value = node.get_parameter(spec.name).value
+    try:
+        value = node.get_parameter(spec.name).value
+    except ParameterUninitializedException:
+        # A list declared empty has no type of its own: rclpy keeps it uninitialised until set.
+        if spec.kind is list:
+            return []
+        raise
     if spec.kind is float and isinstance(value, int):
         value = float(value)
     if spec.kind is list:

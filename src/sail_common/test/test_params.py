@@ -51,3 +51,18 @@ def test_declare_refuses_out_of_range_override(ros_context):
     with pytest.raises(InvalidParameterValueException):
         declare(node, SPECS, Cfg)
     node.destroy_node()
+
+
+def test_an_empty_list_default_reads_as_empty_and_takes_an_override(ros_context):
+    specs = [ParamSpec("names", [], "boat names, empty by default")]
+
+    @dataclass(frozen=True)
+    class Names:
+        names: list
+
+    node = Node("r", context=ros_context)
+    assert declare(node, specs, Names) == Names([])
+    node.destroy_node()
+    node = Node("s", context=ros_context, parameter_overrides=[Parameter("names", value=["a"])])
+    assert declare(node, specs, Names) == Names(["a"])
+    node.destroy_node()
