@@ -73,7 +73,8 @@ def main(argv=None) -> int:
           f"{args.frames} frames x {args.repeats} repeats")
     print(f"  per frame:      best {best:6.2f} us, median {median:6.2f} us")
     print(f"  per boat-step:  best {per_boat:6.2f} us (target <= {TARGET_US_PER_BOAT_STEP:.0f} us)")
-    print(f"  lookup only:    best {min(lookup_times):6.2f} us per frame (Discretiser.nearest, 3 boats)")
+    print(f"  Discretiser.nearest alone (public API, its own input checks): best {min(lookup_times):6.2f} us "
+          "per call for 3 boats")
     print(f"  => {1e6 / best:,.0f} frames/s, {len(BOATS) * 1e6 / best:,.0f} boat-steps/s for the agent alone")
     return 0 if per_boat <= TARGET_US_PER_BOAT_STEP else 1
 
