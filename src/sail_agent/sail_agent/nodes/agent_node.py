@@ -69,6 +69,7 @@ from sail_agent.core import (
 )
 
 _DEFAULTS = AgentConfig()
+QUEUE_LIMIT = 200  # messages per boat and stream waiting for their partners
 
 
 def _boats_check(value):
@@ -174,9 +175,10 @@ class AgentNode(Node):
         self.faults = FaultCounter(self)
         qos = stream_qos(p.mode)
         # Per boat FIFOs of the three streams; None marks a dropped (malformed) message so order pairing holds.
-        self._states = [deque() for _ in range(n)]
-        self._rewards = [deque() for _ in range(n)]
-        self._odoms = [deque() for _ in range(n)]
+        # Bounded: a boat whose perception never publishes must not grow memory without end.
+        self._states = [deque(maxlen=QUEUE_LIMIT) for _ in range(n)]
+        self._rewards = [deque(maxlen=QUEUE_LIMIT) for _ in range(n)]
+        self._odoms = [deque(maxlen=QUEUE_LIMIT) for _ in range(n)]
         self._frames: dict[int, dict[int, tuple | None]] = {}
         self._frame_seen: dict[int, float] = {}
         self._last_stamp = -1
