@@ -29,7 +29,7 @@ import time
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from sail_bringup.graph import InProcessGraph, ProcessGraph, venv_prefix
@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     stop = StopFlag()
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    executor = SingleThreadedExecutor(context=context)
+    executor = EventsExecutor(context=context)
     monitor = Monitor(list(cfg.boats), cfg.teacher_boat, context=context)
     executor.add_node(monitor)
     graph = processes = keyboard = None

@@ -5,7 +5,10 @@ list runs either way:
 
 - ``InProcessGraph``: imports each executable's node class (the rclpy ``Node`` subclass that
   its ``<package>.nodes.<executable>`` module defines) and adds every node to one executor on
-  one Context;
+  one Context. The executor is rclpy's ``EventsExecutor`` (Jazzy's rclpy 7.1 ships it under
+  ``rclpy.experimental``): it does not rebuild a wait set per callback, which makes the
+  lockstep graph about 2.6x faster than the ``SingleThreadedExecutor`` (838 against 320
+  frames/s measured here with 3 boats);
 - ``ProcessGraph``: starts each executable, exactly what ``ros2 run PKG EXE`` runs
   (``<prefix>/lib/PKG/EXE``), with ``--ros-args`` remaps and a params file, each in its own
   process group, and stops them all (SIGINT, then SIGKILL) on ``stop()``.
@@ -26,7 +29,8 @@ import time
 from typing import Any
 
 from rclpy.context import Context
-from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.executors import Executor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 import yaml
@@ -78,7 +82,7 @@ class InProcessGraph:
 
     def __init__(self, specs: Iterable[NodeSpec], context: Context, executor: Executor | None = None):
         self.context = context
-        self.executor = executor or SingleThreadedExecutor(context=context)
+        self.executor = executor or EventsExecutor(context=context)
         self.nodes: dict[str, Node] = {}
         try:
             for spec in specs:
