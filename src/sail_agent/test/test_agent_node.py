@@ -141,9 +141,11 @@ def test_malformed_and_missing_messages_never_stall_the_others(graph, executor):
     harness.frame_answered(skip=("robot2",))  # silent boat: the wall-clock timeout lets the frame go on
     harness.frame_answered()
     assert agent.agent.step_count == 5
-    spin_until(executor, lambda: faults.messages and len(json.loads(faults.messages[-1].data)) == 2, 5.0, "faults")
+    spin_until(executor, lambda: faults.messages and len(json.loads(faults.messages[-1].data)) == 4, 5.0, "faults")
     counts = json.loads(faults.messages[-1].data)
-    assert counts == {f"robot2/state:length {D + 3}, expected {D}": 1, "robot1/state:non-finite value": 1}
+    # A dropped message leaves its boat out of that frame, which is counted too.
+    assert counts == {f"robot2/state:length {D + 3}, expected {D}": 1, "robot1/state:non-finite value": 1,
+                      "frame:went on without robot2": 2, "frame:went on without robot1": 1}
     # A late message of the silent boat's frame is discarded, not paired with a newer frame.
     harness.frame -= 1
     harness.publish()

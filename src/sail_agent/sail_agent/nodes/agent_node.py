@@ -296,6 +296,10 @@ class AgentNode(Node):
             if entry is not None:
                 states[i], rewards[i], applied[i] = entry
                 present[i] = True
+        if not present.all():
+            # Counted like a dropped input, so a run can show that every frame reached the agent whole.
+            missing = ", ".join(self.boats[i] for i in np.flatnonzero(~present))
+            self.faults.drop("frame", f"went on without {missing}")
         try:
             decision = self.agent.step(states, rewards, applied, present)
         except InvalidInput as exc:  # inputs are validated above; this is a guard, not a path
