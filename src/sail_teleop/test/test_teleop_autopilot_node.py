@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 
 from geometry_msgs.msg import Twist, Vector3Stamped
@@ -23,6 +24,7 @@ from std_msgs.msg import String
 from tests.conftest import MessageCollector, spin_until, wait_for_count
 
 MAX_RATE = math.radians(40.0)
+NS = f"/autopilot_test_{os.getpid()}"  # a namespace of this test run's own: no other graph can cross-talk
 
 
 def odom_msg(x: float, y: float, yaw: float, u: float = 0.0, v: float = 0.0) -> Odometry:
@@ -43,8 +45,9 @@ def wind_msg(wind) -> Vector3Stamped:
 
 @pytest.fixture
 def rig(ros_context, executor):
-    node = AutopilotNode(context=ros_context, parameter_overrides=[Parameter("mode", value="lockstep")])
-    probe = Node("autopilot_probe", context=ros_context)
+    node = AutopilotNode(context=ros_context, parameter_overrides=[Parameter("mode", value="lockstep")],
+                         namespace=NS)
+    probe = Node("autopilot_probe", context=ros_context, namespace=NS)
     executor.add_node(node)
     executor.add_node(probe)
     odom = probe.create_publisher(Odometry, "teacher/odom", LOCKSTEP)
@@ -94,7 +97,7 @@ def test_the_node_makes_the_cores_decisions(rig, executor):
 
 def test_bad_odom_is_counted_and_still_answered(rig, executor):
     node, probe, odom, wind, commands = rig
-    faults = MessageCollector(probe, String, "/sail_autopilot/input_faults", LATCHED)
+    faults = MessageCollector(probe, String, f"{NS}/sail_autopilot/input_faults", LATCHED)
     wind.publish(wind_msg(WorldConfig().true_wind_map()))
     spin_until(executor, lambda: node.true_wind_map is not None, 10.0, "the wind")
     odom.publish(odom_msg(math.nan, 0.0, 0.0))
@@ -114,13 +117,14 @@ def test_bad_parameters_are_refused(ros_context, tmp_path):
 def test_five_rounds_with_sim_node_in_lockstep(ros_context, executor, launch):
     """sim_node and autopilot_node as processes in lockstep; the rounds counted on /teacher/event."""
     python = sys.executable
-    launch.start([python, "-m", "sail_sim.nodes.sim_node", "--ros-args", "-p", "boats:=[teacher]",
+    launch.start([python, "-m", "sail_sim.nodes.sim_node", "--ros-args", "-r", f"__ns:={NS}", "-p", "boats:=[teacher]",
                   "-p", "mode:=lockstep", "-p", "lockstep_timeout:=5.0"], name="sim_node")
-    launch.start([python, "-m", "sail_teleop.nodes.autopilot_node", "--ros-args", "-p", "mode:=lockstep"],
+    launch.start([python, "-m", "sail_teleop.nodes.autopilot_node", "--ros-args", "-r", f"__ns:={NS}",
+                  "-p", "mode:=lockstep"],
                  name="autopilot_node")
-    probe = Node("rounds_probe", context=ros_context)
+    probe = Node("rounds_probe", context=ros_context, namespace=NS)
     executor.add_node(probe)
-    events = MessageCollector(probe, String, "/teacher/event", LOCKSTEP)
+    events = MessageCollector(probe, String, "teacher/event", LOCKSTEP)
 
     def rounds() -> int:
         return sum(m.data == "round_complete" for m in events.messages)

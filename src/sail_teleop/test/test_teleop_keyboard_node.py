@@ -19,6 +19,7 @@ from std_msgs.msg import String
 from tests.conftest import Launcher, MessageCollector, ros_env, spin_until, wait_for_count
 
 STARTUP_S = 30.0
+NS = f"/keyboard_test_{os.getpid()}"  # a namespace of this test run's own: no other graph can cross-talk
 
 
 class PtyKeyboard:
@@ -30,7 +31,7 @@ class PtyKeyboard:
         self.log_path = log_path
         self._log = open(log_path, "wb")  # noqa: SIM115 - closed in close()
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "sail_teleop.nodes.keyboard_node"],
+            [sys.executable, "-m", "sail_teleop.nodes.keyboard_node", "--ros-args", "-r", f"__ns:={NS}"],
             stdin=self.slave, stdout=self._log, stderr=subprocess.STDOUT,
             env=ros_env(), start_new_session=True,
         )
@@ -71,7 +72,7 @@ def keyboard(tmp_path):
 
 @pytest.fixture
 def listener(ros_context, executor):
-    node = Node("keyboard_listener", context=ros_context)
+    node = Node("keyboard_listener", context=ros_context, namespace=NS)
     executor.add_node(node)
     collector = MessageCollector(node, String, KEY_TOPIC, COMMAND)
     return node, collector
@@ -114,7 +115,7 @@ def test_keys_in_events_out_parameters_answer_and_sigint_restores(keyboard, list
     collector.wait(executor, 12)
     assert messages[11].data == "escape"
 
-    client = AsyncParameterClient(node, "sail_keyboard")
+    client = AsyncParameterClient(node, f"{NS}/sail_keyboard")
     assert client.wait_for_services(timeout_sec=STARTUP_S)
     future = client.get_parameters(["escape_timeout_s"])
     spin_until(executor, future.done, 10.0, "the parameter service of sail_keyboard")

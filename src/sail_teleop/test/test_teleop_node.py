@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import sys
 
@@ -19,7 +20,9 @@ from std_msgs.msg import String
 from tests.conftest import MessageCollector, spin_until, wait_for_count
 
 RATE = DEFAULT_TURN_RATE_RADPS
-CMD = "/teacher/cmd_vel"
+NS = f"/teleop_test_{os.getpid()}"  # a namespace of this test run's own: no other graph can cross-talk
+CMD = "teacher/cmd_vel"  # relative, inside NS
+BASE = [Parameter("cmd_vel_topic", value=CMD)]
 
 
 def yaw(msg) -> float:
@@ -31,8 +34,8 @@ class Rig:
 
     def __init__(self, ros_context, executor, overrides=(), msg_type=Twist):
         self.executor = executor
-        self.teleop = TeleopNode(context=ros_context, parameter_overrides=list(overrides))
-        self.probe = Node("teleop_probe", context=ros_context)
+        self.teleop = TeleopNode(context=ros_context, parameter_overrides=BASE + list(overrides), namespace=NS)
+        self.probe = Node("teleop_probe", context=ros_context, namespace=NS)
         executor.add_node(self.teleop)
         executor.add_node(self.probe)
         self.keys = self.probe.create_publisher(String, KEY_TOPIC, COMMAND)
@@ -56,6 +59,9 @@ class Rig:
 
 
 def test_defaults_and_frame_rate(ros_context, executor):
+    plain = TeleopNode(context=ros_context, namespace=NS)
+    assert plain.publisher.topic_name == "/teacher/cmd_vel"  # absolute by default: the teacher boat's
+    plain.destroy_node()
     rig = Rig(ros_context, executor)
     assert rig.teleop.timer.timer_period_ns == 25_000_000  # 40 fps
     assert rig.teleop.config.turn_rate_radps == pytest.approx(math.radians(40.0))
@@ -103,14 +109,14 @@ def test_bindings_and_turn_rate_are_parameters_and_change_live(ros_context, exec
 
 def test_bad_values_refused_at_start(ros_context):
     with pytest.raises(InvalidParameterValueException, match="bound twice"):
-        TeleopNode(context=ros_context, parameter_overrides=[Parameter("stop_keys", value=["left"])])
+        TeleopNode(context=ros_context, parameter_overrides=[Parameter("stop_keys", value=["left"])], namespace=NS)
     with pytest.raises(InvalidParameterValueException):
-        TeleopNode(context=ros_context, parameter_overrides=[Parameter("hold_timeout_s", value=-1.0)])
+        TeleopNode(context=ros_context, parameter_overrides=[Parameter("hold_timeout_s", value=-1.0)], namespace=NS)
 
 
 def test_malformed_keys_are_counted_not_fatal(ros_context, executor):
     rig = Rig(ros_context, executor)
-    faults = MessageCollector(rig.probe, String, "/sail_teleop/input_faults", LATCHED)
+    faults = MessageCollector(rig.probe, String, f"{NS}/sail_teleop/input_faults", LATCHED)
     rig.press("")
     rig.press("k" * 100)
     spin_until(executor, lambda: faults.messages and sum(json.loads(faults.messages[-1].data).values()) == 2,
@@ -139,12 +145,12 @@ def test_zero_on_shutdown_in_process(ros_context, executor):
 
 
 def test_zero_on_sigint_of_the_executable(ros_context, executor, launch):
-    probe = Node("teleop_probe", context=ros_context)
+    probe = Node("teleop_probe", context=ros_context, namespace=NS)
     executor.add_node(probe)
     keys = probe.create_publisher(String, KEY_TOPIC, COMMAND)
     commands = MessageCollector(probe, Twist, CMD, COMMAND)
-    proc = launch.start([sys.executable, "-m", "sail_teleop.nodes.teleop_node", "--ros-args",
-                         "-p", "hold_timeout_s:=5.0"], name="teleop_node")
+    proc = launch.start([sys.executable, "-m", "sail_teleop.nodes.teleop_node", "--ros-args", "-r", f"__ns:={NS}",
+                         "-p", f"cmd_vel_topic:={CMD}", "-p", "hold_timeout_s:=5.0"], name="teleop_node")
     wait_for_count(executor, keys.get_subscription_count, 1, 30.0, "teleop key subscription")
     commands.wait(executor, 1, timeout_s=30.0)
 

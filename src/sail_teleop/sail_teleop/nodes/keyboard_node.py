@@ -32,7 +32,7 @@ from std_msgs.msg import String
 
 from sail_teleop.core import QUIT, KeyDecoder
 
-KEY_TOPIC = "/keyboard/key"
+KEY_TOPIC = "keyboard/key"  # relative: /keyboard/key unless a namespace applies
 POLL_S = 0.1  # how often the reader looks at its stop flag while no key comes
 
 SPECS = [

@@ -27,7 +27,7 @@ from std_msgs.msg import String
 
 from sail_teleop.core import KeyBindings, KeyState
 
-KEY_TOPIC = "/keyboard/key"
+KEY_TOPIC = "keyboard/key"  # relative: /keyboard/key unless a namespace applies
 MAX_KEY_NAME = 32
 DEFAULT_TURN_RATE_RADPS = math.radians(1.0) * 40.0  # the sim's maximum: 1 deg per frame at 40 fps
 
