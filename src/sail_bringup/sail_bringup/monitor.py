@@ -31,6 +31,7 @@ class Monitor(Node):
         self.frame_rate_hz = frame_rate_hz
         self.frame = 0
         self.phase = "?"
+        self.phase_changes: list[tuple[int, str]] = []  # (frame seen, phase)
         self.rounds = dict.fromkeys(boats, 0)
         self.contacts = dict.fromkeys(boats, 0)
         self.summed_reward_rows: list[tuple[float, float]] = []
@@ -51,6 +52,7 @@ class Monitor(Node):
     def _on_phase(self, msg: String) -> None:
         if msg.data != self.phase:
             self.get_logger().info(f"phase: {self.phase} -> {msg.data} at frame {self.frame}")
+            self.phase_changes.append((self.frame, msg.data))
         self.phase = msg.data
 
     def _on_reward_row(self, msg: Float64MultiArray) -> None:
