@@ -22,7 +22,9 @@ step per completed answer set, from the callback that completes it); a steady-cl
 that did not answer. Service requests apply to the world at once, hence before the next
 step. A non-finite ``angular.z`` is dropped and counted; in lockstep it still answers the
 frame (the boat did answer, with no valid command), and the boat's last valid command holds.
-Lockstep publishes frame 0 once every lockstep boat's cmd_vel has a publisher, or after
+Lockstep publishes frame 0 once every lockstep boat's cmd_vel has a publisher and each of
+its per-frame outputs (odom, apparent_wind, both scans, reward) a matched subscription (so
+frame 0 is not published into a graph still matching, and lost), or after
 ``lockstep_timeout`` s without (with a warning), so a missing node never hangs the start.
 """
 
@@ -256,14 +258,24 @@ class SimNode(Node):
     def _on_realtime_tick(self) -> None:
         self._step_and_publish()
 
+    def _unready_boats(self) -> list[str]:
+        """Lockstep boats whose controller or listeners are not matched yet (frame 0 would be lost)."""
+        unready = []
+        for i in self._lockstep_index:
+            io = self._boats[i]
+            outputs = (io.odom_pub, io.wind_pub, io.target_pub, io.boundary_pub, io.reward_pub)
+            if (self.count_publishers(self._topic(i, "cmd_vel")) == 0
+                    or any(pub.get_subscription_count() == 0 for pub in outputs)):
+                unready.append(self.params.boats[i])
+        return unready
+
     def _on_lockstep_check(self) -> None:
         if not self._started:
-            silent = [self.params.boats[i] for i in self._lockstep_index
-                      if self.count_publishers(self._topic(i, "cmd_vel")) == 0]
+            silent = self._unready_boats()
             if silent and time.monotonic() < self._start_deadline:
                 return
             if silent:
-                self.get_logger().warning(f"lockstep: no cmd_vel publisher for {silent} after "
+                self.get_logger().warning(f"lockstep: no cmd_vel publisher or no listener for {silent} after "
                                           f"{self.params.lockstep_timeout} s; starting anyway")
             self._started = True
             self._publish_frame()
