@@ -9,98 +9,36 @@ import numpy as np
 import pytest
 from sail_sim.core import Course, World, WorldConfig, default_course
 from sail_teleop.core import Autopilot, AutopilotConfig
+from sail_teleop.core.evaluation import Sail, random_start, round_figures
 
 PAPER_HUMAN_STEPS = (1424.8, 36.1)
-START_CLEARANCE_M = 15.0
-
-
-def random_start(course: Course, world_config: WorldConfig, rng: np.random.Generator) -> tuple[float, float, float]:
-    """A start pose inside the area, START_CLEARANCE_M clear of the boundary, outside every target, at rest,
-    heading anywhere outside the dead zone (a start inside it would stall at once, whoever steers)."""
-    lo, hi = course.boundary.min(axis=0), course.boundary.max(axis=0)
-    wind_from = math.radians(world_config.true_wind_from_deg)
-    while True:
-        xy = lo + (hi - lo) * rng.random(2)
-        if not course.inside_area(xy)[0] or course.distance_to_boundary(xy)[0] < START_CLEARANCE_M:
-            continue
-        if any(course.inside_target(i, xy)[0] for i in range(len(course.targets))):
-            continue
-        yaw = rng.uniform(-math.pi, math.pi)
-        if abs((yaw - wind_from + math.pi) % (2 * math.pi) - math.pi) > math.radians(
-                world_config.dead_zone_half_angle_deg):
-            return float(xy[0]), float(xy[1]), yaw
-
-
-class Sail:
-    """One boat steered by an Autopilot in a World; counts what the referee reports."""
-
-    def __init__(self, course: Course, world_config: WorldConfig, start=None, config: AutopilotConfig | None = None):
-        self.world = World(world_config, course, ("teacher",))
-        if start is not None:
-            self.world.place_boat(0, *start)
-        self.pilot = Autopilot(course, world_config, config)
-        self.cmd = np.zeros(1)
-        self.rounds: list[tuple[int, int]] = []  # (frames, boundary contacts) per completed round
-        self.stalls = 0
-        self.contacts = 0
-        self.frames = 0
-        self.target_mismatches = 0
-        self.actions = set()
-        self.desired_off_wind_deg: list[float] = []
-
-    def run(self, rounds: int, max_frames: int) -> Sail:
-        world, pilot = self.world, self.pilot
-        wind_from = math.radians(world.config.true_wind_from_deg)
-        start, contacts = self.frames, 0
-        for _ in range(max_frames):
-            obs = world.observe()
-            action = pilot.act(obs, 0)
-            self.actions.add(action)
-            self.target_mismatches += int(pilot.target_index != obs.target_index[0])
-            self.desired_off_wind_deg.append(
-                abs(math.degrees((pilot.desired_heading_rad - wind_from + math.pi) % (2 * math.pi) - math.pi)))
-            self.cmd[0] = pilot.yaw_rates_radps[action]
-            result = world.step(self.cmd)
-            self.frames += 1
-            contacts += int(result.boundary_contact[0])
-            self.contacts += int(result.boundary_contact[0])
-            self.stalls += int(result.stall[0])
-            if result.round_complete[0]:
-                self.rounds.append((self.frames - start, contacts))
-                start, contacts = self.frames, 0
-                if len(self.rounds) == rounds:
-                    break
-        return self
 
 
 def test_round_success_and_steps_per_round_on_the_default_course(capsys):
-    """>= 50 rounds from seeded random starts: >= 95% without boundary contact; steps per round printed."""
-    course = default_course()
+    """>= 50 rounds from 25 seeded random starts: >= 95% without boundary contact; steps per round printed."""
     world_config = WorldConfig()
-    rounds, first, later, stalls = [], [], [], 0
-    for seed in range(25):
-        rng = np.random.default_rng(seed)
-        sail = Sail(course, world_config, random_start(course, world_config, rng)).run(rounds=2, max_frames=8000)
-        assert len(sail.rounds) == 2, f"seed {seed}: {len(sail.rounds)} of 2 rounds in {sail.frames} frames"
-        assert sail.target_mismatches == 0  # the teacher's own target tracking agrees with the referee
-        assert sail.actions <= {0, 1, 2}
-        assert min(sail.desired_off_wind_deg) >= world_config.dead_zone_half_angle_deg  # never aims into it
-        rounds += sail.rounds
-        first.append(sail.rounds[0][0])
-        later.append(sail.rounds[1][0])
-        stalls += sail.stalls
-    clean = sum(contacts == 0 for _, contacts in rounds) / len(rounds)
-    assert len(rounds) >= 50
-    assert clean >= 0.95, f"only {clean:.0%} of rounds without boundary contact"
-    assert stalls == 0
-    steps = np.array([frames for frames, _ in rounds])
+    f = round_figures(default_course(), world_config, n_starts=25, rounds_per_start=2, seed=0)
     with capsys.disabled():
-        print(f"\n[autopilot] default course, {len(rounds)} rounds from 25 seeded starts: "
-              f"{clean:.0%} without boundary contact; steps per round {steps.mean():.1f} +- {steps.std():.1f} "
-              f"(first round from the start {np.mean(first):.1f} +- {np.std(first):.1f}, "
-              f"full target-to-target rounds {np.mean(later):.1f} +- {np.std(later):.1f}); "
-              f"paper's human {PAPER_HUMAN_STEPS[0]} +- {PAPER_HUMAN_STEPS[1]}")
-    assert 500 < steps.mean() < 4000  # a sane figure, whatever the tuning
+        print(f"\n[autopilot] default course, {f.rounds} rounds from 25 seeded starts: {f.clean_fraction:.0%} "
+              f"without boundary contact; steps per round {f.steps_mean:.1f} +- {f.steps_std:.1f} (first round "
+              f"from the start {f.first_steps_mean:.1f} +- {f.first_steps_std:.1f}, full target-to-target rounds "
+              f"{f.full_steps_mean:.1f} +- {f.full_steps_std:.1f}); paper's human {PAPER_HUMAN_STEPS[0]} +- "
+              f"{PAPER_HUMAN_STEPS[1]}")
+    assert f.incomplete == 0 and f.rounds == 50
+    assert f.clean_fraction >= 0.95, f"only {f.clean_fraction:.0%} of rounds without boundary contact"
+    assert f.stalls == 0  # it never sails into the dead zone and stops there
+    assert f.target_mismatches == 0  # its own target tracking agrees with the referee
+    assert 500 < f.steps_mean < 4000  # a sane figure, whatever the tuning
+
+
+def test_actions_and_headings_on_a_seeded_start():
+    world_config = WorldConfig()
+    course = default_course()
+    sail = Sail.start(course, world_config, random_start(course, world_config, np.random.default_rng(7)))
+    sail.run(rounds=2, max_frames=8000)
+    assert len(sail.rounds) == 2
+    assert sail.actions == {0, 1, 2}  # only the paper's three actions, and all of them
+    assert min(sail.desired_off_wind_deg) >= world_config.dead_zone_half_angle_deg + 8.0  # never aims into it
 
 
 def test_wind_shifts_and_gusts_from_seeds():
@@ -110,7 +48,7 @@ def test_wind_shifts_and_gusts_from_seeds():
     for seed in range(6):
         world_config = WorldConfig(seed=seed, wind_shift_std_deg=5.0, wind_gust_std_fraction=0.1)
         start = random_start(course, world_config, np.random.default_rng(100 + seed))
-        sail = Sail(course, world_config, start).run(rounds=2, max_frames=9000)
+        sail = Sail.start(course, world_config, start).run(rounds=2, max_frames=9000)
         assert len(sail.rounds) == 2
         rounds += sail.rounds
     assert sum(contacts == 0 for _, contacts in rounds) >= len(rounds) - 1
@@ -136,7 +74,7 @@ def rotated(course: Course, angle_deg: float) -> Course:
 def test_any_valid_course(angle_deg):
     """Dead upwind and dead downwind legs (22.5), legs across the wind (90, -67.5), mirrored (180)."""
     course = rotated(default_course(), angle_deg)
-    sail = Sail(course, WorldConfig()).run(rounds=2, max_frames=9000)
+    sail = Sail.start(course, WorldConfig()).run(rounds=2, max_frames=9000)
     assert len(sail.rounds) == 2, f"{len(sail.rounds)} rounds in {sail.frames} frames"
     assert all(contacts == 0 for _, contacts in sail.rounds)
     assert sail.stalls == 0 and sail.target_mismatches == 0
@@ -157,7 +95,7 @@ def test_three_targets_round_a_concave_shore():
                     target_names=("a", "b", "c")).validate()
     pilot = Autopilot(course)
     assert pilot.waypoints == pytest.approx(np.array([[0.0, -15.0]]))  # 15 m inside the spit's tip
-    sail = Sail(course, WorldConfig())
+    sail = Sail.start(course, WorldConfig())
     contacts_by_leg = {}
     while len(sail.rounds) < 2 and sail.frames < 12000:
         leg = int(sail.world.target_index[0])
@@ -173,7 +111,7 @@ def test_three_targets_round_a_concave_shore():
 def test_tacks_to_a_target_straight_upwind():
     """The east target dead upwind: the teacher must zig-zag, changing tack at least once, never aiming at it."""
     course = rotated(default_course(), 22.5)
-    sail = Sail(course, WorldConfig())
+    sail = Sail.start(course, WorldConfig())
     sides = []
     while not sail.world.target_index[0]:  # until it reaches the first target
         sail.run(rounds=1, max_frames=1)
@@ -185,7 +123,7 @@ def test_tacks_to_a_target_straight_upwind():
 
 def test_turns_away_from_the_shore_at_speed():
     """Fast toward the north shore, 25 m off: the lookahead turns it away in time."""
-    sail = Sail(default_course(), WorldConfig())
+    sail = Sail.start(default_course(), WorldConfig())
     sail.world.place_boat(0, -50.0, 15.0, math.radians(90.0), (12.0, 0.0))
     sail.run(rounds=1, max_frames=600)
     assert sail.contacts == 0
@@ -194,7 +132,7 @@ def test_turns_away_from_the_shore_at_speed():
 def test_leaves_the_shore_after_a_contact():
     """Stopped against the west shore where, from rest, the side force pushes it back onto the shore:
     it finds a heading that sails it clear, then completes a round."""
-    sail = Sail(default_course(), WorldConfig(), start=(-99.95, 13.7, math.radians(-38.0)))
+    sail = Sail.start(default_course(), WorldConfig(), (-99.95, 13.7, math.radians(-38.0)))
     sail.run(rounds=1, max_frames=6000)
     assert len(sail.rounds) == 1
 

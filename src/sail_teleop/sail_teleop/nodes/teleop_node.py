@@ -17,6 +17,7 @@ import sys
 
 from geometry_msgs.msg import Twist, TwistStamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from sail_common.faults import FaultCounter
@@ -29,6 +30,7 @@ from sail_teleop.core import KeyBindings, KeyState
 
 KEY_TOPIC = "keyboard/key"  # relative: /keyboard/key unless a namespace applies
 MAX_KEY_NAME = 32
+SHUTDOWN_ACK_TIMEOUT_S = 1.0
 DEFAULT_TURN_RATE_RADPS = math.radians(1.0) * 40.0  # the sim's maximum: 1 deg per frame at 40 fps
 
 SPECS = [
@@ -129,11 +131,13 @@ class TeleopNode(Node):
             self.keys = key_state(self._live_values())
 
     def on_shutdown(self) -> None:
-        """Stop the turn: one zero command, while the context is still valid."""
+        """Stop the turn: one zero command, while the context is still valid, and wait (briefly) until
+        the subscribers have it: the process may end right after, taking unsent samples with it."""
         if not self._stopped:
             self._stopped = True
             self.timer.cancel()
             self.publish_yaw_rate(0.0)
+            self.publisher.wait_for_all_acked(Duration(seconds=SHUTDOWN_ACK_TIMEOUT_S))
 
     def destroy_node(self) -> None:
         if self.context.ok():
