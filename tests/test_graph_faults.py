@@ -12,16 +12,20 @@ from __future__ import annotations
 
 from dataclasses import replace
 import math
+import signal
 
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 import pytest
 from rclpy.node import Node
-from sail_agent.core import Phase
-from sail_bringup.graph import InProcessGraph, NodeSpec
+from rosgraph_msgs.msg import Clock
+from sail_agent.core import Phase, SharedAgent
+from sail_bringup.graph import InProcessGraph, NodeSpec, ProcessGraph
 from sail_bringup.scenario import GraphConfig, graph_specs
 from sail_common.clock import frame_stamp, stamp_ns
-from sail_common.qos import COMMAND, LOCKSTEP
+from sail_common.qos import COMMAND, LATCHED, LOCKSTEP, SENSOR
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
 
 from tests.conftest import spin_until
 from tests.graph_helpers import (
@@ -175,3 +179,94 @@ def test_malformed_messages_on_every_input_topic_are_dropped_and_counted_exactly
     finally:
         executor.remove_node(injector)
         injector.destroy_node()
+
+
+class GraphProbe:
+    """What the test watches of a running graph: the sim clock's frame, the agent's phase, the boats' poses."""
+
+    def __init__(self, node: Node, boats: list[str]):
+        self.frame = -1
+        self.phases: list[str] = []
+        self.poses: dict[str, tuple[float, float] | None] = dict.fromkeys(boats)
+        node.create_subscription(Clock, "/clock", self._on_clock, SENSOR)
+        node.create_subscription(String, f"{AGENT}/phase", lambda m: self.phases.append(m.data), LATCHED)
+        for b in boats:
+            node.create_subscription(Odometry, f"/{b}/odom", lambda m, b=b: self._on_odom(b, m), SENSOR)
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.frame = max(self.frame, round(stamp_ns(msg.clock) * FRAME_RATE_HZ / 1e9))
+
+    def _on_odom(self, boat: str, msg: Odometry) -> None:
+        self.poses[boat] = (msg.pose.pose.position.x, msg.pose.pose.position.y)
+
+    def moved(self, since: dict[str, tuple[float, float]], boat: str) -> float:
+        """Metres ``boat`` has moved since the poses ``since``."""
+        return math.dist(self.poses[boat], since[boat])
+
+
+def checkpoint_step(path) -> tuple[int, Phase]:
+    """Step count and phase of the agent's checkpoint file."""
+    agent = SharedAgent.load(path)
+    return agent.step_count, agent.phase
+
+
+def test_agent_killed_in_lockstep_the_sim_goes_on_and_the_restarted_agent_resumes(
+        colcon_install, ros_context, executor, tmp_path):
+    checkpoint = tmp_path / "agent_checkpoint.npz"
+    cfg = GraphConfig(m=30, checkpoint_path=str(checkpoint), checkpoint_interval_steps=200, lockstep_timeout_s=1.0)
+    specs = graph_specs(cfg)
+    robots = [b for b in cfg.boats if b != cfg.teacher_boat]
+    prefix_of = {s.package: colcon_install.install / s.package for s in specs}
+    probe_node = Node("kill_probe", context=ros_context)
+    executor.add_node(probe_node)
+    probe = GraphProbe(probe_node, list(cfg.boats))
+    sim_faults = FaultWatch(probe_node, [SIM])
+    timeout_key = f"{robots[0]}/cmd_vel:no answer within lockstep_timeout"
+    graph = ProcessGraph(specs, tmp_path / "logs", env=colcon_install.env, prefix_of=prefix_of)
+    try:
+        def alive():
+            assert not graph.dead(), f"node processes ended: {graph.dead()}"
+            return True
+
+        # The robots are released after the teacher's first round; wait for a checkpoint written after that.
+        spin_until(executor, lambda: alive() and "teach" in probe.phases, 180.0, "the teacher's first round")
+        spin_until(executor, lambda: checkpoint.is_file() and checkpoint_step(checkpoint)[1] is Phase.TEACH, 60.0,
+                   "a checkpoint of the teaching phase")
+        saved_step, _ = checkpoint_step(checkpoint)
+
+        graph.kill("agent_node", signal.SIGKILL)
+        frame_at_kill = probe.frame
+        poses_at_kill = dict(probe.poses)
+        # The sim times out on the robots' answers and goes on, the robots sailing on their last commands.
+        spin_until(executor, lambda: sim_faults.counts(SIM).get(timeout_key, 0) >= 3
+                   and probe.frame >= frame_at_kill + 3, 30.0, "the sim to time out on the robots and go on")
+        assert "lockstep: no answer from ['robot1', 'robot2']" in graph.log_text("sim_node")
+        assert all(probe.moved(poses_at_kill, b) > 0.0 for b in robots), "a robot stood still without its agent"
+        assert checkpoint_step(checkpoint)[0] == saved_step  # SIGKILL wrote nothing
+
+        # The same NodeSpec with resume: the agent loads its checkpoint and the lockstep runs again at full speed.
+        restart = next(s for s in graph_specs(replace(cfg, resume=True)) if s.executable == "agent_node")
+        graph.start(restart)
+        spin_until(executor, lambda: alive() and f"resumed from {checkpoint} at step {saved_step}"
+                   in graph.log_text("agent_node"), 60.0, "the agent to resume from its checkpoint")
+        timeouts_at_restart = sim_faults.counts(SIM).get(timeout_key, 0)
+        frame_at_restart = probe.frame
+        poses_at_restart = dict(probe.poses)
+        # 400 frames would take 400 s on timeouts alone: the agent answers again.
+        spin_until(executor, lambda: alive() and probe.frame >= frame_at_restart + 400, 60.0,
+                   "400 frames after the restart")
+        assert all(probe.moved(poses_at_restart, b) > 1.0 for b in robots), "a robot did not move after the restart"
+        assert sim_faults.counts(SIM).get(timeout_key, 0) <= timeouts_at_restart + 5
+        # The agent's step count went on from the checkpoint's, not from 0.
+        client = probe_node.create_client(Trigger, f"{AGENT}/save_checkpoint")
+        spin_until(executor, client.service_is_ready, 20.0, "the agent's save_checkpoint service")
+        future = client.call_async(Trigger.Request())
+        spin_until(executor, future.done, 20.0, "the checkpoint to be saved")
+        assert future.result().success, future.result().message
+        step, phase = checkpoint_step(checkpoint)
+        assert phase is Phase.TEACH
+        assert saved_step + 300 <= step <= saved_step + (probe.frame - frame_at_kill) + 5
+    finally:
+        graph.stop()
+        executor.remove_node(probe_node)
+        probe_node.destroy_node()
