@@ -34,6 +34,7 @@ class Monitor(Node):
         self.phase_changes: list[tuple[int, str]] = []  # (frame seen, phase)
         self.rounds = dict.fromkeys(boats, 0)
         self.contacts = dict.fromkeys(boats, 0)
+        self.reached = dict.fromkeys(boats, "")  # the name of the target each boat entered last
         self.summed_reward_rows: list[tuple[float, float]] = []
         self.poses = {b: None for b in boats}
         self.tracks = {b: [] for b in boats}
@@ -60,8 +61,10 @@ class Monitor(Node):
             self.summed_reward_rows.append((msg.data[0], msg.data[1]))
 
     def _on_event(self, boat: str, msg: String) -> None:
-        kind = msg.data.split(":", 1)[0]
-        if kind == "round_complete":
+        kind, _, detail = msg.data.partition(":")
+        if kind == "target_reached":
+            self.reached[boat] = detail
+        elif kind == "round_complete":
             self.rounds[boat] += 1
         elif kind == "boundary_contact":
             self.contacts[boat] += 1
@@ -92,10 +95,13 @@ class Monitor(Node):
         course = Course.from_yaml(course_file) if course_file else default_course()
         world = World(course=course, boat_names=tuple(self.boats))
         tracks = Tracks(len(self.boats), length=max(1, max(len(t) for t in self.tracks.values())))
+        names = list(course.target_names)
         for b, name in enumerate(self.boats):
             if self.poses[name] is not None:
-                world.place_boat(b, *self.poses[name])
+                current = (names.index(self.reached[name]) + 1) % len(names) if self.reached[name] in names else 0
+                world.place_boat(b, *self.poses[name], target_index=current)
             tracks.points[b].extend(self.tracks[name])
-        render_scene(world, path, tracks, title=f"frame {self.frame:,}, phase {self.phase}")
+        render_scene(world, path, tracks, title=f"frame {self.frame:,}, phase {self.phase}",
+                     highlight_boats=[self.teacher_boat])
 
 

@@ -38,13 +38,17 @@ class Tracks:
 
 
 def render_scene(world: World, path: str | Path, tracks: Tracks | None = None, title: str | None = None,
-                 dead_zone_radius_m: float = 12.0) -> Path:
-    """Draw ``world`` as it is now to the PNG ``path``; return the path."""
+                 dead_zone_radius_m: float = 12.0, highlight_boats=None) -> Path:
+    """Draw ``world`` as it is now to the PNG ``path``; return the path.
+
+    The current targets of ``highlight_boats`` (names or indices; default every boat) are highlighted.
+    """
     obs = world.observe()
     course = world.course
     fig, ax = plt.subplots(figsize=(12, 5.5), dpi=100)
     ax.add_patch(Polygon(course.boundary, closed=True, facecolor="#e8f4ff", edgecolor="black", lw=2))
-    current = set(int(k) for k in obs.target_index)
+    shown = range(world.n_boats) if highlight_boats is None else [world.boat_index(b) for b in highlight_boats]
+    current = set(int(obs.target_index[b]) for b in shown)
     for k, (name, target) in enumerate(zip(course.target_names, course.targets, strict=True)):
         bright = k in current
         ax.add_patch(Polygon(target, closed=True, facecolor="limegreen" if bright else "#c8eec8",

@@ -171,9 +171,14 @@ class World:
             self._state[b, kernels.S_U:kernels.S_YAW_RATE + 1] = 0.0
 
     def place_boat(self, boat: int | str, x_m: float, y_m: float, yaw_rad: float,
-                   velocity_body_mps: tuple[float, float] = (0.0, 0.0)) -> None:
-        """Put a boat at a pose (inside the navigable area) with a body velocity; for tests and tools."""
+                   velocity_body_mps: tuple[float, float] = (0.0, 0.0), target_index: int | None = None) -> None:
+        """Put a boat at a pose (inside the navigable area) with a body velocity, and optionally make
+        ``target_index`` its current target; for tests and tools (a scene drawn from recorded poses)."""
         b = self.boat_index(boat)
+        if target_index is not None:
+            if not 0 <= target_index < len(self.course.targets):
+                raise ValueError(f"place_boat: target_index {target_index} outside 0..{len(self.course.targets) - 1}")
+            self._istate[b, kernels.I_TARGET] = target_index
         values = (x_m, y_m, yaw_rad, *velocity_body_mps)
         if not all(math.isfinite(v) for v in values):
             raise ValueError(f"place_boat: values must be finite, got {values}")
