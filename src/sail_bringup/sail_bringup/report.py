@@ -196,8 +196,9 @@ def fig_entropy(pairs: list[dict], discretiser: str, out: Path) -> Path:
         res = pair["result"]
         ax.hist(res.member_entropy_bits, bins=bins, color="tab:grey", edgecolor="black")
         top = ax.get_ylim()[1]
-        ax.annotate(f"H(s*) = {res.s_star_entropy_bits:.3f}", xy=(res.s_star_entropy_bits, 0),
-                    xytext=(res.s_star_entropy_bits, top * 0.8), color="red", ha="center",
+        h = res.s_star_entropy_bits
+        ax.annotate(f"H(s*) = {h:.3f}", xy=(h, 0), xytext=(min(max(h, 0.2), 1.35), top * 0.8), color="red",
+                    ha="center",
                     arrowprops={"arrowstyle": "->", "color": "red", "lw": 2})
         ax.set_title(f"S*_{pair['large'].m} of seed {pair['large'].seed} (|S*| = {len(res.members)}), "
                      f"s* of m = {pair['small'].m} seed {pair['small'].seed}", fontsize=9)
