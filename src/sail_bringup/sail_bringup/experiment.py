@@ -317,7 +317,6 @@ def run_grid(configs: list[ExperimentConfig], out: str, jobs: int, progress_mode
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(args.out).resolve().parent / ".numba_cache"))
     try:
         if args.grid or args.grid_m or args.grid_seeds:
             return run_grid(grid_configs(args), args.out, args.jobs, args.progress)
