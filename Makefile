@@ -6,9 +6,9 @@ STAMP := $(VENV)/.setup-done
 BUILD := build
 PACKAGE_SETUPS := $(wildcard src/*/setup.py src/*/setup.cfg)
 
-# DDS stays on this machine, on a domain of its own; logs stay in the build tree.
+# DDS stays on this machine; each test process, demo and benchmark claims a free ROS_DOMAIN_ID
+# of its own (sail_common.domain) unless one is set; logs stay in the build tree.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
-export ROS_DOMAIN_ID ?= 42
 export ROS_LOG_DIR := $(CURDIR)/$(BUILD)/ros_log
 export NUMBA_CACHE_DIR := $(CURDIR)/$(BUILD)/numba_cache
 
@@ -26,12 +26,17 @@ lint: setup
 
 test: setup lint
 	@mkdir -p $(ROS_LOG_DIR)
-	@echo "[test] pytest (ROS_DOMAIN_ID base $(ROS_DOMAIN_ID), logs in $(ROS_LOG_DIR))"
+	@echo "[test] pytest (each test process on a free ROS domain, logs in $(ROS_LOG_DIR))"
 	@$(PY) -m pytest
 
 demo: setup
 	@mkdir -p $(ROS_LOG_DIR)
 	@$(PY) -m sail_bringup.demo $(DEMO_ARGS)
+
+# A live human teacher: realtime mode, the arrow keys of this terminal steer the teacher boat.
+demo-teacher: setup
+	@mkdir -p $(ROS_LOG_DIR)
+	@$(PY) -m sail_bringup.demo --teacher keyboard --frames 1000000 $(DEMO_ARGS)
 
 bench: setup
 	@for b in bench/bench_*.py; do echo "[bench] $$b"; $(PY) $$b || exit 1; done

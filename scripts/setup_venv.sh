@@ -41,6 +41,10 @@ packages=(src/sail_common src/sail_sim src/sail_perception src/sail_agent src/sa
 editable=()
 for p in "${packages[@]}"; do editable+=(-e "$p"); done
 "${pip[@]}" install --no-build-isolation --no-deps "${editable[@]}" 2>&1 | { grep -v -E "^WARNING: Location '.*' is ignored|DEPRECATION" || true; }
+# The command-line tools live in lib/sail_bringup (where ros2 run finds them); put them on the venv's PATH too.
+for tool in .venv/lib/sail_bringup/sail-*; do
+  [ -e "$tool" ] && ln -sf "../lib/sail_bringup/$(basename "$tool")" ".venv/bin/$(basename "$tool")"
+done
 say "checking imports"
 .venv/bin/python -c 'import rclpy, numpy, scipy, numba, sail_common, sail_sim, sail_perception, sail_agent, sail_teleop, sail_bringup' \
   || { echo "[setup] error: the venv does not import its packages" >&2; exit 1; }

@@ -16,43 +16,20 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-import fcntl
 import os
 from pathlib import Path
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 
 import pytest
+from sail_common.domain import claim_domain
 
 REPO = Path(__file__).resolve().parents[1]
 BUILD = REPO / "build"
-LOCK_DIR = Path(tempfile.gettempdir()) / "sail_ros_domains"
-# Domain ids 1..100 are valid for every RMW; 0 is the default that stray nodes use.
-DOMAIN_RANGE = range(1, 101)
-
-
-def _take_domain() -> tuple[int, object]:
-    LOCK_DIR.mkdir(exist_ok=True)
-    start = os.getpid() % len(DOMAIN_RANGE)
-    for k in range(len(DOMAIN_RANGE)):
-        domain = DOMAIN_RANGE[(start + k) % len(DOMAIN_RANGE)]
-        handle = open(LOCK_DIR / f"{domain}.lock", "w")  # noqa: SIM115 - held for the process
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError("no free ROS domain id in 1..100 on this machine")
-
-
-DOMAIN_ID, _DOMAIN_LOCK = _take_domain()
-os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.pop("ROS_STATIC_PEERS", None)
+# Every pytest process takes a domain of its own, whatever ROS_DOMAIN_ID the caller set.
+DOMAIN_ID = claim_domain(respect_environment=False)
 os.environ["ROS_LOG_DIR"] = str(BUILD / "ros_log")
 os.environ.setdefault("NUMBA_CACHE_DIR", str(BUILD / "numba_cache"))
 (BUILD / "ros_log").mkdir(parents=True, exist_ok=True)

@@ -23,6 +23,7 @@ setup(
         'console_scripts': [
             'sail-experiment = sail_bringup.experiment:main',
             'sail-report = sail_bringup.report:main',
+            'sail-demo = sail_bringup.demo:main',
         ],
     },
 )

@@ -19,7 +19,6 @@ import argparse
 from collections.abc import Sequence
 import csv
 from dataclasses import replace
-import os
 from pathlib import Path
 import shutil
 import signal
@@ -31,6 +30,8 @@ import rclpy
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
+from sail_agent.core import CheckpointError, SharedAgent
+from sail_common.domain import claim_domain
 
 from sail_bringup.graph import InProcessGraph, ProcessGraph, venv_prefix
 from sail_bringup.monitor import Monitor
@@ -135,6 +136,7 @@ def supervise(args, monitor: Monitor, executor, stop: StopFlag, processes, keybo
     """Spin until the frame budget, the schedule's end, Ctrl-C, or a dead node."""
     started = time.monotonic()
     next_report = started + args.progress_every
+    # Frame N on /clock means every controller has answered frame N-1: the agent has stepped N times.
     while not stop.set and monitor.frame < args.frames and monitor.phase != "done":
         executor.spin_once(timeout_sec=0.05)
         now = time.monotonic()
@@ -172,9 +174,18 @@ def stop_process(proc: subprocess.Popen) -> None:
 
 
 def write_outputs(run_dir: Path, monitor: Monitor, cfg: GraphConfig) -> None:
-    """The scene with the tracks, and the summed reward as CSV and plot."""
+    """The scene with the tracks, and the summed reward as CSV and plot.
+
+    The rows come from the checkpoint the agent wrote on shutdown (every window it measured),
+    not from what the monitor happened to hear, so the CSV is complete; the topic's rows stand
+    in only when there is no checkpoint.
+    """
     monitor.render_scene(run_dir / "scene.png", course_file=cfg.course_file)
     rows = monitor.summed_reward_rows
+    try:
+        rows = [tuple(r) for r in SharedAgent.load(cfg.checkpoint_path).measurements.summed_reward]
+    except (OSError, CheckpointError) as exc:
+        print(f"[demo] no agent checkpoint to read the measurements from ({exc}); using the topic's rows")
     with open(run_dir / "summed_reward.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["step", "summed_reward"])
@@ -204,8 +215,10 @@ def plot_summed_reward(rows, path: Path, window: int) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    return run(parse_args(argv))
+    args = parse_args(argv)
+    domain = claim_domain()  # before rclpy reads the environment; the node processes inherit it
+    print(f"[demo] ROS_DOMAIN_ID={domain} (set ROS_DOMAIN_ID to choose one), discovery on localhost")
+    return run(args)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,100 @@
+"""make demo's runner, as a user starts it: both compositions, its run folder, Ctrl-C, no process left."""
+
+import csv
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from sail_agent.core import SharedAgent
+
+from tests.conftest import ros_env
+
+RUN_FILES = ("agent_checkpoint.npz", "scene.png", "summed_reward.csv", "summed_reward.png")
+
+
+def demo(out: Path, *args: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "sail_bringup.demo", "--out", str(out), "--progress-every", "1", *args],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=ros_env(), start_new_session=True,
+    )
+
+
+def children_of(pid: int) -> list[int]:
+    """Live processes whose parent is ``pid`` (Linux /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                found.append(int(entry.name))
+    return found
+
+
+def finish(proc: subprocess.Popen, timeout_s: float) -> str:
+    try:
+        out, _ = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, _ = proc.communicate()
+        pytest.fail(f"the demo did not end in {timeout_s} s:\n{out[-3000:]}")
+    return out
+
+
+def check_run_folder(out: Path, frames: int) -> None:
+    for name in RUN_FILES:
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    with open(out / "summed_reward.csv") as f:
+        rows = list(csv.DictReader(f))
+    steps = [int(r["step"]) for r in rows]
+    # One row per 1,000-frame window, through the budget (the graph may run a few frames past it).
+    assert steps == list(range(1000, steps[-1] + 1, 1000)) and steps[-1] >= frames, steps
+    saved = SharedAgent.load(out / "agent_checkpoint.npz")
+    assert saved.step_count >= frames
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("composition", [[], ["--processes"]], ids=["one-executor", "one-process-per-node"])
+def test_demo_runs_its_frames_and_writes_the_run_folder(tmp_path, composition):
+    frames = 3000
+    proc = demo(tmp_path / "run", "--frames", str(frames), *composition)
+    out = finish(proc, 300)
+    assert proc.returncode == 0, out[-3000:]
+    assert "[demo] frame" in out and "frames/s" in out and "phase" in out
+    assert "record -> teach" in out or "phase teach" in out
+    check_run_folder(tmp_path / "run", frames)
+    assert "Traceback" not in out, out[-3000:]
+
+
+@pytest.mark.slow
+def test_ctrl_c_ends_the_demo_cleanly_and_leaves_no_process(tmp_path):
+    proc = demo(tmp_path / "run", "--frames", "10000000", "--processes")
+    lines = []
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        lines.append(line)
+        if line.startswith("[demo] frame") and "phase record" in line or "phase teach" in line:
+            break
+    else:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("no progress line:\n" + "".join(lines[-50:]))
+    children = children_of(proc.pid)
+    assert len(children) >= 6  # sim, three perceptions, agent, autopilot
+    os.kill(proc.pid, signal.SIGINT)
+    out = "".join(lines) + finish(proc, 60)
+    assert proc.returncode == 0, out[-3000:]
+    assert "interrupted" in out
+    for name in RUN_FILES:
+        assert (tmp_path / "run" / name).is_file(), name
+    for pid in children:
+        assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split()[2]
+    saved = SharedAgent.load(tmp_path / "run" / "agent_checkpoint.npz")
+    assert np.isfinite(saved.q).all()
