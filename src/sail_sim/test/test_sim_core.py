@@ -374,3 +374,15 @@ def test_course_yaml_errors_name_the_file(tmp_path):
         Course.from_yaml(path)
     with pytest.raises(CourseError, match="cannot read"):
         Course.from_yaml(tmp_path / "absent.yaml")
+
+
+@pytest.mark.parametrize("angle_deg", [22.5, 90.0, 137.0, 180.0, -67.5])
+def test_a_turned_course_still_validates(angle_deg):
+    """The default area has two collinear north-shore edges; turned, rounding must not make them cross."""
+    course = default_course()
+    c, s = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))
+    rot = np.array([[c, -s], [s, c]])
+    starts = course.starts.copy()
+    starts[:, :2] = starts[:, :2] @ rot.T
+    Course(boundary=course.boundary @ rot.T, targets=tuple(t @ rot.T for t in course.targets),
+           starts=starts, target_names=course.target_names).validate()

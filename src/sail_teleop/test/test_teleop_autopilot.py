@@ -55,13 +55,7 @@ def test_wind_shifts_and_gusts_from_seeds():
 
 
 def rotated(course: Course, angle_deg: float) -> Course:
-    """The course turned about the origin: with the wind fixed, the legs meet it at other angles.
-
-    The default area's two north-shore edges either side of the notch are collinear; turned, rounding
-    can make Course.validate see them cross, so one end of the notch moves 1 m first."""
-    boundary = course.boundary.copy()
-    boundary[np.all(boundary == (-20.0, 40.0), axis=1)] = (-20.0, 39.0)
-    course = Course(boundary=boundary, targets=course.targets, starts=course.starts, target_names=course.target_names)
+    """The course turned about the origin: with the wind fixed, the legs meet it at other angles."""
     c, s = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))
     rot = np.array([[c, -s], [s, c]])
     starts = course.starts.copy()

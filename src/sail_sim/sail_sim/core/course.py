@@ -36,8 +36,12 @@ def _segments_intersect(a, b, c, d) -> bool:
     """Do the closed segments ab and cd share a point?"""
 
     def orient(p, q, r):
-        v = (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
-        return 0 if v == 0 else (1 if v > 0 else -1)
+        ux, uy, vx, vy = q[0] - p[0], q[1] - p[1], r[0] - p[0], r[1] - p[1]
+        v = ux * vy - uy * vx
+        # Collinear within rounding (e.g. two shore edges on one line after a rotation) counts as collinear.
+        if abs(v) <= 1e-9 * math.hypot(ux, uy) * math.hypot(vx, vy):
+            return 0
+        return 1 if v > 0 else -1
 
     def on_segment(p, q, r):
         return min(p[0], q[0]) <= r[0] <= max(p[0], q[0]) and min(p[1], q[1]) <= r[1] <= max(p[1], q[1])
