@@ -1,77 +1,55 @@
-"""agent_node with the real sim_node and three perception_nodes in one executor, lockstep.
+"""agent_node with the real sim_node, three perception_nodes and autopilot_node in one executor, lockstep.
 
-A small teacher node (the tacking rule of agent_teacher.py) drives /teacher/cmd_vel
-from what the graph publishes. The teacher's first round is recorded, the partition
-is built, the robots are released through /<boat>/set_anchored, they move, and Q
-changes; the sim's frames and the agent's steps stay in step.
+sail_teleop's scripted tacking teacher (autopilot_node) drives /teacher/cmd_vel. The
+teacher's first round is recorded, the partition is built, the robots are released through
+/<boat>/set_anchored, they move, and Q changes; the sim's frames and the agent's steps stay
+in step.
 """
 
-import math
-
-from agent_teacher import TackingTeacher
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sail_agent.core import Phase, yaw_rate_of_action
+from sail_agent.core import Phase
 from sail_agent.nodes.agent_node import AgentNode
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP
 from sail_perception.nodes.perception_node import PerceptionNode
-from sail_sim.core import default_course
 from sail_sim.nodes.sim_node import SimNode
-from std_msgs.msg import Float32, String
+from sail_teleop.nodes.autopilot_node import AutopilotNode
+from std_msgs.msg import String
 
 from tests.conftest import MessageCollector, spin_until
 
 BOATS = ["teacher", "robot1", "robot2"]
-WIND_FROM_DEG = 22.5
-WIND_SPEED_MPS = 8.0
 
 
-class TeacherNode(Node):
-    """Acts on every teacher odom: the tacking rule, with the target index counted from rewards."""
+class PoseProbe(Node):
+    """Records every boat's position from its odom."""
 
     def __init__(self, **kwargs):
-        super().__init__("test_teacher", **kwargs)
-        self.rule = TackingTeacher(default_course())
-        self.targets = 0
+        super().__init__("test_pose_probe", **kwargs)
         self.poses = {b: [] for b in BOATS}
-        wind_from = math.radians(WIND_FROM_DEG)
-        self.wind = -WIND_SPEED_MPS * np.array([math.cos(wind_from), math.sin(wind_from)])
-        self.pub = self.create_publisher(Twist, "/teacher/cmd_vel", COMMAND)
-        self.create_subscription(Float32, "/teacher/reward", self._on_reward, LOCKSTEP)
         for b in BOATS:
             self.create_subscription(Odometry, f"/{b}/odom", lambda m, b=b: self._on_odom(b, m), LOCKSTEP)
 
-    def _on_reward(self, msg):
-        if msg.data >= 1000.0:
-            self.targets += 1
-
     def _on_odom(self, boat, msg):
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        p = msg.pose.pose.position
         self.poses[boat].append((p.x, p.y))
-        if boat == "teacher":
-            action = self.rule.act((p.x, p.y, yaw), self.targets % 2, self.wind)
-            cmd = Twist()
-            cmd.angular.z = float(yaw_rate_of_action(action))
-            self.pub.publish(cmd)
 
 
 @pytest.fixture
 def graph(ros_context, executor):
     lockstep = Parameter("mode", value="lockstep")
-    sim = SimNode(context=ros_context, parameter_overrides=[
-        lockstep, Parameter("lockstep_timeout", value=5.0), Parameter("true_wind_speed_mps", value=WIND_SPEED_MPS),
-        Parameter("true_wind_from_deg", value=WIND_FROM_DEG)])
+    sim = SimNode(context=ros_context, parameter_overrides=[lockstep, Parameter("lockstep_timeout", value=5.0)])
     perception = [PerceptionNode(context=ros_context, namespace=b, parameter_overrides=[lockstep]) for b in BOATS]
     agent = AgentNode(context=ros_context, parameter_overrides=[
         lockstep, Parameter("m", value=30), Parameter("teach_rounds", value=10), Parameter("seed", value=2),
         Parameter("missing_boat_timeout_s", value=2.0)])
-    teacher = TeacherNode(context=ros_context)
-    nodes = [sim, *perception, agent, teacher]
+    autopilot = AutopilotNode(context=ros_context, parameter_overrides=[lockstep])
+    teacher = PoseProbe(context=ros_context)
+    nodes = [sim, *perception, agent, autopilot, teacher]
     for node in nodes:
         executor.add_node(node)
     try:

@@ -1,20 +1,19 @@
 """The schedule driven by the real sail_sim and sail_perception cores, in the headless loop of ARCHITECTURE.md.
 
 obs = world.observe(); x = perception.state(...); decision = agent.step(x, rewards, applied);
-world.set_anchored(...) for changes; world.step(yaw rates). The teacher is the
-scripted TackingTeacher of this test folder.
+world.set_anchored(...) for changes; world.step(yaw rates). The teacher is sail_teleop's
+scripted tacking teacher (the one the demo and the headless experiment use).
 """
 
-from agent_teacher import TackingTeacher
 import numpy as np
 import pytest
 from sail_agent.core import AgentConfig, Discretiser, Phase, SharedAgent, action_of_yaw_rate, yaw_rate_of_action
 from sail_perception.core import NearnessFourier, PerceptionConfig
 from sail_sim.core import World, WorldConfig
+from sail_teleop.core import Autopilot
 
 BOATS = ("teacher", "robot1", "robot2")
-# The wind the scripted teacher is tuned for (it sails clean rounds at 8 m/s), pinned against default changes.
-WORLD = WorldConfig(true_wind_speed_mps=8.0)
+WORLD = WorldConfig()
 CONFIG = AgentConfig(m=50, teach_rounds=1, anchor_steps=1000, total_steps=6500, measure_every_steps=500,
                      epsilon=0.1, seed=5)
 
@@ -24,7 +23,7 @@ def headless(config: AgentConfig, frames: int, swap_at: int | None = None, swap=
     world = World(WORLD, boat_names=BOATS)
     perception = NearnessFourier(PerceptionConfig())
     agent = SharedAgent(config, BOATS, ["teacher"], perception.state_size)
-    teacher = TackingTeacher(world.course)
+    teacher = Autopilot(world.course, world.config)
     turn_rate = world.config.max_yaw_rate_radps
     rewards = np.zeros(len(BOATS))
     log = {"pose": [], "phase": [], "changes": [], "teacher_states": [], "anchored": []}
@@ -40,7 +39,7 @@ def headless(config: AgentConfig, frames: int, swap_at: int | None = None, swap=
             world.set_anchored(int(b), bool(decision.anchored[b]))
         anchored = decision.anchored.copy()
         actions = decision.actions.copy()
-        actions[0] = teacher.act(obs.pose[0], int(obs.target_index[0]), obs.true_wind_map)
+        actions[0] = teacher.act(obs, 0)
         if decision.phase is Phase.RECORD:
             log["teacher_states"].append(x[0].copy())
         if decision.phase_change is not None:
