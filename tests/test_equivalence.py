@@ -1,0 +1,89 @@
+"""The node graph in lockstep and the headless trainer in wire-exact mode follow the same trajectory.
+
+Same seed and configuration: for 5,000 frames, every frame's state vectors (as the agent
+received them), rewards, applied teacher actions, chosen actions and phase are equal, and so
+are the partition's generators, the discrete states and the Q-table at the end, to the bit.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from sail_agent.core import AgentConfig, SharedAgent
+from sail_bringup.exp_config import ExperimentConfig, TrainerConfig
+from sail_bringup.exp_trainer import FrameLoop, make_autopilot
+from sail_bringup.graph import InProcessGraph
+from sail_bringup.scenario import GraphConfig, graph_specs
+from sail_sim.core import World
+
+from tests.conftest import spin_until
+
+FRAMES = 5_000
+M = 20
+SEED = 7
+
+
+class StepLog:
+    """Wraps SharedAgent.step of one agent to keep what each frame went in and came out."""
+
+    def __init__(self, agent: SharedAgent, frames: int):
+        self.frames = frames
+        self.rows = []
+        self.q_at_end = None
+        self._step = agent.step
+        self._agent = agent
+        agent.step = self  # the instance attribute shadows the method for this object only
+
+    def __call__(self, states, rewards, applied, present=None):
+        decision = self._step(states, rewards, applied, present)
+        if len(self.rows) < self.frames:
+            self.rows.append((np.array(states, dtype=np.float64), np.array(rewards, dtype=np.float64),
+                              np.array(applied), decision.actions.copy(), decision.phase))
+            if len(self.rows) == self.frames:
+                self.q_at_end = self._agent.q.copy()
+        return decision
+
+
+def agent_config() -> AgentConfig:
+    g = GraphConfig()
+    return replace(AgentConfig(), m=M, seed=SEED, discretiser=g.discretiser, teach_rounds=g.teach_rounds,
+                   anchor_steps=g.anchor_steps, total_steps=g.total_steps, measure_every_steps=g.measure_every_steps)
+
+
+def headless_log() -> tuple[StepLog, SharedAgent]:
+    config = replace(ExperimentConfig(), agent=agent_config(), trainer=replace(TrainerConfig(), wire_exact=True))
+    course = config.make_course()
+    t = config.trainer
+    agent = SharedAgent(config.agent, t.boats, t.teacher_boats, 72)
+    log = StepLog(agent, FRAMES)
+    FrameLoop(config, World(config.world, course, t.boats), agent, make_autopilot(config, course)).run(FRAMES)
+    return log, agent
+
+
+def graph_log(context) -> tuple[StepLog, SharedAgent]:
+    cfg = replace(GraphConfig(), m=M, seed=SEED, lockstep_timeout_s=10.0)
+    graph = InProcessGraph(graph_specs(cfg), context)
+    try:
+        agent = graph.nodes["agent_node"].agent
+        log = StepLog(agent, FRAMES)
+        spin_until(graph.executor, lambda: len(log.rows) >= FRAMES, 300.0, f"{FRAMES} frames of the graph")
+        return log, agent
+    finally:
+        graph.destroy()
+
+
+@pytest.mark.slow
+def test_graph_in_lockstep_and_the_wire_exact_trainer_agree(ros_context):
+    graph, graph_agent = graph_log(ros_context)
+    headless, headless_agent = headless_log()
+    phases = [row[4] for row in headless.rows]
+    assert phases[0].value == "record" and "teach" in [p.value for p in phases], "the run must reach teaching"
+    for k, (g, h) in enumerate(zip(graph.rows, headless.rows, strict=True)):
+        for name, a, b in zip(("states", "rewards", "applied", "actions", "phase"), g, h, strict=True):
+            same = a == b if name == "phase" else np.array_equal(a, b)
+            assert same, f"frame {k}: {name} differ:\ngraph    {a}\nheadless {b}"
+    np.testing.assert_array_equal(graph_agent.discretiser.generators, headless_agent.discretiser.generators)
+    states = np.concatenate([row[0] for row in headless.rows[-500:]])
+    np.testing.assert_array_equal(graph_agent.discretiser.nearest(states), headless_agent.discretiser.nearest(states))
+    assert np.count_nonzero(headless.q_at_end) > 0
+    np.testing.assert_array_equal(graph.q_at_end, headless.q_at_end)
