@@ -243,3 +243,55 @@ class FaultWatch:
 
     def counts(self, name: str) -> dict[str, int]:
         return dict(self.latest.get(name, {}))
+
+
+def consumers(boats: Iterable[str], teacher_boat: str) -> dict[str, set[str]]:
+    """The nodes (fully qualified names) that subscribe each topic the sim and the perceptions publish."""
+    wanted: dict[str, set[str]] = {"/wind": {AUTOPILOT}}
+    for b in boats:
+        for leaf in ("scan/target", "scan/boundary", "apparent_wind"):
+            wanted[f"/{b}/{leaf}"] = {perception_node(b)}
+        wanted[f"/{b}/reward"] = {AGENT}
+        wanted[f"/{b}/state"] = {AGENT}
+        wanted[f"/{b}/odom"] = {AGENT, AUTOPILOT} if b == teacher_boat else {AGENT}
+    return wanted
+
+
+def missing_consumers(node: Node, wanted: dict[str, set[str]]) -> dict[str, set[str]]:
+    """Of ``wanted``, the subscriptions that ``node`` does not see in the graph yet."""
+    missing = {}
+    for topic, names in wanted.items():
+        seen = {(info.node_namespace.rstrip("/") + "/" + info.node_name)
+                for info in node.get_subscriptions_info_by_topic(topic)}
+        if names - seen:
+            missing[topic] = names - seen
+    return missing
+
+
+def start_sim_last(specs, log_dir, probe: Node, executor, boats, teacher_boat, timeout_s: float = 120.0, **kwargs):
+    """A ProcessGraph of ``specs`` whose sim starts only once every other node subscribes what it needs.
+
+    Works around a start-up race of the standard graph: ProcessGraph starts the sim first, and the sim
+    publishes frame 0 as soon as the robots' and the teacher's cmd_vel have publishers. A perception
+    node that is still starting then misses frame 0's scans, publishes no state for it, and agent_node,
+    which pairs state, reward and odom by order, stays one frame out of step for good (every frame then
+    waits out missing_boat_timeout_s: about 2 frames/s).
+    """
+    import time
+
+    from sail_bringup.graph import ProcessGraph
+
+    sim_spec = next(s for s in specs if s.executable == "sim_node")
+    graph = ProcessGraph([s for s in specs if s is not sim_spec], log_dir, **kwargs)
+    try:
+        wanted = consumers(boats, teacher_boat)
+        deadline = time.monotonic() + timeout_s
+        while missing_consumers(probe, wanted):
+            if graph.dead() or time.monotonic() > deadline:
+                raise RuntimeError(f"nodes not up: missing {missing_consumers(probe, wanted)}, dead {graph.dead()}")
+            executor.spin_once(timeout_sec=0.05)
+        graph.start(sim_spec)
+    except BaseException:
+        graph.stop()
+        raise
+    return graph

@@ -20,7 +20,7 @@ import pytest
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sail_agent.core import Phase, SharedAgent
-from sail_bringup.graph import InProcessGraph, NodeSpec, ProcessGraph
+from sail_bringup.graph import InProcessGraph, NodeSpec
 from sail_bringup.scenario import GraphConfig, graph_specs
 from sail_common.clock import frame_stamp, stamp_ns
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP, SENSOR
@@ -35,6 +35,7 @@ from tests.graph_helpers import (
     FaultWatch,
     Injector,
     perception_node,
+    start_sim_last,
     topic_leaf,
 )
 
@@ -181,6 +182,40 @@ def test_malformed_messages_on_every_input_topic_are_dropped_and_counted_exactly
         injector.destroy_node()
 
 
+
+@pytest.mark.xfail(strict=True, reason=(
+    "sim_node takes a malformed cmd_vel as the boat's lockstep answer, and a Twist has no stamp: when it comes "
+    "before the boat's real answer and the frame advances before that answer arrives, the real answer is "
+    "taken for the next frame, and the boat's commands are applied one frame late from then on"))
+def test_a_malformed_command_leaves_the_boats_later_commands_in_their_frames(ros_context, inprocess_graph):
+    cfg, graph = inprocess_graph
+    executor = graph.executor
+    sim, agent = graph.nodes["sim_node"], graph.nodes["agent_node"]
+    robots = [b for b in cfg.boats if b != cfg.teacher_boat]
+    injector = Injector(cfg.boats, cfg.teacher_boat, context=ros_context)
+    ledgers = {b: CommandLedger(injector, b) for b in robots}
+    executor.add_node(injector)
+    try:
+        for b in robots:
+            spin_until(executor, lambda b=b: injector.subscriber_count(f"/{b}/cmd_vel") >= 2, 20.0, "the sim")
+        spin_until(executor, lambda: agent.agent.phase is Phase.TEACH, 60.0, "the teacher's first round")
+        released = {b: len(ledgers[b].commands) for b in robots}
+        spin_until(executor, lambda: all(len(ledgers[b].commands) >= released[b] + 400 for b in robots), 30.0,
+                   "400 frames of the robots sailing")
+        pairing = {b: ledgers[b].offset(released[b] + 50, len(ledgers[b].commands)) for b in robots}
+        for boat in robots:  # one malformed command each, 200 frames apart
+            step = agent.agent.step_count
+            spin_until(executor, lambda s=step: agent.agent.step_count != s, 20.0, "the agent's next step")
+            injector.send(f"/{boat}/cmd_vel", frame_stamp(sim.world.frame, FRAME_RATE_HZ))
+            frame = sim.world.frame
+            spin_until(executor, lambda f=frame: sim.world.frame >= f + 200, 30.0, "200 frames")
+        assert sim.faults.counts == injector.expected_counts(SIM)
+        late = {b: len(ledgers[b].mismatches(pairing[b], released[b] + 50)) for b in robots}
+        assert late == dict.fromkeys(robots, 0), f"commands applied a frame late: {late}"
+    finally:
+        executor.remove_node(injector)
+        injector.destroy_node()
+
 class GraphProbe:
     """What the test watches of a running graph: the sim clock's frame, the agent's phase, the boats' poses."""
 
@@ -222,7 +257,8 @@ def test_agent_killed_in_lockstep_the_sim_goes_on_and_the_restarted_agent_resume
     probe = GraphProbe(probe_node, list(cfg.boats))
     sim_faults = FaultWatch(probe_node, [SIM])
     timeout_key = f"{robots[0]}/cmd_vel:no answer within lockstep_timeout"
-    graph = ProcessGraph(specs, tmp_path / "logs", env=colcon_install.env, prefix_of=prefix_of)
+    graph = start_sim_last(specs, tmp_path / "logs", probe_node, executor, cfg.boats, cfg.teacher_boat,
+                           env=colcon_install.env, prefix_of=prefix_of)
     try:
         def alive():
             assert not graph.dead(), f"node processes ended: {graph.dead()}"
