@@ -40,15 +40,7 @@ class Watch:
         self.phases = MessageCollector(node, String, "/sail_agent/phase", LATCHED)
         self.agent_faults = MessageCollector(node, String, "/sail_agent/input_faults", LATCHED)
         self.sim_faults = MessageCollector(node, String, "/sail_sim/input_faults", LATCHED)
-        self.commands = {r: [] for r in ROBOTS}
-        self.first_command_frame = {}
-        for r in ROBOTS:
-            node.create_subscription(Twist, f"/{r}/cmd_vel", lambda msg, r=r: self._on_command(r, msg), COMMAND)
-
-    def _on_command(self, robot: str, msg: Twist) -> None:
-        # Another process may have started before this subscription matched: count from then on.
-        self.first_command_frame.setdefault(robot, self.monitor.frame)
-        self.commands[robot].append(msg)
+        self.commands = {r: MessageCollector(node, Twist, f"/{r}/cmd_vel", COMMAND) for r in ROBOTS}
 
     def latest_counts(self, collector) -> dict:
         return json.loads(collector.messages[-1].data) if collector.messages else {}
@@ -63,12 +55,13 @@ class Watch:
         released_at = next(frame for frame, phase in m.phase_changes if phase == "teach")
         assert 800 < released_at < 3_000, m.phase_changes
         assert m.contacts["teacher"] == 0
-        # Every frame reached the agent whole, and every robot command reached the sim in time.
+        # Every frame reached the agent whole, and every robot answered every frame in time: the sim
+        # counts each frame it had to step without an answer (this observer's own copy of the commands
+        # may fall behind on a loaded machine, so it is not the measure).
         assert self.latest_counts(self.agent_faults) == {}
         assert self.latest_counts(self.sim_faults) == {}
         for r in ROBOTS:
-            rates = {round(c.angular.z, 6) for c in self.commands[r]}
-            assert len(self.commands[r]) >= m.frame - self.first_command_frame[r] - 5
+            rates = {round(c.angular.z, 6) for c in self.commands[r].messages}
             assert rates <= {0.0, round(np.deg2rad(40.0), 6), round(-np.deg2rad(40.0), 6)}
             assert len(rates) == 3, f"{r} never used all three actions"
             start = np.array(m.tracks[r][0])

@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 import csv
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 import shutil
 import signal
@@ -62,22 +62,35 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         p.error("--frames must be at least 1")
     if args.evaluate and args.checkpoint is None:
         p.error("--evaluate needs --checkpoint (a learned Q-table to act on)")
-    if args.checkpoint is not None and not args.checkpoint.is_file():
-        p.error(f"--checkpoint {args.checkpoint}: no such file")
+    if args.checkpoint is not None:
+        try:
+            SharedAgent.load(args.checkpoint)
+        except (OSError, CheckpointError) as exc:
+            p.error(f"--checkpoint {args.checkpoint}: {exc}")
     return args
 
 
 def graph_config(args: argparse.Namespace, run_dir: Path) -> GraphConfig:
     checkpoint = run_dir / "agent_checkpoint.npz"
-    if args.checkpoint is not None:
-        shutil.copyfile(args.checkpoint, checkpoint)  # the original stays untouched
-    return replace(
+    cfg = replace(
         GraphConfig(),
         teacher=args.teacher, m=args.m, seed=args.seed, discretiser=args.discretiser,
         teach_rounds=args.teach_rounds, anchor_steps=args.anchor_steps,
         measure_every_steps=args.measure_every, checkpoint_path=str(checkpoint),
-        resume=args.checkpoint is not None, evaluate=args.evaluate, course_file=args.course,
+        evaluate=args.evaluate, course_file=args.course,
     )
+    if args.checkpoint is None:
+        return cfg
+    # The agent resumes only a checkpoint of its own configuration: take every setting from it.
+    saved = SharedAgent.load(args.checkpoint).config
+    shutil.copyfile(args.checkpoint, checkpoint)  # the original stays untouched
+    settings = {f.name: getattr(saved, f.name) for f in fields(saved) if f.name != "evaluate"}
+    print(f"[demo] agent settings from {args.checkpoint}: m = {saved.m}, {saved.discretiser} partition, "
+          f"seed {saved.seed}, step {SharedAgent.load(args.checkpoint).step_count:,}")
+    return replace(cfg, m=saved.m, seed=saved.seed, discretiser=saved.discretiser, resume=True,
+                   teach_rounds=saved.teach_rounds, anchor_steps=saved.anchor_steps,
+                   total_steps=saved.total_steps, measure_every_steps=saved.measure_every_steps,
+                   agent_parameters=tuple(settings.items()))
 
 
 class StopFlag:

@@ -33,6 +33,7 @@ class GraphConfig:
     evaluate: bool = False
     course_file: str = ""
     lockstep_timeout_s: float = 2.0
+    agent_parameters: tuple[tuple[str, object], ...] = ()  # more agent_node parameters (name, value)
 
     @property
     def mode(self) -> str:
@@ -61,7 +62,7 @@ def graph_specs(cfg: GraphConfig) -> list[NodeSpec]:
         "discretiser": cfg.discretiser, "teach_rounds": cfg.teach_rounds, "anchor_steps": cfg.anchor_steps,
         "total_steps": cfg.total_steps, "measure_every_steps": cfg.measure_every_steps,
         "checkpoint_path": cfg.checkpoint_path, "checkpoint_interval_steps": cfg.checkpoint_interval_steps,
-        "resume": cfg.resume, "evaluate": cfg.evaluate,
+        "resume": cfg.resume, "evaluate": cfg.evaluate, **dict(cfg.agent_parameters),
     }))
     if cfg.teacher == "autopilot":
         specs.append(NodeSpec("sail_teleop", "autopilot_node", parameters={

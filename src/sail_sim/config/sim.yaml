@@ -6,6 +6,7 @@ sail_sim:
     mode: realtime
     lockstep_boats: ['*']
     lockstep_timeout: 1.0
+    lockstep_start_timeout: 30.0
     course_file: ''
     seed: 0
     frame_rate_hz: 40.0

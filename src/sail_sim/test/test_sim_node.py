@@ -3,6 +3,7 @@
 import json
 import math
 from pathlib import Path
+import time
 
 from geometry_msgs.msg import Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -154,7 +155,7 @@ def test_lockstep_steps_once_per_complete_answer_set(lockstep):
 
 
 def test_lockstep_survives_a_boat_that_never_answers(ros_context, executor):
-    h = Harness(ros_context, executor, lockstep_timeout=0.05)
+    h = Harness(ros_context, executor, lockstep_timeout=0.05, lockstep_start_timeout=0.05)
     h.wait_frames(1)
     for k in range(1, 4):
         h.send("a", 0.0)
@@ -180,7 +181,8 @@ def test_lockstep_waits_only_for_the_lockstep_boats(ros_context, executor):
 
 def test_lockstep_starts_without_a_controller_after_the_timeout(ros_context, executor):
     sim = SimNode(context=ros_context, parameter_overrides=[Parameter("mode", value="lockstep"),
-                                                             Parameter("lockstep_timeout", value=0.05)])
+                                                             Parameter("lockstep_timeout", value=0.05),
+                                                             Parameter("lockstep_start_timeout", value=0.05)])
     executor.add_node(sim)
     spin_until(executor, lambda: sim.frames_published >= 3, 10.0, "frames without any controller")
     assert sim.lockstep_timeouts >= 2
@@ -296,3 +298,16 @@ def test_a_course_file_is_loaded(ros_context, tmp_path):
                                                               Parameter("mode", value="lockstep")])
     assert node.world.observe().pose[:, :2].tolist() == [[-30.0, -20.0]] * 3
     node.destroy_node()
+
+
+def test_frame_0_waits_for_the_start_timeout_not_the_frame_timeout(ros_context, executor):
+    """A slow-starting controller gets lockstep_start_timeout for frame 0, then the short timeout applies."""
+    h = Harness(ros_context, executor, boats=("a",), lockstep_timeout=0.05, lockstep_start_timeout=30.0)
+    h.wait_frames(1)
+    stop = time.monotonic() + 0.5  # ten frame timeouts: frame 0 must still be waiting
+    while time.monotonic() < stop:
+        executor.spin_once(timeout_sec=0.05)
+    assert h.sim.frames_published == 1 and h.sim.lockstep_timeouts == 0
+    h.send("a", 0.0)
+    h.wait_frames(2)
+    spin_until(executor, lambda: h.sim.lockstep_timeouts >= 1, 10.0, "the frame timeout after frame 0")

@@ -25,7 +25,10 @@ frame (the boat did answer, with no valid command), and the boat's last valid co
 Lockstep publishes frame 0 once every lockstep boat's cmd_vel has a publisher and each of
 its per-frame outputs (odom, apparent_wind, both scans, reward) a matched subscription (so
 frame 0 is not published into a graph still matching, and lost), or after
-``lockstep_timeout`` s without (with a warning), so a missing node never hangs the start.
+``lockstep_timeout`` s without (with a warning), so a missing node never hangs the start. The
+answers to frame 0 may take up to ``lockstep_start_timeout`` s (a graph of many processes may
+still be matching its services); a frame stepped without an answer would leave a late
+controller one frame behind for good, since a Twist carries no stamp.
 """
 
 from __future__ import annotations
@@ -76,6 +79,10 @@ SPECS = [
               read_only=True, check=lambda v: None if v == [ALL_BOATS] else _names_ok(v)),
     ParamSpec("lockstep_timeout", 1.0, "wall time (s) lockstep waits for answers before it steps anyway",
               low=0.001, high=3600.0, read_only=True),
+    ParamSpec("lockstep_start_timeout", 30.0, "wall time (s) lockstep waits for the answers to frame 0, while "
+              "a graph of many processes is still discovering itself; a frame stepped without an answer "
+              "leaves a late controller one frame behind (Twist carries no stamp)", low=0.001, high=3600.0,
+              read_only=True),
     ParamSpec("course_file", "", "YAML course file; '' = the default course", read_only=True),
     ParamSpec("seed", 0, "seed of the wind variation", low=0, high=2**31 - 1, read_only=True),
     ParamSpec("frame_rate_hz", _D.frame_rate_hz, "frames per second of sim time", low=1.0, high=1000.0,
@@ -111,6 +118,7 @@ class SimParams:
     mode: str
     lockstep_boats: list
     lockstep_timeout: float
+    lockstep_start_timeout: float
     course_file: str
     seed: int
     frame_rate_hz: float
@@ -298,7 +306,8 @@ class SimNode(Node):
 
     def _await_answers(self) -> None:
         self._pending = set(self._lockstep_index)
-        self._deadline = time.monotonic() + self.params.lockstep_timeout
+        wait = self.params.lockstep_start_timeout if self.world.frame == 0 else self.params.lockstep_timeout
+        self._deadline = time.monotonic() + wait
 
     def _step_and_publish(self) -> None:
         result = self.world.step(self._cmd)  # commands are finite: the callback filters them
