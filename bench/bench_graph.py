@@ -253,7 +253,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.short:
         args.frames, args.warmup, args.realtime_seconds = 1000, 200, 20.0
-    cfg = GraphConfig()
+    # lockstep_timeout also bounds the sim's wait for its listeners before frame 0: generous on a busy machine.
+    cfg = GraphConfig(lockstep_timeout_s=10.0)
     print(f"[bench_graph] 3 boats, m = {cfg.m}, domain {DOMAIN_ID}, load average {os.getloadavg()[0]:.2f}")
     ok = True
     if "inprocess" not in args.skip:

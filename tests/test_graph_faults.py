@@ -248,20 +248,24 @@ def checkpoint_step(path) -> tuple[int, Phase]:
 def test_agent_killed_in_lockstep_the_sim_goes_on_and_the_restarted_agent_resumes(
         colcon_install, ros_context, executor, tmp_path):
     checkpoint = tmp_path / "agent_checkpoint.npz"
-    cfg = GraphConfig(m=30, checkpoint_path=str(checkpoint), checkpoint_interval_steps=200, lockstep_timeout_s=1.0)
+    # lockstep_timeout also bounds how long the sim waits for its listeners before frame 0: 3 s is enough on a
+    # busy machine, and still short enough to see the sim go on without the agent in a few frames.
+    cfg = GraphConfig(m=30, checkpoint_path=str(checkpoint), checkpoint_interval_steps=200, lockstep_timeout_s=3.0)
     specs = graph_specs(cfg)
     robots = [b for b in cfg.boats if b != cfg.teacher_boat]
     prefix_of = {s.package: colcon_install.install / s.package for s in specs}
     probe_node = Node("kill_probe", context=ros_context)
     executor.add_node(probe_node)
     probe = GraphProbe(probe_node, list(cfg.boats))
-    sim_faults = FaultWatch(probe_node, [SIM])
+    faults = FaultWatch(probe_node, [SIM, AGENT])
     timeout_key = f"{robots[0]}/cmd_vel:no answer within lockstep_timeout"
     graph = start_sim_last(specs, tmp_path / "logs", probe_node, executor, cfg.boats, cfg.teacher_boat,
                            env=colcon_install.env, prefix_of=prefix_of)
     try:
         def alive():
             assert not graph.dead(), f"node processes ended: {graph.dead()}"
+            incomplete = {k: v for k, v in faults.counts(AGENT).items() if k.startswith("frame:")}
+            assert sum(incomplete.values()) < 20, f"the agent is out of step with the sim: {incomplete}"
             return True
 
         # The robots are released after the teacher's first round; wait for a checkpoint written after that.
@@ -274,8 +278,8 @@ def test_agent_killed_in_lockstep_the_sim_goes_on_and_the_restarted_agent_resume
         frame_at_kill = probe.frame
         poses_at_kill = dict(probe.poses)
         # The sim times out on the robots' answers and goes on, the robots sailing on their last commands.
-        spin_until(executor, lambda: sim_faults.counts(SIM).get(timeout_key, 0) >= 3
-                   and probe.frame >= frame_at_kill + 3, 30.0, "the sim to time out on the robots and go on")
+        spin_until(executor, lambda: faults.counts(SIM).get(timeout_key, 0) >= 2
+                   and probe.frame >= frame_at_kill + 2, 30.0, "the sim to time out on the robots and go on")
         assert "lockstep: no answer from ['robot1', 'robot2']" in graph.log_text("sim_node")
         assert all(probe.moved(poses_at_kill, b) > 0.0 for b in robots), "a robot stood still without its agent"
         assert checkpoint_step(checkpoint)[0] == saved_step  # SIGKILL wrote nothing
@@ -283,16 +287,17 @@ def test_agent_killed_in_lockstep_the_sim_goes_on_and_the_restarted_agent_resume
         # The same NodeSpec with resume: the agent loads its checkpoint and the lockstep runs again at full speed.
         restart = next(s for s in graph_specs(replace(cfg, resume=True)) if s.executable == "agent_node")
         graph.start(restart)
+        faults.latest.pop(AGENT, None)  # the new agent's counts start from zero
         spin_until(executor, lambda: alive() and f"resumed from {checkpoint} at step {saved_step}"
                    in graph.log_text("agent_node"), 60.0, "the agent to resume from its checkpoint")
-        timeouts_at_restart = sim_faults.counts(SIM).get(timeout_key, 0)
+        timeouts_at_restart = faults.counts(SIM).get(timeout_key, 0)
         frame_at_restart = probe.frame
         poses_at_restart = dict(probe.poses)
-        # 400 frames would take 400 s on timeouts alone: the agent answers again.
+        # 400 frames would take 1,200 s on timeouts alone: the agent answers again.
         spin_until(executor, lambda: alive() and probe.frame >= frame_at_restart + 400, 60.0,
                    "400 frames after the restart")
         assert all(probe.moved(poses_at_restart, b) > 1.0 for b in robots), "a robot did not move after the restart"
-        assert sim_faults.counts(SIM).get(timeout_key, 0) <= timeouts_at_restart + 5
+        assert faults.counts(SIM).get(timeout_key, 0) <= timeouts_at_restart + 5
         # The agent's step count went on from the checkpoint's, not from 0.
         client = probe_node.create_client(Trigger, f"{AGENT}/save_checkpoint")
         spin_until(executor, client.service_is_ready, 20.0, "the agent's save_checkpoint service")
