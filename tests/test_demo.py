@@ -98,3 +98,24 @@ def test_ctrl_c_ends_the_demo_cleanly_and_leaves_no_process(tmp_path):
         assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split()[2]
     saved = SharedAgent.load(tmp_path / "run" / "agent_checkpoint.npz")
     assert np.isfinite(saved.q).all()
+
+
+@pytest.mark.slow
+def test_demo_shows_a_policy_from_a_sail_experiment_checkpoint(tmp_path):
+    """sail-experiment trains headless; the demo starts the graph from its checkpoint, robots greedy."""
+    subprocess.run(
+        [sys.executable, "-m", "sail_bringup.experiment", "--m", "10", "--seed", "1", "--steps", "20000",
+         "--anchor-steps", "5000", "--teach-rounds", "2", "--out", str(tmp_path / "exp"), "--progress", "none"],
+        check=True, env=ros_env(), capture_output=True, timeout=300,
+    )
+    [checkpoint] = (tmp_path / "exp").glob("*/checkpoint.npz")
+    trained = SharedAgent.load(checkpoint)
+    proc = demo(tmp_path / "run", "--frames", "1500", "--checkpoint", str(checkpoint), "--evaluate")
+    out = finish(proc, 300)
+    assert proc.returncode == 0, out[-3000:]
+    assert "m = 10" in out and "phase evaluate" in out, out[-3000:]
+    shown = SharedAgent.load(tmp_path / "run" / "agent_checkpoint.npz")
+    # Greedy acting without updates: the table is the trained one, untouched; the original file too.
+    np.testing.assert_array_equal(shown.q, trained.q)
+    np.testing.assert_array_equal(SharedAgent.load(checkpoint).q, trained.q)
+    assert shown.step_count >= trained.step_count + 1500
