@@ -3,9 +3,14 @@
 - Malformed messages (in process, lockstep, the standard graph of ``sail_bringup.scenario``): at least
   10,000 of them on every input topic of every node while the graph runs; no node raises, every node
   goes on answering, and every node's ``~/input_faults`` JSON holds exactly what was sent of each kind.
+- A malformed cmd_vel must not shift a boat's later commands by a frame: a strict xfail, since sim_node
+  takes it for the boat's lockstep answer (see the reason on the test).
 - SIGKILL (one process per node, from the colcon install): the agent process is killed in lockstep;
   the sim logs the timeout and goes on; the agent restarted with ``resume`` continues from its
   checkpoint and the robots move again.
+
+Side effects of the injection that the counts do not show: autopilot_node answers a malformed odom with
+a zero turn (so that lockstep gets its answer), which in a running graph is an extra answer for the teacher.
 """
 
 from __future__ import annotations
@@ -180,7 +185,6 @@ def test_malformed_messages_on_every_input_topic_are_dropped_and_counted_exactly
     finally:
         executor.remove_node(injector)
         injector.destroy_node()
-
 
 
 @pytest.mark.xfail(strict=True, reason=(
