@@ -13,7 +13,8 @@ autopilot_node as the teacher; 3 boats, m = 100):
    monotonic clock. Frame k's slot on the 40 Hz schedule (anchored at the first frame received) is
    ``t0 + k / 40``; a frame that arrives more than one period (25 ms) after its slot missed its
    deadline (target 0). A skipped tick moves every later frame off the schedule, so the local view
-   is reported too: arrival gaps above two periods, and the sim time lost against wall time.
+   is reported too: arrival gaps above two periods, and the sim time lost against wall time (in
+   frames: ticks the sim's timer skipped, never stepped).
    End-to-end latency: wall time from ``/robot1/odom`` arriving here to ``/robot1/cmd_vel`` arriving
    here, the command answering that odom (it passes perception and the agent); p50 and p99.
 
@@ -230,6 +231,7 @@ def realtime(cfg: GraphConfig, seconds: float, log_dir: Path, inprocess: bool) -
         "gaps_over_two_periods": int(np.count_nonzero(gaps > 2 * PERIOD_S)),
         "max_gap_ms": float(gaps.max() * 1e3),
         "sim_time_lost_ms": float((arrivals[-1] - arrivals[0] - span * PERIOD_S) * 1e3),
+        "frames_lost": int(round((arrivals[-1] - arrivals[0]) / PERIOD_S - span)),
         "latency_p50_ms": float(np.percentile(latencies_ms, 50)),
         "latency_p99_ms": float(np.percentile(latencies_ms, 99)),
         "latency_max_ms": float(latencies_ms.max()),
@@ -274,7 +276,8 @@ def main(argv=None) -> int:
         print(f"realtime {where}, {args.realtime_seconds:.0f} s: {r['frames']} frames ({r['received']} received "
               f"here); missed their 25 ms deadline: {r['missed_deadline']} (target 0; max lateness "
               f"{r['max_lateness_ms']:.1f} ms); arrival gaps > 50 ms: {r['gaps_over_two_periods']} (max "
-              f"{r['max_gap_ms']:.1f} ms); sim time lost against wall time: {r['sim_time_lost_ms']:.1f} ms")
+              f"{r['max_gap_ms']:.1f} ms); sim time lost against wall time: {r['sim_time_lost_ms']:.1f} ms = "
+              f"{r['frames_lost']} frames never stepped (the sim's 40 Hz timer skips the ticks it is late for)")
         print(f"realtime latency /robot1/odom -> /robot1/cmd_vel: p50 {r['latency_p50_ms']:.2f} ms, p99 "
               f"{r['latency_p99_ms']:.2f} ms, max {r['latency_max_ms']:.2f} ms over {r['latency_samples']} frames "
               f"({r['ambiguous']} commands after more than one unanswered odom); the frame period is 25 ms: "
