@@ -158,7 +158,7 @@ def fig_slope_vs_m(runs: list[Run], out: Path) -> Path:
     ax.set_xscale("log")
     ax.set_xticks(paper_m, [str(m) for m in paper_m])
     ax.set_xlabel("m, number of Voronoi generators (discrete states)")
-    ax.set_ylabel("slope of summed reward per window against step\n(reward per step per step)")
+    ax.set_ylabel("slope of the summed reward per window against step\n(reward per window, per step)")
     ax.set_title("Fig. 6: slope of the summed-reward regression against m")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -347,8 +347,9 @@ def evaluation_table(runs: list[Run]) -> list[str]:
         teacher = [x for x in records if x["boat"] in teachers]
         if robots:
             lines.append(f"| **all {d} runs** | {len(robots)} robot rounds | "
-                         f"{sum(x['success'] for x in robots) / len(robots):.0%} | "
-                         f"{sum(x['completed'] for x in robots) / len(robots):.0%} | - | "
+                         f"{sum(x['success'] for x in robots) / len(robots):.1%} "
+                         f"({sum(x['success'] for x in robots)}) | "
+                         f"{sum(x['completed'] for x in robots) / len(robots):.1%} | - | "
                          f"{sum(x['success'] for x in teacher) / max(1, len(teacher)):.0%} | - |")
     return lines if len(lines) > 2 else ["No run was evaluated (sail-experiment --evaluate K)."]
 
