@@ -269,7 +269,9 @@ def fig_scene(run: Run, discretiser: str, out: Path) -> Path:
             ax.fill(t[:, 0], t[:, 1], color="tab:green", alpha=0.35, label="target areas" if i == 0 else None)
             ax.text(*target.mean(axis=0), name, ha="center", va="center", fontsize=9)
         for bi, name in enumerate(boats):
-            xy = track[:, bi, :2]
+            xy = track[:, bi, :2].copy()
+            jumps = np.flatnonzero(np.hypot(*np.diff(xy, axis=0).T) > 5.0)  # resets to the start: no line
+            xy = np.insert(xy, jumps + 1, np.nan, axis=0)
             colour = BOAT_COLOURS[bi % len(BOAT_COLOURS)]
             ax.plot(xy[:, 0], xy[:, 1], "-", color=colour, lw=0.8, label=name)
             last = xy[np.isfinite(xy[:, 0])]
