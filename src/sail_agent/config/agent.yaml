@@ -24,4 +24,5 @@ sail_agent:
     checkpoint_interval_steps: 100000  # frames between periodic checkpoints (0 = only on shutdown and on request)
     resume: false  # load checkpoint_path at start if it exists (it must match these parameters)
     turn_rate_radps: 0.6981317007977318  # yaw rate of a turn action, rad/s (1 deg per frame)
+    pairing_window_s: 0.0125  # realtime: a boat's three messages pair only within this wall time
     missing_boat_timeout_s: 0.5  # wall time after which a frame goes on without a silent boat

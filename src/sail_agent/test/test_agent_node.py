@@ -6,6 +6,7 @@ perception_node is in test_agent_graph.py.
 """
 
 import json
+import time
 
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
@@ -28,12 +29,12 @@ D = 4
 class Harness:
     """Publishes frames for every boat, serves set_anchored, and logs what the agent does, in order."""
 
-    def __init__(self, node, executor):
+    def __init__(self, node, executor, qos=LOCKSTEP):
         self.node, self.executor = node, executor
         self.log: list[tuple] = []
-        self.pubs = {b: (node.create_publisher(Float32MultiArray, f"/{b}/state", LOCKSTEP),
-                         node.create_publisher(Float32, f"/{b}/reward", LOCKSTEP),
-                         node.create_publisher(Odometry, f"/{b}/odom", LOCKSTEP)) for b in BOATS}
+        self.pubs = {b: (node.create_publisher(Float32MultiArray, f"/{b}/state", qos),
+                         node.create_publisher(Float32, f"/{b}/reward", qos),
+                         node.create_publisher(Odometry, f"/{b}/odom", qos)) for b in BOATS}
         self.anchored = {}
         for b in BOATS:
             node.create_service(SetBool, f"/{b}/set_anchored", lambda req, res, b=b: self._anchor(b, req, res))
@@ -53,19 +54,25 @@ class Harness:
         self.cmds[boat].append(msg.angular.z)
         self.log.append(("cmd", boat, msg.angular.z, self.frame))
 
-    def publish(self, rewards=(-1.0, 0.0, 0.0), state_of=None, skip=(), teacher_yaw=0.0):
+    def publish(self, rewards=(-1.0, 0.0, 0.0), state_of=None, skip=(), teacher_yaw=0.0, lose=()):
+        """One frame in the graph's order: the sim's reward and odom, then perception's state.
+
+        ``skip`` boats send nothing; ``lose`` holds (boat, topic) pairs whose message is lost."""
         stamp = frame_stamp(self.frame, 40.0)
         for k, b in enumerate(BOATS):
             if b in skip:
                 continue
             state, reward, odom = self.pubs[b]
             x = self.rng.normal(size=D) if state_of is None or b not in state_of else state_of[b]
-            state.publish(Float32MultiArray(data=[float(v) for v in x]))
-            reward.publish(Float32(data=float(rewards[k])))
+            if (b, "reward") not in lose:
+                reward.publish(Float32(data=float(rewards[k])))
             msg = Odometry()
             msg.header.stamp = stamp
             msg.twist.twist.angular.z = teacher_yaw if b == "teacher" else 0.0
-            odom.publish(msg)
+            if (b, "odom") not in lose:
+                odom.publish(msg)
+            if (b, "state") not in lose:
+                state.publish(Float32MultiArray(data=[float(v) for v in x]))
 
     def frame_answered(self, timeout_s=10.0, **kwargs):
         """Publish one frame and wait until both robots got their command for it."""
@@ -224,3 +231,55 @@ def test_config_file_lists_every_parameter_with_its_default():
     assert list(values) == [s.name for s in SPECS]
     for spec in SPECS:
         assert values[spec.name] == spec.default, spec.name
+
+
+def test_realtime_pairing_recovers_after_each_lost_message(ros_context, executor):
+    """Best-effort streams lose messages: only the frame that lost one goes without its boat.
+
+    Frames go out on the realtime schedule, one per 1/40 s, whatever the agent answers."""
+    from rclpy.node import Node
+    from sail_common.qos import SENSOR
+
+    agent = AgentNode(context=ros_context, parameter_overrides=[
+        Parameter("mode", value="realtime"), Parameter("state_size", value=D), Parameter("m", value=5),
+        Parameter("missing_boat_timeout_s", value=0.3)])
+    node = Node("agent_realtime_harness", context=ros_context)
+    executor.add_node(agent)
+    executor.add_node(node)
+
+    def realtime_frame(**kwargs):
+        harness.publish(**kwargs)
+        harness.frame += 1
+        next_frame = time.monotonic() + 1.0 / 40.0
+        while time.monotonic() < next_frame:
+            executor.spin_once(timeout_sec=0.005)
+
+    try:
+        harness = Harness(node, executor, qos=SENSOR)
+        faults = MessageCollector(node, String, "/sail_agent/input_faults", LATCHED)
+        for b in BOATS:
+            wait_for_count(executor, lambda b=b: node.count_subscribers(f"/{b}/state"), 1, what=f"{b}/state")
+        spin_until(executor, lambda: all(c.service_is_ready() for c in agent._anchor_clients), 10.0, "services")
+        # Best effort drops what is sent before the reader has matched: run until frames arrive whole.
+        deadline = time.monotonic() + 10.0
+        while agent.agent.step_count < 3 or agent.faults.total and agent.agent.step_count < 40:
+            assert time.monotonic() < deadline, "no frame reached the agent whole"
+            realtime_frame()
+        for _ in range(3):
+            realtime_frame()
+        start, before = agent.agent.step_count, agent.faults.counts
+        realtime_frame(lose=[("robot1", "reward")])
+        realtime_frame(lose=[("robot2", "odom")])
+        realtime_frame(lose=[("teacher", "state")])
+        for _ in range(5):
+            realtime_frame()
+        spin_until(executor, lambda: agent.agent.step_count == start + 8, 5.0, "every frame stepped")
+        new = {k: v - before.get(k, 0) for k, v in agent.faults.counts.items() if v != before.get(k, 0)}
+        assert new == {"frame:went on without robot1": 1, "frame:went on without robot2": 1,
+                       "frame:went on without teacher": 1}
+        spin_until(executor, lambda: faults.messages and json.loads(faults.messages[-1].data) == agent.faults.counts,
+                   5.0, "the published counts")
+    finally:
+        for n in (agent, node):
+            executor.remove_node(n)
+            n.destroy_node()

@@ -8,9 +8,14 @@ the last frame, from which the teacher's action is read), all with
 (geometry_msgs/Twist, ``COMMAND`` QoS) for every boat not in ``teacher_boats``,
 also while anchored, so that lockstep never waits on it.
 
-Frames: the k-th state, reward and odom of a boat belong together (in lockstep
-every topic carries at most one message per boat and frame in flight); boats are
-grouped by odom stamp, and ``SharedAgent.step`` (sail_agent.core, the same call
+Frames: in lockstep the k-th state, reward and odom of a boat belong together
+(every topic carries at most one message per boat and frame in flight, reliably).
+In realtime the streams are best effort and a lost message would shift that order
+for good, so a boat's state, reward and odom are paired by arrival time instead: the
+three of a frame arrive within a millisecond or so, frames 25 ms apart, so the newest
+of each stream pairs when all three came within ``pairing_window_s`` (half a frame);
+an older one is discarded. A lost message costs its boat that frame only.
+Boats are grouped by odom stamp, and ``SharedAgent.step`` (sail_agent.core, the same call
 as in the headless trainer) runs once per frame with all boats in ``boats`` order.
 A boat whose messages for a frame are missing when a newer frame arrives for
 another boat, or after ``missing_boat_timeout_s`` of wall time, is marked not
@@ -123,6 +128,8 @@ SPECS = [
               read_only=True),
     ParamSpec("turn_rate_radps", DEFAULT_TURN_RATE_RADPS, "yaw rate of a turn action, rad/s (1 deg per frame)",
               low=1e-6, high=100.0, read_only=True),
+    ParamSpec("pairing_window_s", 0.0125, "realtime: a boat's state, reward and odom pair only when all three "
+              "arrived within this wall time (half a frame at 40 fps)", low=0.0001, high=10.0, read_only=True),
     ParamSpec("missing_boat_timeout_s", 0.5, "wall time after which a frame goes on without a silent boat",
               low=0.001, high=60.0, read_only=True),
 ]
@@ -154,6 +161,7 @@ class AgentNodeParams:
     resume: bool
     turn_rate_radps: float
     missing_boat_timeout_s: float
+    pairing_window_s: float
 
     def agent_config(self) -> AgentConfig:
         names = AgentConfig.__dataclass_fields__
@@ -179,6 +187,9 @@ class AgentNode(Node):
         self._states = [deque(maxlen=QUEUE_LIMIT) for _ in range(n)]
         self._rewards = [deque(maxlen=QUEUE_LIMIT) for _ in range(n)]
         self._odoms = [deque(maxlen=QUEUE_LIMIT) for _ in range(n)]
+        # Realtime pairing: per boat the newest (arrival time, value) of [state, reward, odom] (None: none yet).
+        self._realtime = p.mode == "realtime"
+        self._newest: list[list[tuple[float, object] | None]] = [[None, None, None] for _ in range(n)]
         self._frames: dict[int, dict[int, tuple | None]] = {}
         self._frame_seen: dict[int, float] = {}
         self._last_stamp = -1
@@ -232,6 +243,9 @@ class AgentNode(Node):
         elif not np.all(np.isfinite(x)):
             self.faults.drop(self._topic(i, "state"), "non-finite value")
             x = None
+        if self._realtime:
+            self._pair_newest(i, 0, x)
+            return
         self._states[i].append(x)
         self._pair(i)
 
@@ -240,6 +254,9 @@ class AgentNode(Node):
         if not np.isfinite(r):
             self.faults.drop(self._topic(i, "reward"), "non-finite reward")
             r = None
+        if self._realtime:
+            self._pair_newest(i, 1, r)
+            return
         self._rewards[i].append(r)
         self._pair(i)
 
@@ -250,8 +267,27 @@ class AgentNode(Node):
             action = action_of_yaw_rate(w, self.params.turn_rate_radps)
         else:
             self.faults.drop(self._topic(i, "odom"), "non-finite yaw rate")
+        if self._realtime:
+            self._pair_newest(i, 2, (stamp_ns(msg.header.stamp), action))
+            return
         self._odoms[i].append((stamp_ns(msg.header.stamp), action))
         self._pair(i)
+
+    def _pair_newest(self, i: int, slot: int, value) -> None:
+        """Realtime: pair a boat's newest state, reward and odom once all three arrived within the window."""
+        now = time.monotonic()
+        newest = self._newest[i]
+        newest[slot] = (now, value)
+        if any(item is None or now - item[0] > self.params.pairing_window_s for item in newest):
+            return
+        (_, x), (_, r), (_, (stamp, action)) = newest
+        self._newest[i] = [None, None, None]
+        if stamp <= self._last_stamp:
+            return  # that frame already went on without this boat
+        entry = None if x is None or r is None or action is None else (x, r, action)
+        self._frames.setdefault(stamp, {})[i] = entry
+        self._frame_seen.setdefault(stamp, now)
+        self._dispatch()
 
     def _pair(self, i: int) -> None:
         newest = None
