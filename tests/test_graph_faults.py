@@ -3,14 +3,11 @@
 - Malformed messages (in process, lockstep, the standard graph of ``sail_bringup.scenario``): at least
   10,000 of them on every input topic of every node while the graph runs; no node raises, every node
   goes on answering, and every node's ``~/input_faults`` JSON holds exactly what was sent of each kind.
-- A malformed cmd_vel must not shift a boat's later commands by a frame: a strict xfail, since sim_node
-  takes it for the boat's lockstep answer (see the reason on the test).
+- A malformed cmd_vel must not shift a boat's later commands by a frame (sim_node does not take it for
+  the boat's lockstep answer).
 - SIGKILL (one process per node, from the colcon install): the agent process is killed in lockstep;
   the sim logs the timeout and goes on; the agent restarted with ``resume`` continues from its
   checkpoint and the robots move again.
-
-Side effects of the injection that the counts do not show: autopilot_node answers a malformed odom with
-a zero turn (so that lockstep gets its answer), which in a running graph is an extra answer for the teacher.
 """
 
 from __future__ import annotations
@@ -138,11 +135,7 @@ def test_malformed_messages_on_every_input_topic_are_dropped_and_counted_exactly
         # Inject in the quiet moment right after the agent has stepped a frame: the sim has not yet published
         # the next one, so the malformed state-reward-odom triples reach the agent's per-topic queues ahead of
         # any real message and pair with each other (their stamp 0 gets them discarded whole).
-        # A malformed cmd_vel still answers the boat's lockstep frame (sim_node's contract). Sent for the
-        # teacher or robot1 it is overtaken by the real answer before the frame advances; for robot2, the
-        # agent's last answer, the real answer arrives after the advance and then answers the next frame,
-        # which makes robot2's commands one frame late for good (the xfail test below). So robot2's go last,
-        # after robot1's, lest two spent answers let the sim run ahead of the agent.
+        # A malformed cmd_vel is no lockstep answer, so it may go to every boat at any time.
         cmd_rounds = 0
         while injector.sent < MALFORMED_TOTAL:
             step = agent.agent.step_count
@@ -152,9 +145,7 @@ def test_malformed_messages_on_every_input_topic_are_dropped_and_counted_exactly
                 for leaf in PER_BOAT_LEAVES:
                     injector.send(f"/{boat}/{leaf}", stamp)
             injector.send("/wind", stamp)
-            near_end = injector.sent > MALFORMED_TOTAL - 60
-            cmd_boats = [robots[1]] if near_end else [cfg.teacher_boat, robots[0]]
-            for boat in cmd_boats:
+            for boat in cfg.boats:
                 injector.send(f"/{boat}/cmd_vel", stamp)
             cmd_rounds += 1
             # Pace on the nodes' own counts: nothing waits in a subscription queue that could overflow.
@@ -178,19 +169,16 @@ def test_malformed_messages_on_every_input_topic_are_dropped_and_counted_exactly
         assert set(injector.sent_by_topic) == set(injector.topics())
         assert sum(sum(c.values()) for c in injector.expected.values()) == injector.sent + injector.sent_by_topic[
             f"/{cfg.teacher_boat}/odom"]  # a teacher odom is dropped twice: by the agent and by the autopilot
-        # robot1's commands were applied in the frame they answered, before, during and after the injection.
-        ledger = ledgers[robots[0]]
-        assert len(ledger.commands) > first_checked[robots[0]] + cmd_rounds
-        assert ledger.mismatches(pairing[robots[0]], released[robots[0]] + 50) == []
+        # The robots' commands were applied in the frame they answered, before, during and after the injection.
+        for robot in robots:
+            ledger = ledgers[robot]
+            assert len(ledger.commands) > first_checked[robot] + cmd_rounds
+            assert ledger.mismatches(pairing[robot], released[robot] + 50) == [], robot
     finally:
         executor.remove_node(injector)
         injector.destroy_node()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "sim_node takes a malformed cmd_vel as the boat's lockstep answer, and a Twist has no stamp: when it comes "
-    "before the boat's real answer and the frame advances before that answer arrives, the real answer is "
-    "taken for the next frame, and the boat's commands are applied one frame late from then on"))
 def test_a_malformed_command_leaves_the_boats_later_commands_in_their_frames(ros_context, inprocess_graph):
     cfg, graph = inprocess_graph
     executor = graph.executor

@@ -188,16 +188,20 @@ def test_lockstep_starts_without_a_controller_after_the_timeout(ros_context, exe
     assert sim.lockstep_timeouts >= 2
 
 
-def test_nan_commands_are_dropped_counted_and_still_answer(ros_context, executor):
+def test_nan_commands_are_dropped_counted_and_do_not_answer(ros_context, executor):
     h = Harness(ros_context, executor, boats=("a",), lockstep_timeout=30.0)
     faults = MessageCollector(h.peer, String, "/sail_sim/input_faults", LATCHED)
     h.wait_frames(1)
     turn = math.radians(1.0) * RATE
     h.send("a", 0.5 * turn)
     h.wait_frames(2)
-    for k, bad in enumerate((math.nan, math.inf, -math.inf), start=3):
+    for bad in (math.nan, math.inf, -math.inf):
         h.send("a", bad)
-        h.wait_frames(k)  # a malformed command still answers the frame
+    spin_until(h.executor, lambda: len(h.sim.faults.counts) == 1 and h.sim.faults.total == 3, 10.0, "3 drops")
+    assert h.sim.frames_published == 2  # a malformed command is no answer: the frame still waits
+    for k in range(3, 6):
+        h.send("a", 0.5 * turn)
+        h.wait_frames(k)
     assert h.sim.faults.counts == {"a/cmd_vel:non-finite angular.z": 3}
     spin_until(h.executor, lambda: faults.messages and json.loads(faults.messages[-1].data).get(
         "a/cmd_vel:non-finite angular.z") == 3, 5.0, "published fault counts")

@@ -95,16 +95,18 @@ def test_the_node_makes_the_cores_decisions(rig, executor):
     assert len(set(np.sign(expected))) > 1  # it did steer, not just hold
 
 
-def test_bad_odom_is_counted_and_still_answered(rig, executor):
+def test_bad_odom_is_counted_and_not_answered(rig, executor):
+    """An extra answer would be taken for the next frame's by a lockstep sim: a bad odom gets none."""
     node, probe, odom, wind, commands = rig
     faults = MessageCollector(probe, String, f"{NS}/sail_autopilot/input_faults", LATCHED)
     wind.publish(wind_msg(WorldConfig().true_wind_map()))
     spin_until(executor, lambda: node.true_wind_map is not None, 10.0, "the wind")
     odom.publish(odom_msg(math.nan, 0.0, 0.0))
-    commands.wait(executor, 1)
-    assert commands.messages[0].angular.z == 0.0
     spin_until(executor, lambda: faults.messages and json.loads(faults.messages[-1].data), 10.0, "a fault count")
     assert json.loads(faults.messages[-1].data) == {"teacher/odom:non-finite pose or velocity": 1}
+    odom.publish(odom_msg(0.0, 0.0, 0.0))  # the next good odom is answered, and only it
+    commands.wait(executor, 1)
+    assert node.commands_sent == 1
 
 
 def test_bad_parameters_are_refused(ros_context, tmp_path):

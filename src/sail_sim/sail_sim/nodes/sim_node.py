@@ -20,15 +20,16 @@ commands. ``lockstep`` publishes frame k, then steps as soon as every boat in
 step per completed answer set, from the callback that completes it); a steady-clock timer steps anyway after
 ``lockstep_timeout`` s, logging (throttled) and counting on ``~/input_faults`` the boats
 that did not answer. Service requests apply to the world at once, hence before the next
-step. A non-finite ``angular.z`` is dropped and counted; in lockstep it still answers the
-frame (the boat did answer, with no valid command), and the boat's last valid command holds.
+step. A non-finite ``angular.z`` is dropped and counted, and it does not answer the frame
+(a Twist carries no stamp: were it taken for the boat's answer, the real answer would be taken
+for the next frame's, and the boat would stay a frame late); the last valid command holds.
 Lockstep publishes frame 0 once every lockstep boat's cmd_vel has a publisher and each of
 its per-frame outputs (odom, apparent_wind, both scans, reward) a matched subscription (so
 frame 0 is not published into a graph still matching, and lost), or after
-``lockstep_timeout`` s without (with a warning), so a missing node never hangs the start. The
-answers to frame 0 may take up to ``lockstep_start_timeout`` s (a graph of many processes may
-still be matching its services); a frame stepped without an answer would leave a late
-controller one frame behind for good, since a Twist carries no stamp.
+``lockstep_start_timeout`` s without (with a warning), so a missing node never hangs the
+start; the answers to frame 0 may take as long (a graph of many processes may still be
+matching its services), since a frame stepped without an answer would leave a late
+controller one frame behind for good.
 """
 
 from __future__ import annotations
@@ -221,7 +222,7 @@ class SimNode(Node):
         self._lockstep_index = [p.boats.index(b) for b in lockstep]
         self._pending: set[int] = set()
         self._started = False
-        self._start_deadline = time.monotonic() + p.lockstep_timeout
+        self._start_deadline = time.monotonic() + p.lockstep_start_timeout
         self._deadline = math.inf
         self.lockstep_timeouts = 0
         self.frames_published = 0
@@ -240,10 +241,12 @@ class SimNode(Node):
 
     def _on_cmd(self, i: int, msg: Twist) -> None:
         rate = msg.angular.z
-        if math.isfinite(rate):
-            self._cmd[i] = rate
-        else:
+        if not math.isfinite(rate):
+            # Not an answer: the boat's controller may still answer this frame, and a Twist has no stamp,
+            # so taking this for its answer would take the real one for the next frame's.
             self.faults.drop(f"{self.params.boats[i]}/cmd_vel", "non-finite angular.z")
+            return
+        self._cmd[i] = rate
         if self._pending:
             self._pending.discard(i)
             if not self._pending:
@@ -284,7 +287,7 @@ class SimNode(Node):
                 return
             if silent:
                 self.get_logger().warning(f"lockstep: no cmd_vel publisher or no listener for {silent} after "
-                                          f"{self.params.lockstep_timeout} s; starting anyway")
+                                          f"{self.params.lockstep_start_timeout} s; starting anyway")
             self._started = True
             self._publish_frame()
             self._await_answers()

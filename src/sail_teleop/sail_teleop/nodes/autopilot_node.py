@@ -106,8 +106,9 @@ class AutopilotNode(Node):
         pose[0], pose[1], pose[2] = p.x, p.y, yaw
         self._velocity[0], self._velocity[1] = t.x, t.y
         if not (np.isfinite(pose).all() and np.isfinite(self._velocity).all()):
+            # No answer: the sim's own odom of this frame is still coming, and an extra answer would be
+            # taken for the next frame's (a Twist carries no stamp), leaving the teacher a frame late.
             self.faults.drop(self._odom_topic, "non-finite pose or velocity")
-            self._send(0.0)  # lockstep still gets its answer
         elif self.true_wind_map is None:
             self._send(0.0)  # no wind heard yet: hold the course
         else:
