@@ -32,7 +32,9 @@ import sys
 import time
 
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[1] / "build" / "numba_cache"))
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+from sail_common.domain import claim_domain  # noqa: E402 - a free ROS domain, discovery on localhost
+
+claim_domain()
 
 import numpy as np  # noqa: E402
 from sail_perception.core import NearnessFourier  # noqa: E402

@@ -90,13 +90,12 @@ def node_lockstep_rate(seconds: float, boats=("teacher", "robot1", "robot2")) ->
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
+    from sail_common.domain import claim_domain
     from sail_common.qos import COMMAND, stream_qos
     from sail_sim.nodes.sim_node import SimNode
 
-    from tests.conftest import DOMAIN_ID  # a ROS domain of this process's own, discovery on localhost
-
     context = Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    rclpy.init(context=context, domain_id=claim_domain())  # a free domain of this process's own, on localhost
     executor = SingleThreadedExecutor(context=context)
     try:
         sim = SimNode(context=context, parameter_overrides=[Parameter("mode", value="lockstep"),
