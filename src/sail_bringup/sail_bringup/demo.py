@@ -57,6 +57,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--evaluate", action="store_true", help="robots act greedily without learning (needs --checkpoint)")
     p.add_argument("--progress-every", type=float, default=3.0, help="seconds between progress lines")
     p.add_argument("--course", default="", help="course YAML file (default: the built-in course)")
+    p.add_argument("--contact-resets", action="store_true",
+                   help="a boat that touches the boundary restarts at its start (as the paper grid in the README "
+                        "was run) instead of keeping its place, where a lee shore can pin it")
     args = p.parse_args(argv)
     if args.frames < 1:
         p.error("--frames must be at least 1")
@@ -77,7 +80,7 @@ def graph_config(args: argparse.Namespace, run_dir: Path) -> GraphConfig:
         teacher=args.teacher, m=args.m, seed=args.seed, discretiser=args.discretiser,
         teach_rounds=args.teach_rounds, anchor_steps=args.anchor_steps,
         measure_every_steps=args.measure_every, checkpoint_path=str(checkpoint),
-        evaluate=args.evaluate, course_file=args.course,
+        evaluate=args.evaluate, course_file=args.course, contact_resets_to_start=args.contact_resets,
     )
     if args.checkpoint is None:
         return cfg

@@ -33,6 +33,7 @@ class GraphConfig:
     evaluate: bool = False
     course_file: str = ""
     lockstep_timeout_s: float = 2.0
+    contact_resets_to_start: bool = False  # the sim's default: a boat that touches keeps its place
     agent_parameters: tuple[tuple[str, object], ...] = ()  # more agent_node parameters (name, value)
 
     @property
@@ -50,7 +51,7 @@ def graph_specs(cfg: GraphConfig) -> list[NodeSpec]:
     specs = [
         NodeSpec("sail_sim", "sim_node", parameters={
             "boats": boats, "mode": mode, "course_file": cfg.course_file, "seed": cfg.seed,
-            "lockstep_timeout": cfg.lockstep_timeout_s,
+            "lockstep_timeout": cfg.lockstep_timeout_s, "contact_resets_to_start": cfg.contact_resets_to_start,
         }),
     ]
     specs += [
@@ -67,6 +68,7 @@ def graph_specs(cfg: GraphConfig) -> list[NodeSpec]:
     if cfg.teacher == "autopilot":
         specs.append(NodeSpec("sail_teleop", "autopilot_node", parameters={
             "boat": cfg.teacher_boat, "mode": mode, "course_file": cfg.course_file,
+            "contact_resets_to_start": cfg.contact_resets_to_start,
         }))
     else:
         specs.append(NodeSpec("sail_teleop", "teleop_node", parameters={
