@@ -315,3 +315,21 @@ def test_frame_0_waits_for_the_start_timeout_not_the_frame_timeout(ros_context, 
     h.send("a", 0.0)
     h.wait_frames(2)
     spin_until(executor, lambda: h.sim.lockstep_timeouts >= 1, 10.0, "the frame timeout after frame 0")
+
+
+def test_realtime_keeps_to_wall_time_after_a_stall(ros_context, executor):
+    """A late tick steps every frame due by then: sim time does not fall behind wall time."""
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter("mode", value="realtime")])
+    executor.add_node(sim)
+    try:
+        spin_until(executor, lambda: sim.world.frame >= 4, 10.0, "realtime frames")
+        before = sim.world.frame
+        time.sleep(0.15)  # the executor stalls: six frames fall due without a tick
+        spin_until(executor, lambda: sim.world.frame > before, 1.0, "the next tick")
+        due = (time.monotonic() - sim._realtime_start) * RATE  # the start moves on by any frames given up
+        assert abs(sim.world.frame - due) <= 2.0, (sim.world.frame, due)
+        assert sim.realtime_late_frames >= 4
+        assert sim.frames_published == sim.world.frame + 1  # every frame stepped was published
+    finally:
+        executor.remove_node(sim)
+        sim.destroy_node()

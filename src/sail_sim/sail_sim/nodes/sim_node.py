@@ -15,7 +15,9 @@ World: ``/clock`` (from the frame count), ``wind`` (true wind in map), ``course/
 All outputs of frame k carry ``frame_stamp(k)``. Per-frame streams use ``stream_qos(mode)``.
 
 Stepping (``mode``): ``realtime`` steps on a 40 Hz steady wall timer with the latest
-commands. ``lockstep`` publishes frame k, then steps as soon as every boat in
+commands; frame k is due k/40 s after frame 0, and a tick that comes late steps every frame
+due by then (at most 8 at once, counting the late ones; beyond that the rest is given up
+and counted), so sim time keeps to wall time. ``lockstep`` publishes frame k, then steps as soon as every boat in
 ``lockstep_boats`` (``['*']``, the default, = all boats) has sent one cmd_vel after it (one
 step per completed answer set, from the callback that completes it); a steady-clock timer steps anyway after
 ``lockstep_timeout`` s, logging (throttled) and counting on ``~/input_faults`` the boats
@@ -61,6 +63,7 @@ from sail_sim.core import Course, CourseError, World, WorldConfig, default_cours
 
 _D = WorldConfig()
 RANGE_MAX_M = 1.0e6  # LaserScan.range_max: finite and beyond any course
+MAX_CATCH_UP_FRAMES = 8  # realtime: at most 0.2 s of frames stepped at once after a stall
 ALL_BOATS = "*"
 
 
@@ -226,9 +229,12 @@ class SimNode(Node):
         self._deadline = math.inf
         self.lockstep_timeouts = 0
         self.frames_published = 0
+        self.realtime_late_frames = 0  # realtime: frames stepped more than a frame period behind schedule
+        self.realtime_dropped_frames = 0  # realtime: frames given up after falling too far behind
         if p.mode == "realtime":
             self.create_timer(1.0 / p.frame_rate_hz, self._on_realtime_tick, clock=self._steady)
             self._publish_frame()
+            self._realtime_start = time.monotonic()  # frame k is due k frame periods after this
         else:
             self.create_timer(min(0.05, p.lockstep_timeout / 4.0), self._on_lockstep_check, clock=self._steady)
         self.create_timer(1.0 / p.markers_rate_hz, self._publish_markers, clock=self._steady)
@@ -267,7 +273,21 @@ class SimNode(Node):
     # --- stepping ------------------------------------------------------------------------
 
     def _on_realtime_tick(self) -> None:
-        self._step_and_publish()
+        # A timer that fires late does not fire twice: step every frame that is due by now, so sim time
+        # keeps to wall time; after a stall of more than MAX_CATCH_UP_FRAMES the rest is given up.
+        period = 1.0 / self.params.frame_rate_hz
+        due = int((time.monotonic() - self._realtime_start) / period)
+        behind = due - self.world.frame
+        if behind > MAX_CATCH_UP_FRAMES:
+            self.realtime_dropped_frames += behind - MAX_CATCH_UP_FRAMES
+            self._realtime_start += (behind - MAX_CATCH_UP_FRAMES) * period
+            self.get_logger().warning(f"realtime: {behind} frames behind; gave up {behind - MAX_CATCH_UP_FRAMES} "
+                                      f"({self.realtime_dropped_frames} so far)", throttle_duration_sec=2.0)
+            behind = MAX_CATCH_UP_FRAMES
+        if behind > 1:
+            self.realtime_late_frames += behind - 1
+        for _ in range(max(behind, 0)):
+            self._step_and_publish()
 
     def _unready_boats(self) -> list[str]:
         """Lockstep boats whose controller or listeners are not matched yet (frame 0 would be lost)."""
