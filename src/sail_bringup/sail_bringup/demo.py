@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     executor = EventsExecutor(context=context)
-    monitor = Monitor(list(cfg.boats), cfg.teacher_boat, context=context)
+    monitor = Monitor(list(cfg.boats), cfg.teacher_boat, mode=cfg.mode, context=context)
     executor.add_node(monitor)
     graph = processes = keyboard = None
     print(f"[demo] run folder {run_dir}; {len(specs)} nodes "

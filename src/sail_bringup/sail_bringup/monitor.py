@@ -10,7 +10,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sail_common.clock import stamp_ns
-from sail_common.qos import LATCHED, SENSOR
+from sail_common.qos import LATCHED, SENSOR, stream_qos
 from std_msgs.msg import Float64MultiArray, String
 
 TRACK_EVERY_FRAMES = 10
@@ -24,7 +24,8 @@ def yaw_of(q) -> float:
 class Monitor(Node):
     """Counts what the graph reports; the runner prints and saves it."""
 
-    def __init__(self, boats: list[str], teacher_boat: str, frame_rate_hz: float = 40.0, **kwargs):
+    def __init__(self, boats: list[str], teacher_boat: str, frame_rate_hz: float = 40.0, mode: str = "lockstep",
+                 **kwargs):
         super().__init__("sail_monitor", **kwargs)
         self.boats = boats
         self.teacher_boat = teacher_boat
@@ -44,7 +45,8 @@ class Monitor(Node):
         self.create_subscription(String, "/sail_agent/phase", self._on_phase, LATCHED)
         self.create_subscription(Float64MultiArray, "/sail_agent/summed_reward", self._on_reward_row, LATCHED)
         for b in boats:
-            self.create_subscription(String, f"/{b}/event", lambda m, b=b: self._on_event(b, m), 50)
+            # Events come on the sim's per-frame QoS (best effort in realtime): the subscription must match it.
+            self.create_subscription(String, f"/{b}/event", lambda m, b=b: self._on_event(b, m), stream_qos(mode))
             self.create_subscription(Odometry, f"/{b}/odom", lambda m, b=b: self._on_odom(b, m), SENSOR)
 
     def _on_clock(self, msg: Clock) -> None:
