@@ -44,6 +44,7 @@ import time
 import numba
 import numpy as np
 from sail_agent.core import Phase, SharedAgent, action_of_yaw_rate, yaw_rate_of_action
+from sail_agent.core.checkpoint import write_atomic
 from sail_perception.core import NearnessFourier
 from sail_sim.core import MIN_START_CLEARANCE_M, World
 
@@ -180,35 +181,6 @@ class FrameLoop:
         self.rewards = rewards
         self.frame += n_frames
         return n_frames
-
-
-def _fsync_dir(directory: Path) -> None:
-    fd = os.open(directory, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write bytes to ``path`` atomically: temp file in the same folder, fsync, rename, fsync the folder."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fchmod(f.fileno(), 0o644)  # mkstemp makes 0600; results are for everybody to read
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    _fsync_dir(path.parent)
 
 
 def _agent_checkpoint_bytes(agent: SharedAgent, folder: Path) -> bytes:

@@ -15,6 +15,7 @@ files that do not match the expected run; it never writes.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
 from pathlib import Path
@@ -54,21 +55,19 @@ def _digest(header_bytes: bytes, arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
-def write_checkpoint(path: str | os.PathLike, header: dict, arrays: dict[str, np.ndarray]) -> None:
-    """Write ``header`` and ``arrays`` to ``path`` atomically (temp file, fsync, rename, fsync dir)."""
+def write_atomic(path: str | os.PathLike, data: bytes) -> None:
+    """Write bytes to ``path`` atomically: a temp file in the same folder, fsync, rename, fsync the folder.
+
+    A reader sees the old file or the new one, never a part; a crash leaves no partial file behind."""
     path = Path(path)
-    header = {"format": FORMAT, "version": VERSION, **header}
-    header_bytes = json.dumps(header, sort_keys=True).encode()
-    payload = {name: np.ascontiguousarray(a) for name, a in arrays.items()}
-    digest = _digest(header_bytes, payload)
     directory = path.parent if str(path.parent) else Path(".")
     directory.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
         with os.fdopen(fd, "wb") as f:
-            np.savez(f, header=np.frombuffer(header_bytes, dtype=np.uint8),
-                     sha256=np.frombuffer(digest.encode(), dtype=np.uint8), **payload)
+            f.write(data)
             f.flush()
+            os.fchmod(f.fileno(), 0o644)  # mkstemp makes 0600; results are for everybody to read
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
@@ -82,6 +81,19 @@ def write_checkpoint(path: str | os.PathLike, header: dict, arrays: dict[str, np
         os.fsync(dir_fd)
     finally:
         os.close(dir_fd)
+
+
+def write_checkpoint(path: str | os.PathLike, header: dict, arrays: dict[str, np.ndarray]) -> None:
+    """Write ``header`` and ``arrays`` to ``path`` atomically (temp file, fsync, rename, fsync dir)."""
+    path = Path(path)
+    header = {"format": FORMAT, "version": VERSION, **header}
+    header_bytes = json.dumps(header, sort_keys=True).encode()
+    payload = {name: np.ascontiguousarray(a) for name, a in arrays.items()}
+    digest = _digest(header_bytes, payload)
+    buffer = io.BytesIO()
+    np.savez(buffer, header=np.frombuffer(header_bytes, dtype=np.uint8),
+             sha256=np.frombuffer(digest.encode(), dtype=np.uint8), **payload)
+    write_atomic(path, buffer.getvalue())
 
 
 def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict[str, np.ndarray]]:
