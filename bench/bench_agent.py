@@ -15,10 +15,10 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-import time
 
 import numpy as np
 from sail_agent.core import AgentConfig, Discretiser, Phase, SharedAgent
+from timing import per_call_us
 
 BOATS = ["teacher", "robot1", "robot2"]
 TARGET_US_PER_BOAT_STEP = 10.0
@@ -31,16 +31,6 @@ def make_agent(m: int, state_size: int) -> tuple[SharedAgent, np.random.Generato
     agent = SharedAgent(config, BOATS, ["teacher"], state_size, discretiser=partition)
     agent.schedule.phase = Phase.TEACH  # skip recording: measure the steady state
     return agent, rng
-
-
-def time_per_call_us(fn, frames: int, repeats: int) -> list[float]:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for k in range(frames):
-            fn(k)
-        times.append((time.perf_counter() - start) / frames * 1e6)
-    return times
 
 
 def main(argv=None) -> int:
@@ -64,8 +54,8 @@ def main(argv=None) -> int:
     def lookup(k):
         agent.discretiser.nearest(states[k & 1023], cells)
 
-    step_times = time_per_call_us(frame, args.frames, args.repeats)
-    lookup_times = time_per_call_us(lookup, args.frames, args.repeats)
+    step_times = per_call_us(frame, args.frames, args.repeats)
+    lookup_times = per_call_us(lookup, args.frames, args.repeats)
     assert agent.phase is Phase.TEACH and np.count_nonzero(agent.q) > 0
     best, median = min(step_times), statistics.median(step_times)
     per_boat = best / len(BOATS)

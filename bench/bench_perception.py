@@ -38,6 +38,7 @@ claim_domain()
 
 import numpy as np  # noqa: E402
 from sail_perception.core import NearnessFourier  # noqa: E402
+from timing import per_call_us  # noqa: E402
 
 N_BOATS = 3
 R = 360
@@ -63,12 +64,7 @@ def course_like_scans(rng: np.random.Generator, n_frames: int, n_boats: int):
 
 
 def best_and_median_us(fn, frames: int, repeats: int) -> tuple[float, float]:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for k in range(frames):
-            fn(k)
-        times.append((time.perf_counter() - start) / frames * 1e6)
+    times = per_call_us(fn, frames, repeats)
     return min(times), statistics.median(times)
 
 
