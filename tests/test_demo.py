@@ -119,3 +119,27 @@ def test_demo_shows_a_policy_from_a_sail_experiment_checkpoint(tmp_path):
     np.testing.assert_array_equal(shown.q, trained.q)
     np.testing.assert_array_equal(SharedAgent.load(checkpoint).q, trained.q)
     assert shown.step_count >= trained.step_count + 1500
+
+
+@pytest.mark.slow
+def test_a_killed_runner_leaves_no_node_process(tmp_path):
+    """SIGKILL gives the runner no chance to stop its nodes: they end with it (parent-death signal)."""
+    proc = demo(tmp_path / "run", "--frames", "10000000", "--processes")
+    deadline = time.monotonic() + 120
+    while not proc.stdout.readline().startswith("[demo] frame"):
+        if time.monotonic() > deadline or proc.poll() is not None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            pytest.fail("no progress line")
+    children = children_of(proc.pid)
+    assert len(children) >= 6
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 30
+    alive = children
+    while alive and time.monotonic() < deadline:
+        alive = [pid for pid in children if Path(f"/proc/{pid}").exists()
+                 and Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"]
+        time.sleep(0.1)
+    for pid in alive:
+        os.kill(pid, signal.SIGKILL)
+    assert alive == [], f"node processes outlived the runner: {alive}"

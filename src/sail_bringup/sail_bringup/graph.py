@@ -17,6 +17,7 @@ list runs either way:
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+import ctypes
 from dataclasses import dataclass, field
 import importlib
 import inspect
@@ -116,6 +117,14 @@ class InProcessGraph:
         self.nodes.clear()
 
 
+_PR_SET_PDEATHSIG = 1
+
+
+def _end_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the runner dies, even by SIGKILL, so no node is orphaned."""
+    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
 def venv_prefix() -> Path:
     """Where ``make setup`` installed the packages' executables: ``<venv>/lib/<pkg>/<exe>``."""
     return Path(sys.prefix)
@@ -170,6 +179,7 @@ class ProcessGraph:
             stdin=subprocess.DEVNULL,
             env=self.env,
             start_new_session=True,
+            preexec_fn=_end_with_parent,
         )
         self.processes[spec.label] = proc
         return proc
