@@ -10,6 +10,7 @@ is replaced by one that only stops spinning.
 from __future__ import annotations
 
 from collections.abc import Callable
+import gc
 import signal
 import sys
 import threading
@@ -37,6 +38,9 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     try:
         node = make_node()
         executor.add_node(node)
+        # Everything built so far lives for the process's life: keep it out of the cyclic collector's
+        # full passes, whose pauses would otherwise cost realtime frames their deadline.
+        gc.freeze()
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except InvalidParameterValueException as exc:
