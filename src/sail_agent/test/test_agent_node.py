@@ -283,3 +283,15 @@ def test_realtime_pairing_recovers_after_each_lost_message(ros_context, executor
         for n in (agent, node):
             executor.remove_node(n)
             n.destroy_node()
+
+
+def test_lockstep_pairing_recovers_from_a_lost_message(graph, executor):
+    """A state lost (say at start-up, before perception matched) costs its boat that frame only."""
+    agent, harness, node = graph
+    harness.frame_answered()
+    harness.frame_answered(lose=[("robot1", "state")])  # goes on after missing_boat_timeout_s
+    harness.frame_answered(lose=[("robot2", "reward"), ("robot2", "odom")])
+    for _ in range(4):
+        harness.frame_answered(timeout_s=0.25)  # whole again: no waiting out the timeout
+    assert agent.agent.step_count == 7
+    assert agent.faults.counts == {"frame:went on without robot1": 1, "frame:went on without robot2": 1}

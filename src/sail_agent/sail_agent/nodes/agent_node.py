@@ -316,7 +316,29 @@ class AgentNode(Node):
             del self._frames[stamp]
             del self._frame_seen[stamp]
             self._last_stamp = stamp
+            if not complete and not self._realtime:
+                self._resync(stamp, entries, by_timeout=not newer)
             self._step(stamp, entries)
+
+    def _resync(self, stamp: int, entries: dict, by_timeout: bool) -> None:
+        """Lockstep: a frame goes on without some boats; drop what they have queued of it or before.
+
+        A message lost at start-up (a perception node not yet matched) would otherwise leave that boat's
+        three queues a frame apart for good. The sim's odom and reward of a frame travel together; when
+        the frame went on by the timeout, nothing newer can be queued yet (the sim waits for the
+        robots' answers), so whatever a missing boat has queued belongs to it and is dropped whole."""
+        for i in range(len(self.boats)):
+            if i in entries:
+                continue
+            odoms, rewards = self._odoms[i], self._rewards[i]
+            while odoms and odoms[0][0] <= stamp:
+                odoms.popleft()
+                if rewards:
+                    rewards.popleft()
+            if by_timeout:
+                odoms.clear()
+                rewards.clear()
+                self._states[i].clear()
 
     def _on_timeout_check(self) -> None:
         if self._frames:
