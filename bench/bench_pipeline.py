@@ -40,6 +40,7 @@ from sail_bringup.exp_config import ExperimentConfig  # noqa: E402
 from sail_bringup.exp_trainer import FrameLoop, _tally, make_autopilot  # noqa: E402
 from sail_perception.core import NearnessFourier  # noqa: E402
 from sail_sim.core import World  # noqa: E402
+from timing import per_call_us  # noqa: E402
 
 TARGET_BOAT_STEPS_PER_S = 50_000
 BOATS = ("teacher", "robot1", "robot2")
@@ -165,13 +166,7 @@ class NumpyReferencePipeline:
 
 
 def time_reference(ref: NumpyReferencePipeline, frames: int, repeats: int) -> float:
-    best = math.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(frames):
-            ref.frame()
-        best = min(best, (time.perf_counter() - start) / frames * 1e6)
-    return best
+    return min(per_call_us(lambda _k: ref.frame(), frames, repeats))
 
 
 def main(argv=None) -> int:
