@@ -3,7 +3,10 @@
 - Every pytest process takes a ROS domain of its own (a lock file per domain id),
   so concurrent test runs on this machine never hear each other; discovery stays
   on localhost and ROS logs go to build/ros_log.
-- ``ros_context``: an isolated rclpy Context per test, shut down even on failure.
+- ``ros_context``: an isolated rclpy Context per test, shut down even on failure. Every
+  node made on it is destroyed at teardown, before the context shuts down: a node left to
+  the garbage collector keeps its DDS participant (and its topics and services) alive into
+  later tests, and Fast DDS can deadlock destroying a participant while others run.
 - ``executor``: a SingleThreadedExecutor on that context.
 - ``launch``: starts node executables as subprocesses on the test's domain, each in
   its own process group, and kills every group on teardown.
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 import os
+import weakref
 from pathlib import Path
 import signal
 import subprocess
@@ -52,13 +56,33 @@ def ros_env(extra: dict[str, str] | None = None) -> dict[str, str]:
 
 @pytest.fixture
 def ros_context() -> Iterator[Context]:
-    """An rclpy Context of the test's own, initialised on the run's domain."""
+    """An rclpy Context of the test's own, initialised on the run's domain; its nodes die with it."""
     context = Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
+    nodes = _NODES_BY_CONTEXT.setdefault(context, weakref.WeakSet())
     try:
         yield context
     finally:
+        for node in list(nodes):
+            node.destroy_node()  # idempotent: a node the test destroyed itself is a no-op here
+        _NODES_BY_CONTEXT.pop(context, None)
         rclpy.try_shutdown(context=context)
+        context.destroy()
+
+
+# Every Node records itself under its context, so that ros_context can destroy it.
+_NODES_BY_CONTEXT: weakref.WeakKeyDictionary[Context, weakref.WeakSet[Node]] = weakref.WeakKeyDictionary()
+_node_init = Node.__init__
+
+
+def _tracked_node_init(self: Node, *args, **kwargs) -> None:
+    _node_init(self, *args, **kwargs)
+    nodes = _NODES_BY_CONTEXT.get(self.context)
+    if nodes is not None:
+        nodes.add(self)
+
+
+Node.__init__ = _tracked_node_init
 
 
 @pytest.fixture

@@ -236,23 +236,33 @@ def test_config_file_lists_every_parameter_with_its_default():
 def test_realtime_pairing_recovers_after_each_lost_message(ros_context, executor):
     """Best-effort streams lose messages: only the frame that lost one goes without its boat.
 
-    Frames go out on the realtime schedule, one per 1/40 s, whatever the agent answers."""
+    Frames go out on the realtime schedule, one per 1/40 s, whatever the agent answers. Pairing by
+    arrival needs a frame's messages handled within pairing_window_s; this VM stalls every process
+    for 25-140 ms about once a second (bench/bench_graph.py measures it), so an attempt during which
+    this loop stalled longer than STALL_S is repeated, not judged."""
     from rclpy.node import Node
     from sail_common.qos import SENSOR
 
+    STALL_S, ATTEMPTS = 0.008, 10  # 8 ms: well inside the 12.5 ms window
     agent = AgentNode(context=ros_context, parameter_overrides=[
         Parameter("mode", value="realtime"), Parameter("state_size", value=D), Parameter("m", value=5),
         Parameter("missing_boat_timeout_s", value=0.3)])
     node = Node("agent_realtime_harness", context=ros_context)
     executor.add_node(agent)
     executor.add_node(node)
+    longest_gap_s = 0.0
 
     def realtime_frame(**kwargs):
+        nonlocal longest_gap_s
+        last = time.monotonic()
         harness.publish(**kwargs)
         harness.frame += 1
-        next_frame = time.monotonic() + 1.0 / 40.0
-        while time.monotonic() < next_frame:
+        next_frame = last + 1.0 / 40.0
+        while last < next_frame:
             executor.spin_once(timeout_sec=0.005)
+            now = time.monotonic()
+            longest_gap_s = max(longest_gap_s, now - last)
+            last = now
 
     try:
         harness = Harness(node, executor, qos=SENSOR)
@@ -265,18 +275,27 @@ def test_realtime_pairing_recovers_after_each_lost_message(ros_context, executor
         while agent.agent.step_count < 3 or agent.faults.total and agent.agent.step_count < 40:
             assert time.monotonic() < deadline, "no frame reached the agent whole"
             realtime_frame()
-        for _ in range(3):
-            realtime_frame()
-        start, before = agent.agent.step_count, agent.faults.counts
-        realtime_frame(lose=[("robot1", "reward")])
-        realtime_frame(lose=[("robot2", "odom")])
-        realtime_frame(lose=[("teacher", "state")])
-        for _ in range(5):
-            realtime_frame()
-        spin_until(executor, lambda: agent.agent.step_count == start + 8, 5.0, "every frame stepped")
-        new = {k: v - before.get(k, 0) for k, v in agent.faults.counts.items() if v != before.get(k, 0)}
+        stalls = []
+        for _ in range(ATTEMPTS):
+            for _ in range(3):
+                realtime_frame()
+            spin_until(executor, lambda: not agent._frames, 5.0, "the frames before the attempt")
+            start, before = agent.agent.step_count, agent.faults.counts
+            longest_gap_s = 0.0
+            realtime_frame(lose=[("robot1", "reward")])
+            realtime_frame(lose=[("robot2", "odom")])
+            realtime_frame(lose=[("teacher", "state")])
+            for _ in range(5):
+                realtime_frame()
+            spin_until(executor, lambda: agent.agent.step_count == start + 8, 5.0, "every frame stepped")
+            new = {k: v - before.get(k, 0) for k, v in agent.faults.counts.items() if v != before.get(k, 0)}
+            if longest_gap_s <= STALL_S:
+                break
+            stalls.append(round(longest_gap_s * 1e3, 1))
+        else:
+            pytest.fail(f"this loop stalled in each of {ATTEMPTS} attempts (longest gaps, ms: {stalls})")
         assert new == {"frame:went on without robot1": 1, "frame:went on without robot2": 1,
-                       "frame:went on without teacher": 1}
+                       "frame:went on without teacher": 1}, f"after stalled attempts {stalls}"
         spin_until(executor, lambda: faults.messages and json.loads(faults.messages[-1].data) == agent.faults.counts,
                    5.0, "the published counts")
     finally:

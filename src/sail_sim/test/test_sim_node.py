@@ -325,9 +325,17 @@ def test_realtime_keeps_to_wall_time_after_a_stall(ros_context, executor):
         spin_until(executor, lambda: sim.world.frame >= 4, 10.0, "realtime frames")
         before = sim.world.frame
         time.sleep(0.15)  # the executor stalls: six frames fall due without a tick
-        spin_until(executor, lambda: sim.world.frame > before, 1.0, "the next tick")
-        due = (time.monotonic() - sim._realtime_start) * RATE  # the start moves on by any frames given up
-        assert abs(sim.world.frame - due) <= 2.0, (sim.world.frame, due)
+        # The tick falls inside one spin_once; due is bracketed by the times around it, so a stall of
+        # the machine (this VM pauses processes now and then) widens the bracket, not the error.
+        deadline = time.monotonic() + 1.0
+        while sim.world.frame == before:
+            assert time.monotonic() < deadline, "no tick after the stall"
+            earliest = time.monotonic()
+            executor.spin_once(timeout_sec=0.05)
+            latest = time.monotonic()
+        start = sim._realtime_start  # moves on by any frames given up
+        assert int((earliest - start) * RATE) <= sim.world.frame <= int((latest - start) * RATE) + 1, (
+            sim.world.frame, (earliest - start) * RATE, (latest - start) * RATE)
         assert sim.realtime_late_frames >= 4
         assert sim.frames_published == sim.world.frame + 1  # every frame stepped was published
     finally:
