@@ -20,12 +20,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 import os
-import weakref
 from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
+import weakref
 
 import pytest
 from sail_common.domain import claim_domain

@@ -287,7 +287,7 @@ def test_realtime_pairing_recovers_after_each_lost_message(ros_context, executor
             realtime_frame(lose=[("teacher", "state")])
             for _ in range(5):
                 realtime_frame()
-            spin_until(executor, lambda: agent.agent.step_count == start + 8, 5.0, "every frame stepped")
+            spin_until(executor, lambda start=start: agent.agent.step_count == start + 8, 5.0, "every frame stepped")
             new = {k: v - before.get(k, 0) for k, v in agent.faults.counts.items() if v != before.get(k, 0)}
             if longest_gap_s <= STALL_S:
                 break
