@@ -15,8 +15,14 @@ autopilot_node as the teacher; 3 boats, m = 100):
    deadline (target 0). A skipped tick moves every later frame off the schedule, so the local view
    is reported too: arrival gaps above two periods, and the sim time lost against wall time (in
    frames: ticks the sim's timer skipped, never stepped).
+   The sim's own view, from its ``/diagnostics``: frames it stepped more than a period late or gave
+   up, and per boat the frames it stepped before that boat's controller answered the previous
+   one (the controller's missed deadlines).
    End-to-end latency: wall time from ``/robot1/odom`` arriving here to ``/robot1/cmd_vel`` arriving
    here, the command answering that odom (it passes perception and the agent); p50 and p99.
+   Reference, in the same run: ``bench/realtime_reference.py``, a process that only sleeps to
+   each 40 Hz slot, alongside the graph; what it misses, this machine denies any process (this VM
+   stalls processes for 25-140 ms about once a second, idle or not).
 
 Run: NUMBA_CACHE_DIR=build/numba_cache .venv/bin/python bench/bench_graph.py [--short]
 """
@@ -25,8 +31,10 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import replace
+import json
 import os
 from pathlib import Path
+import subprocess
 import sys
 import time
 
@@ -42,7 +50,8 @@ DOMAIN_ID = claim_domain()
 os.environ.setdefault("ROS_LOG_DIR", str(REPO / "build" / "ros_log"))
 os.environ.setdefault("NUMBA_CACHE_DIR", str(REPO / "build" / "numba_cache"))
 
-from geometry_msgs.msg import Twist  # noqa: E402 - after the environment above
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402 - after the environment above
+from geometry_msgs.msg import Twist  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
@@ -76,7 +85,9 @@ class Observer(Node):
         self.commands = 0
         self.unanswered: list[float] = []
         self.recording = False
+        self.sim_counts: dict[str, int] = {}  # the sim's latest /diagnostics values
         self.create_subscription(Clock, "/clock", self._on_clock, SENSOR)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         self.create_subscription(Odometry, f"/{robot}/odom", self._on_odom, SENSOR)
         self.create_subscription(Twist, f"/{robot}/cmd_vel", self._on_cmd, COMMAND)
 
@@ -92,6 +103,11 @@ class Observer(Node):
                 self.frames.append((frame, now))
             else:
                 self.frames[-1] = (frame, now)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.startswith("sail_sim:"):
+                self.sim_counts = {kv.key: int(kv.value) for kv in status.values}
 
     def _on_odom(self, msg: Odometry) -> None:
         self.unanswered.append(time.monotonic())
@@ -206,14 +222,23 @@ def realtime(cfg: GraphConfig, seconds: float, log_dir: Path, inprocess: bool) -
         obs, wait, close, incomplete = run.observer, run.spin_until, run.close, run.frames_without_a_boat
     try:
         # Warm-up: every node up and the agent answering robot1 (its commands arrive).
-        wait(lambda: obs.commands > 80, 180.0, "the agent's commands for robot1")
+        wait(lambda: obs.commands > 80 and obs.sim_counts, 180.0, "the agent's commands for robot1")
         incomplete_before = incomplete()
+        reported = obs.sim_counts
+        wait(lambda: obs.sim_counts is not reported, 5.0, "a fresh report of the sim")
+        sim_before = obs.sim_counts
+        reference = subprocess.Popen([sys.executable, str(REPO / "bench" / "realtime_reference.py"),
+                                      "--seconds", str(seconds)], stdout=subprocess.PIPE, text=True)
         obs.frames.clear()
         obs.recording = True
         end = time.monotonic() + seconds
         wait(lambda: time.monotonic() >= end, seconds + 60.0, f"{seconds} s of realtime")
         obs.recording = False
         incomplete_during = incomplete() - incomplete_before
+        reported = obs.sim_counts
+        wait(lambda: obs.sim_counts is not reported, 5.0, "a fresh report of the sim")
+        sim_during = {k: v - sim_before.get(k, 0) for k, v in obs.sim_counts.items()}
+        reference_result = json.loads(reference.communicate(timeout=60.0)[0])
     finally:
         close()
     frames = np.array([f for f, _ in obs.frames], dtype=np.int64)
@@ -238,6 +263,8 @@ def realtime(cfg: GraphConfig, seconds: float, log_dir: Path, inprocess: bool) -
         "latency_samples": int(len(latencies_ms)),
         "ambiguous": obs.ambiguous,
         "frames_without_a_boat": incomplete_during,
+        "sim": sim_during,
+        "reference": reference_result,
     }
 
 
@@ -271,8 +298,20 @@ def main(argv=None) -> int:
               f"frames the agent stepped without a boat: {incomplete}")
     if "realtime" not in args.skip:
         r = realtime(cfg, args.realtime_seconds, args.logs / "realtime", args.realtime_inprocess)
+        sim, ref = r["sim"], r["reference"]
+        sim_missed = sim["realtime_late_frames"] + sim["realtime_given_up_frames"]
         ok &= r["missed_deadline"] == 0
         where = "in-process" if args.realtime_inprocess else "multi-process"
+        floor = max(ref["missed_deadline"], 1)
+        print(f"realtime reference (a process that only sleeps to each 40 Hz slot, same run): "
+              f"{ref['missed_deadline']} of {ref['slots']} slots missed their 25 ms deadline (max lateness "
+              f"{ref['max_lateness_ms']:.1f} ms): no process here can do better")
+        unanswered = ", ".join(f"{k.split(':', 1)[1]} {v}" for k, v in sim.items() if k.startswith("unanswered"))
+        print(f"realtime {where}, the sim's own count over {sim['frames']} frames: {sim_missed} stepped more than "
+              f"25 ms late ({sim['realtime_given_up_frames']} given up); ratio to the reference "
+              f"{sim_missed / floor:.2f}; frames stepped before the controller answered the previous one "
+              f"(its missed deadlines): {unanswered}; ratio robot1 to the reference "
+              f"{sim['unanswered_frames:robot1'] / floor:.2f}")
         print(f"realtime {where}, {args.realtime_seconds:.0f} s: {r['frames']} frames ({r['received']} received "
               f"here); missed their 25 ms deadline: {r['missed_deadline']} (target 0; max lateness "
               f"{r['max_lateness_ms']:.1f} ms); arrival gaps > 50 ms: {r['gaps_over_two_periods']} (max "

@@ -10,7 +10,7 @@ from tests.workspace import EXECUTABLES, PACKAGES, REPO
 
 KNOWN_DEPENDENCIES = {
     "rclpy", "std_msgs", "geometry_msgs", "sensor_msgs", "nav_msgs", "visualization_msgs",
-    "rosgraph_msgs", "std_srvs", "builtin_interfaces", "rcl_interfaces",
+    "rosgraph_msgs", "std_srvs", "diagnostic_msgs", "builtin_interfaces", "rcl_interfaces",
     "python3-numpy", "python3-scipy", "python3-yaml", "python3-matplotlib", "python3-tqdm",
     "python3-numba", "python3-pytest", "python3-hypothesis",
 } | set(PACKAGES)

@@ -271,6 +271,28 @@ def test_realtime_mode_publishes_frames_clock_and_latched_markers(ros_context, e
     assert {"boundary", "targets", "wind", "boats", "dead_zone"} <= namespaces
 
 
+def test_realtime_diagnostics_count_frames_a_boat_left_unanswered(ros_context, executor):
+    """Frames stepped before a boat's next cmd_vel are its missed deadlines, reported on /diagnostics."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    h = Harness(ros_context, executor, mode="realtime")
+    # b answers every frame it hears of (as the agent does); a never answers.
+    h.peer.create_subscription(Odometry, "b/odom", lambda _: h.send("b", 0.0), stream_qos("realtime"))
+    reports = MessageCollector(h.peer, DiagnosticArray, "/diagnostics").messages
+
+    def latest():
+        status = reports[-1].status[0] if reports else None
+        return status, {kv.key: int(kv.value) for kv in status.values} if status else {}
+
+    spin_until(executor, lambda: latest()[1].get("frames", 0) >= 80, 10.0, "a report after 80 frames")
+    status, values = latest()
+    assert status.name == "sail_sim: realtime stepping" and status.level == DiagnosticStatus.WARN
+    assert values["unanswered_frames:a"] == values["frames"]  # every frame stepped without a's answer
+    # b misses a frame only when this process stalls (the sim then steps several frames at once).
+    assert values["unanswered_frames:b"] <= values["frames"] // 4, values
+    assert values["lockstep_timeouts"] == 0
+
+
 @pytest.mark.parametrize("name, value, reason", [
     ("mode", "fast", "not among"),
     ("lockstep_timeout", 0.0, "out of range"),

@@ -10,14 +10,18 @@ yaw rate applied during the last frame), ``<boat>/apparent_wind`` (Vector3Stampe
 subscribes ``<boat>/cmd_vel`` (Twist, COMMAND QoS; ``angular.z`` is the yaw rate).
 World: ``/clock`` (from the frame count), ``wind`` (true wind in map), ``course/markers``
 (MarkerArray, latched, refreshed at ``markers_rate_hz`` of wall time), ``~/reset``
-(std_srvs/Trigger: every boat back to its start; the clock goes on), ``~/input_faults``.
+(std_srvs/Trigger: every boat back to its start; the clock goes on), ``~/input_faults``, and
+``/diagnostics`` (diagnostic_msgs/DiagnosticArray, once a second of wall time: the stepping
+counts below, WARN while they grow).
 
 All outputs of frame k carry ``frame_stamp(k)``. Per-frame streams use ``stream_qos(mode)``.
 
 Stepping (``mode``): ``realtime`` steps on a 40 Hz steady wall timer with the latest
 commands; frame k is due k/40 s after frame 0, and a tick that comes late steps every frame
 due by then (at most 8 at once, counting the late ones; beyond that the rest is given up
-and counted), so sim time keeps to wall time. ``lockstep`` publishes frame k, then steps as soon as every boat in
+and counted), so sim time keeps to wall time; a frame stepped before a boat sent a valid cmd_vel
+after the previous frame is counted as unanswered for that boat (its controller missed the
+frame's deadline). ``lockstep`` publishes frame k, then steps as soon as every boat in
 ``lockstep_boats`` (``['*']``, the default, = all boats) has sent one cmd_vel after it (one
 step per completed answer set, from the callback that completes it); a steady-clock timer steps anyway after
 ``lockstep_timeout`` s, logging (throttled) and counting on ``~/input_faults`` the boats
@@ -42,6 +46,7 @@ import math
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -231,6 +236,10 @@ class SimNode(Node):
         self.frames_published = 0
         self.realtime_late_frames = 0  # realtime: frames stepped more than a frame period behind schedule
         self.realtime_dropped_frames = 0  # realtime: frames given up after falling too far behind
+        self.unanswered_frames = np.zeros(len(p.boats), dtype=np.int64)  # realtime: stepped without a new cmd_vel
+        self._answered = np.zeros(len(p.boats), dtype=bool)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._reported: tuple = ()
         if p.mode == "realtime":
             self.create_timer(1.0 / p.frame_rate_hz, self._on_realtime_tick, clock=self._steady)
             self._publish_frame()
@@ -238,6 +247,7 @@ class SimNode(Node):
         else:
             self.create_timer(min(0.05, p.lockstep_timeout / 4.0), self._on_lockstep_check, clock=self._steady)
         self.create_timer(1.0 / p.markers_rate_hz, self._publish_markers, clock=self._steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self._publish_markers()
         self.get_logger().info(
             f"{p.mode} world with boats {p.boats}, wind {p.true_wind_speed_mps} m/s from {p.true_wind_from_deg} deg"
@@ -253,6 +263,7 @@ class SimNode(Node):
             self.faults.drop(f"{self.params.boats[i]}/cmd_vel", "non-finite angular.z")
             return
         self._cmd[i] = rate
+        self._answered[i] = True
         if self._pending:
             self._pending.discard(i)
             if not self._pending:
@@ -287,6 +298,8 @@ class SimNode(Node):
         if behind > 1:
             self.realtime_late_frames += behind - 1
         for _ in range(max(behind, 0)):
+            self.unanswered_frames += ~self._answered
+            self._answered[:] = False
             self._step_and_publish()
 
     def _unready_boats(self) -> list[str]:
@@ -391,6 +404,24 @@ class SimNode(Node):
         self._last_reward = np.zeros(self.world.n_boats)
         self._last_events = [[] for _ in self._boats]
         self.frames_published += 1
+
+    def _publish_diagnostics(self) -> None:
+        p = self.params
+        counts = [("frames", self.world.frame), ("lockstep_timeouts", self.lockstep_timeouts),
+                  ("realtime_late_frames", self.realtime_late_frames),
+                  ("realtime_given_up_frames", self.realtime_dropped_frames)]
+        counts += [(f"unanswered_frames:{b}", int(n)) for b, n in zip(p.boats, self.unanswered_frames, strict=True)]
+        worse = tuple(v for k, v in counts if k != "frames")
+        status = DiagnosticStatus(name=f"{self.get_name()}: {p.mode} stepping",
+                                  hardware_id=self.get_fully_qualified_name())
+        growing = worse != self._reported and any(worse)
+        status.level = DiagnosticStatus.WARN if growing else DiagnosticStatus.OK
+        status.message = "frames late or unanswered since the last report" if growing else "on schedule"
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in counts]
+        self._reported = worse
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_pub.publish(msg)
 
     def _publish_markers(self) -> None:
         self._markers_pub.publish(course_markers(self.world, frame_stamp(self.world.frame, self._rate)))
