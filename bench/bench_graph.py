@@ -234,6 +234,7 @@ def realtime(cfg: GraphConfig, seconds: float, log_dir: Path, inprocess: bool) -
         end = time.monotonic() + seconds
         wait(lambda: time.monotonic() >= end, seconds + 60.0, f"{seconds} s of realtime")
         obs.recording = False
+        recorded, latencies_s = list(obs.frames), list(obs.latencies_s)
         incomplete_during = incomplete() - incomplete_before
         reported = obs.sim_counts
         wait(lambda: obs.sim_counts is not reported, 5.0, "a fresh report of the sim")
@@ -241,12 +242,12 @@ def realtime(cfg: GraphConfig, seconds: float, log_dir: Path, inprocess: bool) -
         reference_result = json.loads(reference.communicate(timeout=60.0)[0])
     finally:
         close()
-    frames = np.array([f for f, _ in obs.frames], dtype=np.int64)
-    arrivals = np.array([t for _, t in obs.frames])
+    frames = np.array([f for f, _ in recorded], dtype=np.int64)
+    arrivals = np.array([t for _, t in recorded])
     slots = arrivals[0] + (frames - frames[0]) * PERIOD_S
     lateness = arrivals - slots
     gaps = np.diff(arrivals)
-    latencies_ms = np.array(obs.latencies_s) * 1e3
+    latencies_ms = np.array(latencies_s) * 1e3
     span = frames[-1] - frames[0]
     return {
         "frames": int(span + 1),
@@ -302,15 +303,16 @@ def main(argv=None) -> int:
         sim_missed = sim["realtime_late_frames"] + sim["realtime_given_up_frames"]
         ok &= r["missed_deadline"] == 0
         where = "in-process" if args.realtime_inprocess else "multi-process"
-        floor = max(ref["missed_deadline"], 1)
+        # Misses per frame against the reference's misses per slot (both windows are about --realtime-seconds).
+        floor = max(ref["missed_deadline"], 1) / ref["slots"] * sim["frames"]
         print(f"realtime reference (a process that only sleeps to each 40 Hz slot, same run): "
               f"{ref['missed_deadline']} of {ref['slots']} slots missed their 25 ms deadline (max lateness "
               f"{ref['max_lateness_ms']:.1f} ms): no process here can do better")
         unanswered = ", ".join(f"{k.split(':', 1)[1]} {v}" for k, v in sim.items() if k.startswith("unanswered"))
         print(f"realtime {where}, the sim's own count over {sim['frames']} frames: {sim_missed} stepped more than "
-              f"25 ms late ({sim['realtime_given_up_frames']} given up); ratio to the reference "
+              f"25 ms late ({sim['realtime_given_up_frames']} given up); ratio per frame to the reference "
               f"{sim_missed / floor:.2f}; frames stepped before the controller answered the previous one "
-              f"(its missed deadlines): {unanswered}; ratio robot1 to the reference "
+              f"(its missed deadlines): {unanswered}; ratio per frame robot1 to the reference "
               f"{sim['unanswered_frames:robot1'] / floor:.2f}")
         print(f"realtime {where}, {args.realtime_seconds:.0f} s: {r['frames']} frames ({r['received']} received "
               f"here); missed their 25 ms deadline: {r['missed_deadline']} (target 0; max lateness "
