@@ -9,15 +9,11 @@ autopilot_node as the teacher; 3 boats, m = 100):
 2. Lockstep, one process per node (``ProcessGraph`` from the venv's executables, what ``ros2 run``
    runs): frames/s from the ``/clock`` stamps this process receives.
 3. Realtime (every node's ``mode`` = realtime), one process per node by default, for
-   ``--realtime-seconds`` (default 300): this process stamps each ``/clock`` arrival with the
-   monotonic clock. Frame k's slot on the 40 Hz schedule (anchored at the first frame received) is
-   ``t0 + k / 40``; a frame that arrives more than one period (25 ms) after its slot missed its
-   deadline (target 0). A skipped tick moves every later frame off the schedule, so the local view
-   is reported too: arrival gaps above two periods, and the sim time lost against wall time (in
-   frames: ticks the sim's timer skipped, never stepped).
-   The sim's own view, from its ``/diagnostics``: frames it stepped more than a period late or gave
-   up, and per boat the frames it stepped before that boat's controller answered the previous
-   one (the controller's missed deadlines).
+   ``--realtime-seconds`` (default 300). Deadlines are counted where they are decided, by the sim
+   (its ``/diagnostics``): frames it stepped more than a period (25 ms) behind its 40 Hz schedule
+   or gave up (target 0), and per boat the frames it stepped before that boat's controller
+   answered the previous one (the controller's missed deadlines). This process also stamps each
+   ``/clock`` arrival: arrival gaps above two periods.
    End-to-end latency: wall time from ``/robot1/odom`` arriving here to ``/robot1/cmd_vel`` arriving
    here, the command answering that odom (it passes perception and the agent); p50 and p99.
    Reference, in the same run: ``bench/realtime_reference.py``, a process that only sleeps to
@@ -244,20 +240,15 @@ def realtime(cfg: GraphConfig, seconds: float, log_dir: Path, inprocess: bool) -
         close()
     frames = np.array([f for f, _ in recorded], dtype=np.int64)
     arrivals = np.array([t for _, t in recorded])
-    slots = arrivals[0] + (frames - frames[0]) * PERIOD_S
-    lateness = arrivals - slots
     gaps = np.diff(arrivals)
     latencies_ms = np.array(latencies_s) * 1e3
     span = frames[-1] - frames[0]
     return {
         "frames": int(span + 1),
         "received": int(len(frames)),
-        "missed_deadline": int(np.count_nonzero(lateness > PERIOD_S)),
-        "max_lateness_ms": float(lateness.max() * 1e3),
         "gaps_over_two_periods": int(np.count_nonzero(gaps > 2 * PERIOD_S)),
         "max_gap_ms": float(gaps.max() * 1e3),
         "sim_time_lost_ms": float((arrivals[-1] - arrivals[0] - span * PERIOD_S) * 1e3),
-        "frames_lost": int(round((arrivals[-1] - arrivals[0]) / PERIOD_S - span)),
         "latency_p50_ms": float(np.percentile(latencies_ms, 50)),
         "latency_p99_ms": float(np.percentile(latencies_ms, 99)),
         "latency_max_ms": float(latencies_ms.max()),
@@ -301,7 +292,7 @@ def main(argv=None) -> int:
         r = realtime(cfg, args.realtime_seconds, args.logs / "realtime", args.realtime_inprocess)
         sim, ref = r["sim"], r["reference"]
         sim_missed = sim["realtime_late_frames"] + sim["realtime_given_up_frames"]
-        ok &= r["missed_deadline"] == 0
+        ok &= sim_missed == 0
         where = "in-process" if args.realtime_inprocess else "multi-process"
         # Misses per frame against the reference's misses per slot (both windows are about --realtime-seconds).
         floor = max(ref["missed_deadline"], 1) / ref["slots"] * sim["frames"]
@@ -309,16 +300,15 @@ def main(argv=None) -> int:
               f"{ref['missed_deadline']} of {ref['slots']} slots missed their 25 ms deadline (max lateness "
               f"{ref['max_lateness_ms']:.1f} ms): no process here can do better")
         unanswered = ", ".join(f"{k.split(':', 1)[1]} {v}" for k, v in sim.items() if k.startswith("unanswered"))
-        print(f"realtime {where}, the sim's own count over {sim['frames']} frames: {sim_missed} stepped more than "
-              f"25 ms late ({sim['realtime_given_up_frames']} given up); ratio per frame to the reference "
+        print(f"realtime {where}, {args.realtime_seconds:.0f} s: the sim missed the 25 ms deadline of {sim_missed} "
+              f"of {sim['frames']} frames (target 0; {sim['realtime_given_up_frames']} of them given up, never "
+              f"stepped); ratio per frame to the reference "
               f"{sim_missed / floor:.2f}; frames stepped before the controller answered the previous one "
               f"(its missed deadlines): {unanswered}; ratio per frame robot1 to the reference "
               f"{sim['unanswered_frames:robot1'] / floor:.2f}")
-        print(f"realtime {where}, {args.realtime_seconds:.0f} s: {r['frames']} frames ({r['received']} received "
-              f"here); missed their 25 ms deadline: {r['missed_deadline']} (target 0; max lateness "
-              f"{r['max_lateness_ms']:.1f} ms); arrival gaps > 50 ms: {r['gaps_over_two_periods']} (max "
-              f"{r['max_gap_ms']:.1f} ms); sim time lost against wall time: {r['sim_time_lost_ms']:.1f} ms = "
-              f"{r['frames_lost']} frames never stepped (the sim's 40 Hz timer skips the ticks it is late for)")
+        print(f"realtime {where}, arrivals of /clock here: {r['frames']} frames ({r['received']} received, best "
+              f"effort); gaps > 50 ms: {r['gaps_over_two_periods']} (max {r['max_gap_ms']:.1f} ms); sim time "
+              f"behind wall time at the end: {r['sim_time_lost_ms']:.1f} ms")
         print(f"realtime latency /robot1/odom -> /robot1/cmd_vel: p50 {r['latency_p50_ms']:.2f} ms, p99 "
               f"{r['latency_p99_ms']:.2f} ms, max {r['latency_max_ms']:.2f} ms over {r['latency_samples']} frames "
               f"({r['ambiguous']} commands after more than one unanswered odom); the frame period is 25 ms: "
