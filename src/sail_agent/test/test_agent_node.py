@@ -89,7 +89,8 @@ def graph(ros_context, executor, tmp_path):
 
     params = [Parameter("mode", value="lockstep"), Parameter("state_size", value=D), Parameter("m", value=5),
               Parameter("teach_rounds", value=1), Parameter("anchor_steps", value=6),
-              Parameter("missing_boat_timeout_s", value=0.3), Parameter("epsilon", value=0.5),
+              # 1 s: longer than any stall of this VM (up to about 0.25 s), so only a lost message times out.
+              Parameter("missing_boat_timeout_s", value=1.0), Parameter("epsilon", value=0.5),
               Parameter("checkpoint_path", value=str(tmp_path / "agent.npz")),
               Parameter("checkpoint_interval_steps", value=5), Parameter("measure_every_steps", value=4)]
     agent = AgentNode(context=ros_context, parameter_overrides=params)
@@ -177,7 +178,7 @@ def test_checkpoint_interval_service_shutdown_and_resume(graph, executor, ros_co
     resumed = AgentNode(context=ros_context, namespace="other", parameter_overrides=[
         Parameter("mode", value="lockstep"), Parameter("state_size", value=D), Parameter("m", value=5),
         Parameter("teach_rounds", value=1), Parameter("anchor_steps", value=6), Parameter("epsilon", value=0.5),
-        Parameter("missing_boat_timeout_s", value=0.3), Parameter("resume", value=True),
+        Parameter("missing_boat_timeout_s", value=1.0), Parameter("resume", value=True),
         Parameter("measure_every_steps", value=4),
         Parameter("checkpoint_path", value=str(tmp_path / "agent.npz"))])
     try:
@@ -311,6 +312,6 @@ def test_lockstep_pairing_recovers_from_a_lost_message(graph, executor):
     harness.frame_answered(lose=[("robot1", "state")])  # goes on after missing_boat_timeout_s
     harness.frame_answered(lose=[("robot2", "reward"), ("robot2", "odom")])
     for _ in range(4):
-        harness.frame_answered(timeout_s=0.25)  # whole again: no waiting out the timeout
+        harness.frame_answered()  # whole again: a frame that waited out the timeout would be counted below
     assert agent.agent.step_count == 7
     assert agent.faults.counts == {"frame:went on without robot1": 1, "frame:went on without robot2": 1}

@@ -155,7 +155,8 @@ def test_lockstep_steps_once_per_complete_answer_set(lockstep):
 
 
 def test_lockstep_survives_a_boat_that_never_answers(ros_context, executor):
-    h = Harness(ros_context, executor, lockstep_timeout=0.05, lockstep_start_timeout=0.05)
+    # 0.5 s: a answers within it even when this VM stalls the process (up to about 0.25 s seen).
+    h = Harness(ros_context, executor, lockstep_timeout=0.5, lockstep_start_timeout=0.5)
     h.wait_frames(1)
     for k in range(1, 4):
         h.send("a", 0.0)

@@ -241,9 +241,11 @@ class SimNode(Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._reported: tuple = ()
         if p.mode == "realtime":
+            # Frame k is due k frame periods after this; taken before the timer starts, so a tick on time
+            # finds exactly its frame due (taken after, every tick would find the previous one).
+            self._realtime_start = time.monotonic()
             self.create_timer(1.0 / p.frame_rate_hz, self._on_realtime_tick, clock=self._steady)
             self._publish_frame()
-            self._realtime_start = time.monotonic()  # frame k is due k frame periods after this
         else:
             self.create_timer(min(0.05, p.lockstep_timeout / 4.0), self._on_lockstep_check, clock=self._steady)
         self.create_timer(1.0 / p.markers_rate_hz, self._publish_markers, clock=self._steady)
