@@ -18,7 +18,7 @@ autopilot_node as the teacher; 3 boats, m = 100):
    here, the command answering that odom (it passes perception and the agent); p50 and p99.
    Reference, in the same run: ``bench/realtime_reference.py``, a process that only sleeps to
    each 40 Hz slot, alongside the graph; what it misses, this machine denies any process (this VM
-   stalls processes for 25-140 ms about once a second, idle or not).
+   stalls processes for 25-250 ms now and then, idle or not).
 
 Run: NUMBA_CACHE_DIR=build/numba_cache .venv/bin/python bench/bench_graph.py [--short]
 """
@@ -218,11 +218,14 @@ def realtime(cfg: GraphConfig, seconds: float, log_dir: Path, inprocess: bool) -
         obs, wait, close, incomplete = run.observer, run.spin_until, run.close, run.frames_without_a_boat
     try:
         # Warm-up: every node up and the agent answering robot1 (its commands arrive).
+        def fresh_sim_counts() -> dict[str, int]:
+            reported = obs.sim_counts
+            wait(lambda: obs.sim_counts is not reported, 5.0, "a fresh report of the sim")
+            return obs.sim_counts
+
         wait(lambda: obs.commands > 80 and obs.sim_counts, 180.0, "the agent's commands for robot1")
         incomplete_before = incomplete()
-        reported = obs.sim_counts
-        wait(lambda: obs.sim_counts is not reported, 5.0, "a fresh report of the sim")
-        sim_before = obs.sim_counts
+        sim_before = fresh_sim_counts()
         reference = subprocess.Popen([sys.executable, str(REPO / "bench" / "realtime_reference.py"),
                                       "--seconds", str(seconds)], stdout=subprocess.PIPE, text=True)
         obs.frames.clear()
@@ -232,9 +235,7 @@ def realtime(cfg: GraphConfig, seconds: float, log_dir: Path, inprocess: bool) -
         obs.recording = False
         recorded, latencies_s = list(obs.frames), list(obs.latencies_s)
         incomplete_during = incomplete() - incomplete_before
-        reported = obs.sim_counts
-        wait(lambda: obs.sim_counts is not reported, 5.0, "a fresh report of the sim")
-        sim_during = {k: v - sim_before.get(k, 0) for k, v in obs.sim_counts.items()}
+        sim_during = {k: v - sim_before.get(k, 0) for k, v in fresh_sim_counts().items()}
         reference_result = json.loads(reference.communicate(timeout=60.0)[0])
     finally:
         close()

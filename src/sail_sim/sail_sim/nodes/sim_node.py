@@ -239,7 +239,7 @@ class SimNode(Node):
         self.unanswered_frames = np.zeros(len(p.boats), dtype=np.int64)  # realtime: stepped without a new cmd_vel
         self._answered = np.zeros(len(p.boats), dtype=bool)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._reported: tuple = ()
+        self._reported_misses = 0  # the sum of the miss counts in the last /diagnostics report
         if p.mode == "realtime":
             # Frame k is due k frame periods after this; taken before the timer starts, so a tick on time
             # finds exactly its frame due (taken after, every tick would find the previous one).
@@ -413,14 +413,14 @@ class SimNode(Node):
                   ("realtime_late_frames", self.realtime_late_frames),
                   ("realtime_given_up_frames", self.realtime_dropped_frames)]
         counts += [(f"unanswered_frames:{b}", int(n)) for b, n in zip(p.boats, self.unanswered_frames, strict=True)]
-        worse = tuple(v for k, v in counts if k != "frames")
+        misses = sum(v for k, v in counts if k != "frames")
         status = DiagnosticStatus(name=f"{self.get_name()}: {p.mode} stepping",
                                   hardware_id=self.get_fully_qualified_name())
-        growing = worse != self._reported and any(worse)
+        growing = misses > self._reported_misses
         status.level = DiagnosticStatus.WARN if growing else DiagnosticStatus.OK
         status.message = "frames late or unanswered since the last report" if growing else "on schedule"
         status.values = [KeyValue(key=k, value=str(v)) for k, v in counts]
-        self._reported = worse
+        self._reported_misses = misses
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics_pub.publish(msg)
