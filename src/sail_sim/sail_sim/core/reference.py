@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 RAY_ANGLES_RAD = np.deg2rad(np.arange(360.0))
+VERTEX_TOLERANCE = 1e-12  # of an edge's length
 
 
 def reference_ranges(x: float, y: float, yaw: float, polygon: np.ndarray) -> np.ndarray:
@@ -22,7 +23,8 @@ def reference_ranges(x: float, y: float, yaw: float, polygon: np.ndarray) -> np.
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (q[..., 0] * e[..., 1] - q[..., 1] * e[..., 0]) / denom  # along the ray
         s = (q[..., 0] * d[..., 1] - q[..., 1] * d[..., 0]) / denom  # along the edge
-    hit = (denom != 0) & (t >= 0) & (s >= 0) & (s <= 1)
+    # The edge is closed: a ray through a vertex hits both edges there, which rounding must not undo.
+    hit = (denom != 0) & (t >= 0) & (s >= -VERTEX_TOLERANCE) & (s <= 1 + VERTEX_TOLERANCE)
     return np.where(hit, t, np.inf).min(axis=1)
 
 
