@@ -5,6 +5,7 @@ See ``World``'s docstring for the spec (state, units, frames, rewards, events).
 
 from sail_sim.core.config import WorldConfig
 from sail_sim.core.course import MIN_START_CLEARANCE_M, Course, CourseError, default_course
+from sail_sim.core.description import describe, world_of
 from sail_sim.core.world import EVENT_NAMES, Observation, StepResult, World, steady_state_polar
 
 __all__ = [
@@ -17,5 +18,7 @@ __all__ = [
     "World",
     "WorldConfig",
     "default_course",
+    "describe",
     "steady_state_polar",
+    "world_of",
 ]

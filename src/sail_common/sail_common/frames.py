@@ -1,0 +1,162 @@
+"""Group the messages of one frame by their stamp: the one pairing core of every node.
+
+Every per-frame message of the graph carries its frame's ``header.stamp`` (the sim stamps its
+outputs, perception stamps a state with its scans' stamp, a controller stamps its command with
+the frame it answers). A node that needs several messages of one frame (perception: two scans
+and the wind; the agent: each boat's state, reward and odom; the sim: every boat's answer)
+offers each message as a *part* of the frame named by its stamp, and ``FrameAssembler`` hands
+frames back, in stamp order, once they are complete or can no longer complete.
+
+Rules (each part comes from one stream, and one stream delivers in order):
+
+- A frame is released *complete* as soon as it holds every part.
+- When a frame is released, every older open frame is released first, incomplete: each of its
+  parts comes from a stream that has already delivered a newer frame's part, so nothing of it
+  can still arrive.
+- A frame open for ``timeout_s`` (of the injected clock) is released incomplete by ``poll()``.
+- At most ``capacity`` frames are open; opening one more releases the oldest, incomplete.
+- A part for a frame already released is *late*, a second one of the same part *duplicate*;
+  both are dropped. With ``open_on_part=False`` frames open only by ``open(stamp)`` (the sim
+  opens the frame it publishes) and a part of any other frame is *unknown* and dropped.
+
+``keep_incomplete`` decides whether incomplete frames are handed back (the agent steps a frame
+without a silent boat) or only counted (perception cannot make a state from part of a frame).
+Every outcome is counted in ``counts``: ``complete``; ``incomplete``, each also under why
+(``superseded`` by a newer frame, ``timed_out``, ``evicted``); ``late``, ``duplicate``, ``unknown``. Pure Python; the clock is injected, so tests need no
+DDS and no wall time.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable, Hashable, Iterable
+from dataclasses import dataclass, field
+
+COMPLETE = "complete"
+INCOMPLETE = "incomplete"
+TIMED_OUT = "timed_out"
+EVICTED = "evicted"
+LATE = "late"
+DUPLICATE = "duplicate"
+UNKNOWN = "unknown"
+SUPERSEDED = "superseded"
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A released frame: its stamp (integer ns), the parts that came, and whether that is all."""
+
+    stamp: int
+    parts: dict
+    complete: bool
+
+    def missing(self, wanted: Iterable[Hashable]) -> list:
+        """The parts of ``wanted`` this frame lacks, in the order given."""
+        return [p for p in wanted if p not in self.parts]
+
+
+@dataclass
+class _Open:
+    opened_s: float
+    timeout_s: float | None
+    parts: dict = field(default_factory=dict)
+
+
+class FrameAssembler:
+    """Collects the parts of frames keyed by stamp and releases whole frames in stamp order."""
+
+    def __init__(self, parts: Iterable[Hashable], clock: Callable[[], float], *, timeout_s: float | None = None,
+                 capacity: int = 8, keep_incomplete: bool = True, open_on_part: bool = True):
+        self.parts = tuple(parts)
+        if not self.parts:
+            raise ValueError("a frame needs at least one part")
+        if capacity < 1:
+            raise ValueError(f"capacity must be at least 1, got {capacity}")
+        self._wanted = frozenset(self.parts)
+        self._clock = clock
+        self.timeout_s = timeout_s
+        self.capacity = capacity
+        self.keep_incomplete = keep_incomplete
+        self.open_on_part = open_on_part
+        self._open: dict[int, _Open] = {}
+        self.last_released: int | None = None
+        self.counts: Counter[str] = Counter()
+
+    @property
+    def open_stamps(self) -> list[int]:
+        """Stamps of the frames still open, oldest first."""
+        return sorted(self._open)
+
+    def open(self, stamp: int, timeout_s: float | None = None) -> list[Frame]:
+        """Open the frame ``stamp`` now (its timeout, if given, replaces the default); return releases."""
+        if self._is_late(stamp) or stamp in self._open:
+            return []
+        released = self._make_room()
+        if not self._is_late(stamp):  # making room may have released a newer frame than this one
+            self._open[stamp] = _Open(self._clock(), self.timeout_s if timeout_s is None else timeout_s)
+        return released
+
+    def offer(self, stamp: int, part: Hashable, value: object) -> list[Frame]:
+        """Add ``value`` as ``part`` of frame ``stamp``; return the frames this releases."""
+        if part not in self._wanted:
+            raise KeyError(f"unknown part {part!r}; a frame has {list(self.parts)}")
+        if self._is_late(stamp):
+            self.counts[LATE] += 1
+            return []
+        released: list[Frame] = []
+        entry = self._open.get(stamp)
+        if entry is None:
+            if not self.open_on_part:
+                self.counts[UNKNOWN] += 1
+                return []
+            released = self.open(stamp)
+            entry = self._open.get(stamp)
+            if entry is None:
+                self.counts[LATE] += 1
+                return released
+        if part in entry.parts:
+            self.counts[DUPLICATE] += 1
+            return released
+        entry.parts[part] = value
+        if len(entry.parts) == len(self._wanted):
+            released += self._release_through(stamp, COMPLETE)
+        return released
+
+    def poll(self) -> list[Frame]:
+        """Release the frames whose timeout has run out (and every older one)."""
+        now = self._clock()
+        expired = [s for s, e in self._open.items() if e.timeout_s is not None and now - e.opened_s >= e.timeout_s]
+        return self._release_through(max(expired), TIMED_OUT) if expired else []
+
+    def release_through(self, stamp: int) -> list[Frame]:
+        """Release every open frame up to and including ``stamp`` now (realtime: its deadline passed)."""
+        older = [s for s in self._open if s <= stamp]
+        return self._release_through(max(older), TIMED_OUT) if older else []
+
+    def reset(self) -> None:
+        """Forget every open frame and the last released stamp (a new world starts its stamps anew)."""
+        self._open.clear()
+        self.last_released = None
+
+    def _is_late(self, stamp: int) -> bool:
+        return self.last_released is not None and stamp <= self.last_released
+
+    def _make_room(self) -> list[Frame]:
+        if len(self._open) < self.capacity:
+            return []
+        return self._release_through(min(self._open), EVICTED)
+
+    def _release_through(self, stamp: int, reason: str) -> list[Frame]:
+        released = []
+        for s in sorted(x for x in self._open if x <= stamp):
+            entry = self._open.pop(s)
+            complete = len(entry.parts) == len(self._wanted)
+            if complete:
+                self.counts[COMPLETE] += 1
+            else:
+                self.counts[INCOMPLETE] += 1
+                self.counts[SUPERSEDED if reason == COMPLETE else reason] += 1
+            if complete or self.keep_incomplete:
+                released.append(Frame(s, entry.parts, complete))
+        self.last_released = stamp if self.last_released is None else max(self.last_released, stamp)
+        return released
