@@ -15,12 +15,11 @@ from rclpy.parameter import Parameter
 from sail_agent.core import Phase
 from sail_agent.nodes.agent_node import AgentNode
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP
+from sail_common.testing import MessageCollector, spin_until
 from sail_perception.nodes.perception_node import PerceptionNode
 from sail_sim.nodes.sim_node import SimNode
 from sail_teleop.nodes.autopilot_node import AutopilotNode
 from std_msgs.msg import String
-
-from tests.conftest import MessageCollector, spin_until
 
 BOATS = ["teacher", "robot1", "robot2"]
 

@@ -17,10 +17,9 @@ from sail_agent.core import DEFAULT_TURN_RATE_RADPS, Phase, SharedAgent
 from sail_agent.nodes.agent_node import AgentNode
 from sail_common.clock import frame_stamp
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP
+from sail_common.testing import MessageCollector, spin_until, wait_for_count
 from std_msgs.msg import Float32, Float32MultiArray, Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
-
-from tests.conftest import MessageCollector, spin_until, wait_for_count
 
 BOATS = ["teacher", "robot1", "robot2"]
 D = 4

@@ -22,8 +22,8 @@ Rules (each part comes from one stream, and one stream delivers in order):
 ``keep_incomplete`` decides whether incomplete frames are handed back (the agent steps a frame
 without a silent boat) or only counted (perception cannot make a state from part of a frame).
 Every outcome is counted in ``counts``: ``complete``; ``incomplete``, each also under why
-(``superseded`` by a newer frame, ``timed_out``, ``evicted``); ``late``, ``duplicate``, ``unknown``. Pure Python; the clock is injected, so tests need no
-DDS and no wall time.
+(``superseded`` by a newer frame, ``timed_out``, ``evicted``); ``late``, ``duplicate``, ``unknown``.
+Pure Python; the clock is injected, so tests need no DDS and no wall time.
 """
 
 from __future__ import annotations

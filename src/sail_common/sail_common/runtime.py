@@ -21,6 +21,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from sail_common.world import WorldMismatch
+
 
 def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Spin the node made by ``make_node`` until Ctrl-C, SIGTERM or shutdown; return an exit code."""
@@ -43,7 +45,7 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
         gc.freeze()
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-    except InvalidParameterValueException as exc:
+    except (InvalidParameterValueException, WorldMismatch) as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):

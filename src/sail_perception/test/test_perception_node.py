@@ -17,12 +17,11 @@ from rclpy.parameter import Parameter
 from rclpy.qos import ReliabilityPolicy
 from sail_common.clock import stamp_ns
 from sail_common.qos import LATCHED, stream_qos
+from sail_common.testing import MessageCollector, spin_until, wait_for_count
 from sail_perception.core import NearnessFourier
 from sail_perception.nodes.perception_node import PerceptionNode
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float32MultiArray, String
-
-from tests.conftest import MessageCollector, spin_until, wait_for_count
 
 NS = "robot1"
 R = 360

@@ -15,6 +15,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sail_common.clock import frame_stamp, stamp_ns
 from sail_common.qos import COMMAND, LATCHED, stream_qos
+from sail_common.testing import MessageCollector, spin_until, wait_for_count
 from sail_sim.core import WorldConfig
 from sail_sim.nodes.sim_node import SPECS, SimNode
 from sensor_msgs.msg import LaserScan
@@ -22,8 +23,6 @@ from std_msgs.msg import Float32, String
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 import yaml
-
-from tests.conftest import MessageCollector, spin_until, wait_for_count
 
 CONFIG = Path(__file__).resolve().parents[1] / "config" / "sim.yaml"
 RATE = 40.0

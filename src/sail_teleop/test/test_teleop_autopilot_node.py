@@ -16,12 +16,11 @@ from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP
+from sail_common.testing import MessageCollector, spin_until, wait_for_count
 from sail_sim.core import World, WorldConfig, default_course
 from sail_teleop.core import Autopilot
 from sail_teleop.nodes.autopilot_node import AutopilotNode
 from std_msgs.msg import String
-
-from tests.conftest import MessageCollector, spin_until, wait_for_count
 
 MAX_RATE = math.radians(40.0)
 NS = f"/autopilot_test_{os.getpid()}"  # a namespace of this test run's own: no other graph can cross-talk

@@ -13,10 +13,9 @@ import pytest
 from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
 from sail_common.qos import COMMAND
+from sail_common.testing import Launcher, MessageCollector, ros_env, spin_until, wait_for_count
 from sail_teleop.nodes.keyboard_node import KEY_TOPIC, KeyboardNode, NotATerminal
 from std_msgs.msg import String
-
-from tests.conftest import Launcher, MessageCollector, ros_env, spin_until, wait_for_count
 
 STARTUP_S = 30.0
 NS = f"/keyboard_test_{os.getpid()}"  # a namespace of this test run's own: no other graph can cross-talk

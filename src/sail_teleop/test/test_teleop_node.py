@@ -14,10 +14,9 @@ from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sail_common.qos import COMMAND, LATCHED
+from sail_common.testing import MessageCollector, spin_until, wait_for_count
 from sail_teleop.nodes.teleop_node import DEFAULT_TURN_RATE_RADPS, KEY_TOPIC, TeleopNode
 from std_msgs.msg import String
-
-from tests.conftest import MessageCollector, spin_until, wait_for_count
 
 RATE = DEFAULT_TURN_RATE_RADPS
 NS = f"/teleop_test_{os.getpid()}"  # a namespace of this test run's own: no other graph can cross-talk

@@ -1,0 +1,17 @@
+"""Small conversions between messages and numbers that several nodes and tests share."""
+
+from __future__ import annotations
+
+import math
+
+
+def yaw_of_quaternion(q) -> float:
+    """The yaw (rad, CCW about z) of a quaternion with fields x, y, z, w (any norm > 0)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def set_yaw(q, yaw_rad: float) -> None:
+    """Set quaternion ``q`` (fields x, y, z, w) to a pure rotation of ``yaw_rad`` about z."""
+    q.x = q.y = 0.0
+    q.z = math.sin(0.5 * yaw_rad)
+    q.w = math.cos(0.5 * yaw_rad)
