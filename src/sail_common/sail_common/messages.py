@@ -7,7 +7,7 @@ import math
 
 def yaw_of_quaternion(q) -> float:
     """The yaw (rad, CCW about z) of a quaternion with fields x, y, z, w (any norm > 0)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), q.w * q.w + q.x * q.x - q.y * q.y - q.z * q.z)
 
 
 def set_yaw(q, yaw_rad: float) -> None:
