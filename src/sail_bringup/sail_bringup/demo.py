@@ -104,7 +104,7 @@ class StopFlag:
         for s in (signal.SIGINT, signal.SIGTERM):
             signal.signal(s, self._handle)
 
-    def _handle(self, signum, frame):  # noqa: ARG002 - signal handler signature
+    def _handle(self, signum, frame):  # signal handler signature
         self.set = True
 
 

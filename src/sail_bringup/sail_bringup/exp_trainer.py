@@ -261,7 +261,7 @@ class Trainer:
                                 "delete it to start the run afresh")
         try:
             state = pickle.loads(payload)
-        except Exception as exc:  # noqa: BLE001 - any unpickling failure means an unusable file
+        except Exception as exc:  # any unpickling failure means an unusable file
             raise RunStateError(f"{path}: cannot be read ({exc}); delete it to start afresh") from exc
         if state.get("format") != RUN_STATE_FORMAT or state.get("version") != RUN_STATE_VERSION:
             raise RunStateError(f"{path}: format {state.get('format')!r} version {state.get('version')!r}, "

@@ -301,7 +301,7 @@ def run_grid(configs: list[ExperimentConfig], out: str, jobs: int, progress_mode
                 run = pending.pop(future)
                 try:
                     result = future.result()
-                except Exception as exc:  # noqa: BLE001 - one failed run must not stop the grid
+                except Exception as exc:  # one failed run must not stop the grid
                     result = {"status": "error", "run": run, "summary": None, "step": 0, "error": repr(exc)}
                 if result["status"] == "error":
                     failures += 1

@@ -170,7 +170,7 @@ class ProcessGraph:
         if spec.parameters:
             params_file = self.log_dir / f"{spec.label}.params.yaml"
             params_file.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(spec.parameters)}}))
-        log = open(self.log_dir / f"{spec.label}.log", "ab")  # noqa: SIM115 - closed in stop()
+        log = open(self.log_dir / f"{spec.label}.log", "ab")  # closed in stop()
         self._logs.append(log)
         proc = subprocess.Popen(
             [str(self.executable(spec)), *spec.ros_args(params_file)],

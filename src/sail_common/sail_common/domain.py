@@ -31,7 +31,7 @@ def claim_domain(respect_environment: bool = True) -> int:
     start = os.getpid() % len(DOMAIN_RANGE)
     for k in range(len(DOMAIN_RANGE)):
         domain = DOMAIN_RANGE[(start + k) % len(DOMAIN_RANGE)]
-        handle = open(LOCK_DIR / f"{domain}.lock", "w")  # noqa: SIM115 - held for the process's life
+        handle = open(LOCK_DIR / f"{domain}.lock", "w")  # held for the process's life
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

@@ -30,7 +30,7 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     stop = threading.Event()
     executor = SingleThreadedExecutor()
 
-    def request_stop(signum, frame):  # noqa: ARG001 - signal handler signature
+    def request_stop(signum, frame):  # signal handler signature
         stop.set()
         executor.wake()
 

@@ -149,7 +149,7 @@ class Launcher:
 
     def start(self, argv: list[str], name: str, env: dict[str, str] | None = None):
         """Start ``argv`` with its output in ``<log_dir>/<name>.log``."""
-        log = open(self.log_dir / f"{name}.log", "wb")  # noqa: SIM115 - closed in stop_all
+        log = open(self.log_dir / f"{name}.log", "wb")  # closed in stop_all
         proc = subprocess.Popen(
             argv,
             stdout=log,

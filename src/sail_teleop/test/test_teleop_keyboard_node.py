@@ -28,7 +28,7 @@ class PtyKeyboard:
         self.master, self.slave = pty.openpty()
         self.before = termios.tcgetattr(self.slave)
         self.log_path = log_path
-        self._log = open(log_path, "wb")  # noqa: SIM115 - closed in close()
+        self._log = open(log_path, "wb")  # closed in close()
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "sail_teleop.nodes.keyboard_node", "--ros-args", "-r", f"__ns:={NS}"],
             stdin=self.slave, stdout=self._log, stderr=subprocess.STDOUT,

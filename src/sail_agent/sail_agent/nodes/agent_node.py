@@ -398,7 +398,7 @@ class AgentNode(Node):
         try:
             response = future.result()
             ok = response is not None and response.success
-        except Exception as exc:  # noqa: BLE001 - any service failure means: retry next frame
+        except Exception as exc:  # any service failure means: retry next frame
             ok, response = False, exc
         if ok:
             self._sent_anchored[i] = want

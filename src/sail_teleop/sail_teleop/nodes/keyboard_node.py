@@ -131,7 +131,7 @@ class KeyboardNode(Node):
                     self._publish(keys[: keys.index(QUIT)])
                     break
                 self._publish(keys)
-        except Exception as exc:  # noqa: BLE001 - reported, then the process quits with an error code
+        except Exception as exc:  # reported, then the process quits with an error code
             self.reader_error = exc
             self.get_logger().error(f"reading the terminal failed: {exc!r}")
         finally:
