@@ -93,28 +93,34 @@ class ParamSpec:
         kind = self.kind
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
+        reason = self._type_fault(kind, value)
+        if reason is None and kind in (int, float):
+            reason = self._range_fault(value)
+        if reason is None and self.choices is not None:
+            items = value if kind is list else [value]
+            bad = [v for v in items if v not in self.choices]
+            if bad:
+                reason = f"{self.name}: {bad} not among {list(self.choices)}"
+        if reason is None and self.check is not None:
+            reason = self.check(value)
+        return reason
+
+    def _type_fault(self, kind: type, value: Any) -> str | None:
         if kind is list:
             if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
                 return f"{self.name} must be a list of strings, got {value!r}"
         elif not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
             return f"{self.name} must be a {kind.__name__}, got {value!r}"
-        if kind in (int, float):
-            if kind is float and not math.isfinite(value) and (
-                self.low is not None or self.high is not None
-            ):
-                if not (value == math.inf and self.high == math.inf):
-                    return f"{self.name} must be finite, got {value}"
-            if self.low is not None and value < self.low:
-                return f"{self.name} = {value} is below its minimum {self.low}"
-            if self.high is not None and value > self.high:
-                return f"{self.name} = {value} is above its maximum {self.high}"
-        if self.choices is not None:
-            items = value if kind is list else [value]
-            bad = [v for v in items if v not in self.choices]
-            if bad:
-                return f"{self.name}: {bad} not among {list(self.choices)}"
-        if self.check is not None:
-            return self.check(value)
+        return None
+
+    def _range_fault(self, value: float) -> str | None:
+        bounded = self.low is not None or self.high is not None
+        if bounded and not math.isfinite(value) and not (value == math.inf and self.high == math.inf):
+            return f"{self.name} must be finite, got {value}"
+        if self.low is not None and value < self.low:
+            return f"{self.name} = {value} is below its minimum {self.low}"
+        if self.high is not None and value > self.high:
+            return f"{self.name} = {value} is above its maximum {self.high}"
         return None
 
 
