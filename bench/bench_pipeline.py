@@ -37,7 +37,7 @@ from bench_sim import NumpyReferenceWorld  # noqa: E402
 import numpy as np  # noqa: E402
 from sail_agent.core import AgentConfig, Phase, SharedAgent, action_of_yaw_rate, yaw_rate_of_action  # noqa: E402
 from sail_bringup.exp_config import ExperimentConfig  # noqa: E402
-from sail_bringup.exp_trainer import FrameLoop, _tally, make_autopilot  # noqa: E402
+from sail_bringup.exp_loop import FrameLoop, _tally, make_autopilot  # noqa: E402
 from sail_perception.core import NearnessFourier  # noqa: E402
 from sail_sim.core import World  # noqa: E402
 from timing import per_call_us  # noqa: E402

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from sail_agent.core import AgentConfig, SharedAgent
 from sail_bringup.exp_config import ExperimentConfig, TrainerConfig
-from sail_bringup.exp_trainer import FrameLoop, make_autopilot
+from sail_bringup.exp_loop import FrameLoop, make_autopilot
 from sail_bringup.graph import InProcessGraph
 from sail_bringup.scenario import GraphConfig, graph_specs
 from sail_sim.core import World

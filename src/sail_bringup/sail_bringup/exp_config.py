@@ -8,26 +8,33 @@ because they are the cores' defaults. Every field of the four core configs has a
 agent fields by their own name (``--alpha``, ``--anchor-steps``), the others with a section
 prefix (``--world-true-wind-speed-mps``, ``--perception-length-scale-m``,
 ``--teacher-<field>``); ``--steps`` is the agent's ``total_steps``.
+
+Values the world decides have one flag, the world's: the agent's ``target_reward`` is
+``--world-reward-target``, its ``targets_per_round`` the course's number of targets, the
+perception's ``n_rays`` ``--world-n-rays``, the turn rate ``--world-max-turn-deg-per-frame``
+x the frame rate. ``config_from_args`` derives them; an ``ExperimentConfig`` whose agent or
+perception disagrees with its world is refused naming both values.
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 import json
 import math
 from typing import Any
 
-from sail_agent.core import DEFAULT_TURN_RATE_RADPS, DISCRETISERS, AgentConfig
+from sail_agent.core import DISCRETISERS, AgentConfig
 from sail_perception.core import PerceptionConfig
 from sail_sim.core import Course, WorldConfig, default_course
 
 PAPER_GRID_M = (10, 20, 50, 100, 200, 500)
 PAPER_GRID_SEEDS = (0, 1)
 PAPER_STEPS = 3_000_000
-# Agent fields that get their own flags (or none): m, seed, total_steps and evaluate are set per run.
-_AGENT_OWN_FLAGS = ("m", "seed", "total_steps", "evaluate", "discretiser")
+# Agent fields that get their own flags (or none): m, seed, total_steps and evaluate are set per run;
+# target_reward and targets_per_round are the world's.
+_AGENT_OWN_FLAGS = ("m", "seed", "total_steps", "evaluate", "discretiser", "target_reward", "targets_per_round")
 
 
 def autopilot_config_class():
@@ -43,10 +50,9 @@ class TrainerConfig:
 
     boats: tuple[str, ...] = ("teacher", "robot1", "robot2")
     teacher_boats: tuple[str, ...] = ("teacher",)
-    # Round to float32 wherever the ROS messages do (LaserScan ranges, Float32MultiArray state,
-    # Float32 reward), so that the lockstep node graph follows the same trajectory.
+    # Round to float32 wherever the ROS messages do (LaserScan ranges, the state and reward records),
+    # so that the lockstep node graph follows the same trajectory.
     wire_exact: bool = False
-    turn_rate_radps: float = DEFAULT_TURN_RATE_RADPS  # yaw rate of a turn action (1 deg per frame)
     checkpoint_every_steps: int = 250_000  # frames between resume files (and agent checkpoints)
     track_last_steps: int = 20_000  # the last frames of training whose poses are kept (Fig. 1)
     track_every_steps: int = 4  # keep every n-th pose of them
@@ -67,7 +73,7 @@ class TrainerConfig:
         for name in ("track_last_steps", "evaluate_rounds"):
             if getattr(self, name) < 0:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 0")
-        for name in ("turn_rate_radps", "evaluate_start_jitter_m", "evaluate_heading_jitter_deg"):
+        for name in ("evaluate_start_jitter_m", "evaluate_heading_jitter_deg"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 problems.append(f"{name} = {value} must be finite and >= 0")
@@ -89,6 +95,16 @@ class ExperimentConfig:
     def __post_init__(self):
         if self.teacher is None:
             object.__setattr__(self, "teacher", autopilot_config_class()())
+        wrong = [f"{name}: {ours!r} vs the world's {world!r}" for name, ours, world in self._world_values()
+                 if ours != world]
+        if wrong:
+            raise ValueError("the agent and perception take these values from the world: " + "; ".join(wrong))
+
+    def _world_values(self) -> list[tuple[str, object, object]]:
+        """(name, this config's value, the world's) of every value the world decides."""
+        return [("agent.target_reward", self.agent.target_reward, self.world.reward_target),
+                ("agent.targets_per_round", self.agent.targets_per_round, len(self.course["targets"])),
+                ("perception.n_rays", self.perception.n_rays, self.world.n_rays)]
 
     @property
     def run_name(self) -> str:
@@ -178,7 +194,7 @@ def add_flags(parser: argparse.ArgumentParser) -> None:
     _add_dataclass_flags(parser.add_argument_group("world (sail_sim WorldConfig)"), WorldConfig, "world.",
                          "world_", skip=("seed",))
     _add_dataclass_flags(parser.add_argument_group("perception (sail_perception PerceptionConfig)"),
-                         PerceptionConfig, "perception.", "perception_")
+                         PerceptionConfig, "perception.", "perception_", skip=("n_rays",))
     _add_dataclass_flags(parser.add_argument_group("teacher (sail_teleop AutopilotConfig)"),
                          autopilot_config_class(), "teacher.", "teacher_", skip=("seed",))
     trainer = parser.add_argument_group("trainer")
@@ -196,23 +212,20 @@ def _section_values(args: argparse.Namespace, prefix: str) -> dict:
 
 def config_from_args(args: argparse.Namespace, m: int, seed: int, discretiser: str) -> ExperimentConfig:
     """The run configuration from parsed flags, for one (m, seed, discretiser)."""
-    agent = AgentConfig(**{**_section_values(args, "agent."), "m": m, "seed": seed, "total_steps": args.steps,
-                           "discretiser": discretiser})
     world = WorldConfig(**{**_section_values(args, "world."), "seed": seed})
-    perception = PerceptionConfig(**_section_values(args, "perception."))
+    course = (Course.from_yaml(args.course) if args.course else default_course()).to_dict()
+    agent = AgentConfig(**{**_section_values(args, "agent."), "m": m, "seed": seed, "total_steps": args.steps,
+                           "discretiser": discretiser, "target_reward": world.reward_target,
+                           "targets_per_round": len(course["targets"])})
+    perception = PerceptionConfig(**{**_section_values(args, "perception."), "n_rays": world.n_rays})
     teacher_cls = autopilot_config_class()
     teacher_values = _section_values(args, "teacher.")
     if "seed" in {f.name for f in fields(teacher_cls)}:
         teacher_values["seed"] = seed
     teacher = teacher_cls(**teacher_values)
-    course = (Course.from_yaml(args.course) if args.course else default_course()).to_dict()
     trainer_values = _section_values(args, "trainer.")
     trainer = TrainerConfig(**trainer_values, wire_exact=bool(args.wire_exact),
                             evaluate_rounds=args.evaluate or 0)
     return ExperimentConfig(agent=agent, world=world, perception=perception, teacher=teacher, course=course,
                             trainer=trainer)
 
-
-def with_schedule(config: ExperimentConfig, **agent_values) -> ExperimentConfig:
-    """A copy with some agent values replaced (tests, tools)."""
-    return replace(config, agent=replace(config.agent, **agent_values))

@@ -28,13 +28,9 @@ from sail_bringup.exp_config import (
     add_flags,
     config_from_args,
 )
-from sail_bringup.exp_trainer import (
-    SUMMARY_NAME,
-    RunStateError,
-    Trainer,
-    attach_evaluation,
-    evaluate_run,
-)
+from sail_bringup.exp_evaluate import evaluate_run
+from sail_bringup.exp_files import SUMMARY_NAME, RunStateError, attach_evaluation
+from sail_bringup.exp_trainer import Trainer
 
 LOG_EVERY_S = 30.0
 

@@ -37,7 +37,7 @@ from sail_agent.core import SharedAgent, s_star_construction  # noqa: E402
 from sail_perception.core import NearnessFourier, PerceptionConfig  # noqa: E402
 from sail_sim.core import Course  # noqa: E402
 
-from sail_bringup.exp_trainer import CHECKPOINT_NAME, CSV_NAME, SUMMARY_NAME, TRACKS_NAME  # noqa: E402
+from sail_bringup.exp_files import CHECKPOINT_NAME, CSV_NAME, SUMMARY_NAME, TRACKS_NAME  # noqa: E402
 
 # The paper's results (NOTES.md): m -> (slope mean, sd, intercept mean, sd) over its two runs.
 PAPER_RESULTS = {

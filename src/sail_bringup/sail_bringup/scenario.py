@@ -43,7 +43,8 @@ class GraphConfig:
 
 
 def graph_specs(cfg: GraphConfig) -> list[NodeSpec]:
-    """The nodes of the graph, in start order (the sim first: the others wait for its topics)."""
+    """The nodes of the graph, in start order (the sim first: the others read its world description).
+    The world (course, contact rule) is configured on the sim alone."""
     if cfg.teacher not in TEACHERS:
         raise ValueError(f"teacher must be one of {TEACHERS}, got {cfg.teacher!r}")
     boats = list(cfg.boats)
@@ -66,10 +67,7 @@ def graph_specs(cfg: GraphConfig) -> list[NodeSpec]:
         "resume": cfg.resume, "evaluate": cfg.evaluate, **dict(cfg.agent_parameters),
     }))
     if cfg.teacher == "autopilot":
-        specs.append(NodeSpec("sail_teleop", "autopilot_node", parameters={
-            "boat": cfg.teacher_boat, "mode": mode, "course_file": cfg.course_file,
-            "contact_resets_to_start": cfg.contact_resets_to_start,
-        }))
+        specs.append(NodeSpec("sail_teleop", "autopilot_node", parameters={"boat": cfg.teacher_boat, "mode": mode}))
     else:
         specs.append(NodeSpec("sail_teleop", "teleop_node", parameters={
             "cmd_vel_topic": f"/{cfg.teacher_boat}/cmd_vel",

@@ -10,18 +10,10 @@ import numpy as np
 import pytest
 from sail_agent.core import AgentConfig, Phase, SharedAgent, action_of_yaw_rate, yaw_rate_of_action
 from sail_bringup.exp_config import ExperimentConfig, TrainerConfig
-from sail_bringup.exp_trainer import (
-    CHECKPOINT_NAME,
-    CSV_NAME,
-    RUN_STATE_NAME,
-    SUMMARY_NAME,
-    TRACKS_NAME,
-    FrameLoop,
-    RunStateError,
-    Trainer,
-    make_autopilot,
-    varied_starts,
-)
+from sail_bringup.exp_evaluate import varied_starts
+from sail_bringup.exp_files import CHECKPOINT_NAME, CSV_NAME, RUN_STATE_NAME, SUMMARY_NAME, TRACKS_NAME, RunStateError
+from sail_bringup.exp_loop import FrameLoop, make_autopilot
+from sail_bringup.exp_trainer import Trainer
 from sail_bringup.experiment import RunMismatch, main, run_one
 from sail_perception.core import NearnessFourier
 from sail_sim.core import MIN_START_CLEARANCE_M, World

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from sail_agent.core import AgentConfig, SharedAgent, s_star_construction
 from sail_bringup.exp_config import ExperimentConfig, TrainerConfig
-from sail_bringup.exp_trainer import CHECKPOINT_NAME, SUMMARY_NAME
+from sail_bringup.exp_files import CHECKPOINT_NAME, SUMMARY_NAME
 from sail_bringup.experiment import run_one
 from sail_bringup.report import PAPER_RESULTS, load_runs, main, s_star_pairs, slope_table, write_report
 
