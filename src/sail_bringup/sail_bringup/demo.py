@@ -196,7 +196,7 @@ def write_outputs(run_dir: Path, monitor: Monitor, cfg: GraphConfig) -> None:
     not from what the monitor happened to hear, so the CSV is complete; the topic's rows stand
     in only when there is no checkpoint.
     """
-    monitor.render_scene(run_dir / "scene.png", course_file=cfg.course_file)
+    monitor.render_scene(run_dir / "scene.png")
     rows = monitor.summed_reward_rows
     try:
         rows = [tuple(r) for r in SharedAgent.load(cfg.checkpoint_path).measurements.summed_reward]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 import time
 
@@ -10,26 +9,23 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sail_common.clock import stamp_ns
+from sail_common.description import WorldListener
+from sail_common.messages import yaw_of_quaternion
 from sail_common.qos import LATCHED, SENSOR, stream_qos
 from std_msgs.msg import Float64MultiArray, String
 
 TRACK_EVERY_FRAMES = 10
 
 
-def yaw_of(q) -> float:
-    """Yaw (rad) of a quaternion about z."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
 class Monitor(Node):
-    """Counts what the graph reports; the runner prints and saves it."""
+    """Counts what the graph reports; the runner prints and saves it. Frame rate and course are the
+    world's (its description)."""
 
-    def __init__(self, boats: list[str], teacher_boat: str, frame_rate_hz: float = 40.0, mode: str = "lockstep",
-                 **kwargs):
+    def __init__(self, boats: list[str], teacher_boat: str, mode: str = "lockstep", **kwargs):
         super().__init__("sail_monitor", **kwargs)
         self.boats = boats
         self.teacher_boat = teacher_boat
-        self.frame_rate_hz = frame_rate_hz
+        self.world = WorldListener(self, lambda _description: None)
         self.frame = 0
         self.phase = "?"
         self.phase_changes: list[tuple[int, str]] = []  # (frame seen, phase)
@@ -50,7 +46,9 @@ class Monitor(Node):
             self.create_subscription(Odometry, f"/{b}/odom", lambda m, b=b: self._on_odom(b, m), SENSOR)
 
     def _on_clock(self, msg: Clock) -> None:
-        self.frame = max(self.frame, round(stamp_ns(msg.clock) * self.frame_rate_hz / 1e9))
+        if self.world.description is not None:
+            rate = self.world.description.frame_rate_hz
+            self.frame = max(self.frame, round(stamp_ns(msg.clock) * rate / 1e9))
 
     def _on_phase(self, msg: String) -> None:
         if msg.data != self.phase:
@@ -73,7 +71,7 @@ class Monitor(Node):
 
     def _on_odom(self, boat: str, msg: Odometry) -> None:
         p = msg.pose.pose.position
-        self.poses[boat] = (p.x, p.y, yaw_of(msg.pose.pose.orientation))
+        self.poses[boat] = (p.x, p.y, yaw_of_quaternion(msg.pose.pose.orientation))
         self._odom_frames[boat] += 1
         if self._odom_frames[boat] % TRACK_EVERY_FRAMES == 0:
             self.tracks[boat].append((p.x, p.y))
@@ -89,13 +87,16 @@ class Monitor(Node):
                   if self.summed_reward_rows else "summed reward: -")
         return f"[demo] frame {self.frame:>7,}  {rate:6.0f} frames/s  phase {self.phase:<8} {boats}  {reward}"
 
-    def render_scene(self, path: Path, course_file: str = "") -> None:
+    def render_scene(self, path: Path) -> None:
         """The course with the boats at their last poses and their tracks (the paper's Fig. 1)."""
-        from sail_sim.core import Course, World, default_course
+        from sail_sim.core import World, world_of
         from sail_sim.render import Tracks, render_scene
 
-        course = Course.from_yaml(course_file) if course_file else default_course()
-        world = World(course=course, boat_names=tuple(self.boats))
+        if self.world.description is None:
+            self.get_logger().warning(f"no world description received: {path} not drawn")
+            return
+        config, course = world_of(self.world.description)
+        world = World(config, course, boat_names=tuple(self.boats))
         tracks = Tracks(len(self.boats), length=max(1, max(len(t) for t in self.tracks.values())))
         names = list(course.target_names)
         for b, name in enumerate(self.boats):
