@@ -1,10 +1,9 @@
 """The colcon path that ``ros2 run`` relies on: build, install layout, a node visible to a probe."""
 
-import pytest
 from rclpy.node import Node
+from sail_common.testing import spin_until
 
-from tests.conftest import spin_until
-from tests.workspace import NODE_NAMES, PACKAGES, existing_executables
+from tests.workspace import EXECUTABLES, NODE_NAMES, PACKAGES
 
 
 def test_colcon_install_layout(colcon_install):
@@ -12,8 +11,7 @@ def test_colcon_install_layout(colcon_install):
         marker = colcon_install.install / package / "share/ament_index/resource_index/packages"
         assert (marker / package).is_file(), f"no ament index marker for {package}"
         assert (colcon_install.install / package / "share" / package / "package.xml").is_file()
-    exes = existing_executables()
-    for package, names in exes.items():
+    for package, names in EXECUTABLES.items():
         for exe in names:
             path = colcon_install.executable(package, exe)
             assert path.is_file(), f"{path} missing"
@@ -21,15 +19,10 @@ def test_colcon_install_layout(colcon_install):
 
 
 def test_installed_node_is_visible_to_a_probe(colcon_install, launch, ros_context, executor):
-    exes = existing_executables()
-    if not exes:
-        pytest.skip("no node executable exists yet")
-    # The simulator when it exists: it needs no other node to come up.
-    package, names = ("sail_sim", exes["sail_sim"]) if "sail_sim" in exes else next(iter(exes.items()))
-    exe = names[0]
+    # The simulator: it needs no other node to come up.
     launch.start(
-        [str(colcon_install.executable(package, exe)), "--ros-args", "-r", "__node:=probe_target"],
-        name=exe,
+        [str(colcon_install.executable("sail_sim", "sim_node")), "--ros-args", "-r", "__node:=probe_target"],
+        name="sim_node",
         env=colcon_install.env,
     )
     probe = Node("probe", context=ros_context)
@@ -38,6 +31,6 @@ def test_installed_node_is_visible_to_a_probe(colcon_install, launch, ros_contex
         executor,
         lambda: "probe_target" in probe.get_node_names(),
         timeout_s=30.0,
-        what=f"node probe_target ({exe}) in the graph",
+        what="node probe_target (sim_node) in the graph",
     )
-    assert NODE_NAMES[exe] not in probe.get_node_names()  # the remap took effect
+    assert NODE_NAMES["sim_node"] not in probe.get_node_names()  # the remap took effect

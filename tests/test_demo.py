@@ -11,8 +11,7 @@ import time
 import numpy as np
 import pytest
 from sail_agent.core import SharedAgent
-
-from tests.conftest import ros_env
+from sail_common.testing import ros_env
 
 RUN_FILES = ("agent_checkpoint.npz", "scene.png", "summed_reward.csv", "summed_reward.png")
 

@@ -14,9 +14,8 @@ from sail_bringup.exp_config import ExperimentConfig, TrainerConfig
 from sail_bringup.exp_loop import FrameLoop, make_autopilot
 from sail_bringup.graph import InProcessGraph
 from sail_bringup.scenario import GraphConfig, graph_specs
+from sail_common.testing import spin_until
 from sail_sim.core import World
-
-from tests.conftest import spin_until
 
 FRAMES = 5_000
 M = 20

@@ -18,9 +18,8 @@ from sail_bringup.graph import InProcessGraph, ProcessGraph
 from sail_bringup.monitor import Monitor
 from sail_bringup.scenario import GraphConfig, graph_specs
 from sail_common.qos import COMMAND, LATCHED
+from sail_common.testing import MessageCollector, spin_until
 from std_msgs.msg import String
-
-from tests.conftest import MessageCollector, spin_until
 
 FRAMES = 5_000
 BOATS = ["teacher", "robot1", "robot2"]

@@ -26,10 +26,10 @@ from sail_bringup.graph import InProcessGraph, NodeSpec
 from sail_bringup.scenario import GraphConfig, graph_specs
 from sail_common.clock import frame_stamp, stamp_ns
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP, SENSOR
+from sail_common.testing import spin_until
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from tests.conftest import spin_until
 from tests.graph_helpers import (
     AGENT,
     AUTOPILOT,

@@ -1,10 +1,10 @@
-"""What the workspace holds: packages and the executables that INTERFACES.md names."""
+"""What the workspace holds: its packages, their executables (``ros2 run PKG EXE``) and the node names."""
 
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ["sail_common", "sail_sim", "sail_perception", "sail_agent", "sail_teleop", "sail_bringup"]
-# package -> executables (ros2 run PKG EXE), from INTERFACES.md
+# package -> executables (ros2 run PKG EXE)
 EXECUTABLES = {
     "sail_sim": ["sim_node"],
     "sail_perception": ["perception_node"],
@@ -21,12 +21,3 @@ NODE_NAMES = {
     "autopilot_node": "sail_autopilot",
 }
 
-
-def existing_executables() -> dict[str, list[str]]:
-    """The executables whose node module exists in the source tree."""
-    found: dict[str, list[str]] = {}
-    for package, exes in EXECUTABLES.items():
-        for exe in exes:
-            if (REPO / "src" / package / package / "nodes" / f"{exe}.py").exists():
-                found.setdefault(package, []).append(exe)
-    return found
