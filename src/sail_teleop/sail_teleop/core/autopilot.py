@@ -1,57 +1,22 @@
 """The scripted tacking teacher: sails the circuit the way a human sailor would, with the paper's three actions.
 
-``Autopilot(course, world_config, config)`` drives one boat. It uses only what the boat can
-observe: its pose and body velocity, the true wind, and the course it was given. It keeps
-the current target itself, starting with target 0 (east) as the sim does, and advances it
-with the referee's own test (the point-in-polygon kernel behind ``Course.inside_target``).
-
-Each frame (``act``):
-
-1. Candidate headings lie on either side of the wind ("tacks": the wind on the port or the
-   starboard side), at angles off the wind from the dead zone plus a margin up to 180 deg in
-   1 deg steps, plus the exact bearing to the target when it is sailable. Headings within
-   ``dead_zone_half_angle_deg + dead_zone_margin_deg`` of the wind are never chosen.
-2. Each candidate's value is its velocity made good toward the target's aim point, from the
-   boat's speed polar (``sail_sim.core.steady_state_polar``, tabulated at construction). A
-   candidate is allowed only if the ray along it reaches the boundary no sooner than
-   ``lookahead_s`` of sailing at the larger of the polar and the current speed, plus
-   ``lookahead_margin_m`` (exact ray against the boundary polygon, with sail_sim's
-   ``first_crossing`` kernel). The best allowed candidate of each tack is kept.
-3. Tacking (or gybing) with hysteresis: the boat stays on its tack unless (a) the other tack
-   fetches the target (its best heading's ray meets the target before the boundary: the
-   layline) and the current one does not, (b) the current tack has no allowed heading left
-   (the boundary), or (c) the other tack is better by more than ``switch_margin`` of the
-   polar's top speed. With no allowed heading at all it steers for the most open water.
-   A tack also needs a way there: the turn to its heading, on the circle the boat turns at its
-   speed and the maximum yaw rate, then ``path_straight_s`` of sailing on, must keep
-   ``path_clearance_m`` from the boundary (else it counts as blocked, like (b)).
-4. It turns toward the chosen heading the short way, unless that path is blocked and the long
-   way round keeps clearer, or unless the short way would tack a boat slower than
-   ``tack_min_speed_mps`` through the wind (it would stall head to wind); it outputs one of the
-   three actions: 0 = +1 deg/frame (left), 1 = straight, 2 = -1 deg/frame (right), as in
-   sail_agent.
-
-Round the area's inward corners (a concave shore between the boat and its target) it steers
-for waypoints ``waypoint_offset_m`` inside those corners, by the shortest way (precomputed);
-the target is the aim whenever the straight line to it stays inside the area.
-
-Against the boundary and nearly stopped (after a contact), it steers the heading whose first
-second of sailing from rest, by the world's own velocity kernel, ends farthest from the shore.
-
-A reset of the boat by the sim (a jump of more than ``reset_jump_m`` in one frame) puts the
-target back to 0, unless the world resets boats to their start on boundary contact (then a
-jump is a contact, and the target stays). ``reset()`` does the same explicitly.
+``Autopilot(course, world_config, config)`` drives one boat from what it can observe (pose, body
+velocity, true wind) and the course; ``act`` returns the action index of this frame. The steps of
+a decision (candidate headings, lookahead, tacking with hysteresis, the way there, corner
+waypoints, the escape from the shore) are described in the package README. The numba kernels
+read their constants by name from ``Tuning`` and their arrays from ``Chart``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 from sail_sim.core import Course, WorldConfig, steady_state_polar
-from sail_sim.core.kernels import P_DT, advance_velocity, distance_to_edges, first_crossing, point_in_polygon
+from sail_sim.core.kernels import advance_velocity, distance_to_edges, first_crossing, point_in_polygon
 
 LEFT, STRAIGHT, RIGHT = 0, 1, 2  # action indices, as sail_agent numbers them
 TWO_PI = 2.0 * math.pi
@@ -84,6 +49,61 @@ class AutopilotConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"AutopilotConfig.{name} must be finite and >= 0, got {value}")
+        if not 0.0 < self.sweep_step_deg <= 90.0:
+            raise ValueError(f"AutopilotConfig.sweep_step_deg must be in (0, 90], got {self.sweep_step_deg}")
+
+
+class Tuning(NamedTuple):
+    """The constants the decision kernels read, from the world's config and AutopilotConfig."""
+
+    alpha_min_rad: float  # the closest a heading may point to the wind: dead zone + margin
+    lookahead_s: float
+    lookahead_margin_m: float
+    tack_min_speed_mps: float
+    switch_margin: float
+    deadband_rad: float
+    dead_zone_rad: float
+    top_speed_mps: float  # the polar's maximum
+    reach_m: float  # longer than any ray inside the course
+    sweep_step_rad: float
+    escape_speed_mps: float
+    escape_distance_m: float
+    path_straight_s: float
+    path_clearance_m: float
+    max_yaw_rate_radps: float
+    waypoint_radius_m: float
+
+
+class Chart(NamedTuple):
+    """The arrays the decision kernels read (built inside the kernel from its arguments)."""
+
+    polar: np.ndarray  # (181,) steady speed (m/s) at 0..180 deg off the wind
+    grid: np.ndarray  # (G,) GRID records: the candidate angles off the wind
+    boundary: np.ndarray  # (K, 2) the navigable area
+    routes: np.ndarray  # (W,) ROUTE records: the waypoints off the area's inward corners
+    physics: np.ndarray  # WorldConfig.physics(), for sail_sim's velocity kernel
+
+
+# Typed records (numpy structured dtypes) of the kernels' arguments, read by field name.
+TUNING = np.dtype([(name, np.float64) for name in Tuning._fields])
+SITUATION = np.dtype([
+    ("x", np.float64), ("y", np.float64), ("yaw", np.float64),  # pose in map
+    ("speed_mps", np.float64),  # through the water
+    ("wind_x", np.float64), ("wind_y", np.float64),  # true wind in map (the direction it flows to), m/s
+    ("aim_x", np.float64), ("aim_y", np.float64),  # the current target's aim point
+    ("side", np.int64),  # the tack: 0 the wind on the starboard side, 1 port
+])
+GRID = np.dtype([("alpha_rad", np.float64), ("speed_mps", np.float64), ("cos_alpha", np.float64),
+                 ("sin_alpha", np.float64)])
+ROUTE = np.dtype([("x", np.float64), ("y", np.float64), ("cost_m", np.float64)])  # cost: on to the aim
+
+
+class Candidates(NamedTuple):
+    """Scratch rows of one tack's candidate headings."""
+
+    vmg: np.ndarray
+    heading: np.ndarray
+    need: np.ndarray  # the free distance a heading needs ahead
 
 
 @numba.njit(cache=True, inline="always")
@@ -141,11 +161,13 @@ ESCAPE_HEADINGS = 72
 
 
 @numba.njit(cache=True)
-def _escape_heading(x, y, wind_x, wind_y, alpha_min, wind_from, boundary, physics):
+def _escape_heading(boat, wind_from, alpha_min, boundary, physics):
     """The heading, outside the dead zone, whose first second of sailing from rest (the world's own
     velocity kernel) ends farthest from the boundary without touching it; from rest the side force
     can push a boat sideways into the shore, so 'away from the shore' is not enough."""
-    dt = physics[P_DT]
+    x = boat.x
+    y = boat.y
+    dt = physics[0].dt_s
     best = -1.0
     best_heading = wind_from + math.pi
     for k in range(ESCAPE_HEADINGS):
@@ -160,7 +182,7 @@ def _escape_heading(x, y, wind_x, wind_y, alpha_min, wind_from, boundary, physic
         v = 0.0
         clear = True
         for _ in range(ESCAPE_FRAMES):
-            u, v = advance_velocity(u, v, heading, wind_x, wind_y, physics)
+            u, v = advance_velocity(u, v, heading, boat.wind_x, boat.wind_y, physics)
             nx = px + dt * (c * u - s * v)
             ny = py + dt * (s * u + c * v)
             if first_crossing(px, py, nx, ny, boundary) <= 1.0:
@@ -182,19 +204,19 @@ def _visible(x0, y0, x1, y1, boundary):
 
 
 @numba.njit(cache=True)
-def _route(x, y, aim_x, aim_y, waypoints, costs, boundary):
+def _route(x, y, aim_x, aim_y, routes, boundary):
     """(x, y, via_waypoint): where to steer for now. The aim itself when the straight line to it
     stays inside the area; else the waypoint (set off the area's inward corners) that starts the
-    shortest way round, ``costs`` holding each waypoint's shortest distance on to the aim."""
-    if waypoints.shape[0] == 0 or _visible(x, y, aim_x, aim_y, boundary):
+    shortest way round, each route record holding its waypoint's shortest distance on to the aim."""
+    if routes.shape[0] == 0 or _visible(x, y, aim_x, aim_y, boundary):
         return aim_x, aim_y, False
     best = np.inf
     bx = aim_x
     by = aim_y
-    for n in range(waypoints.shape[0]):
-        wx = waypoints[n, 0]
-        wy = waypoints[n, 1]
-        d = math.sqrt((wx - x) ** 2 + (wy - y) ** 2) + costs[n]
+    for n in range(routes.shape[0]):
+        wx = routes[n].x
+        wy = routes[n].y
+        d = math.sqrt((wx - x) ** 2 + (wy - y) ** 2) + routes[n].cost_m
         if d < best and _visible(x, y, wx, wy, boundary):
             best = d
             bx = wx
@@ -203,142 +225,181 @@ def _route(x, y, aim_x, aim_y, waypoints, costs, boundary):
 
 
 @numba.njit(cache=True)
-def _way_there(x, y, yaw, speed, vmg, heading, wind_from, radius, polar, boundary, params):
+def _way_there(boat, vmg, heading, wind_from, radius, chart, tuning):
     """(signed turn, clearance) to reach ``heading``: on the circle of ``radius`` the boat turns on,
     then path_straight_s of sailing on. The short way, unless the long way is clear and the short
     one is not, or the short way would tack a boat slower than tack_min_speed through the wind."""
     if vmg == -np.inf:
         return 0.0, -1.0
-    tack_min_speed = params[3]
-    dead_zone = params[6]
-    sweep_step = params[9]
-    path_straight_s = params[12]
-    path_clearance = params[13]
-    straight = path_straight_s * max(speed, _polar_at(polar, _wrap(heading - wind_from)))
+    speed = boat.speed_mps
+    yaw = boat.yaw
+    clearance = tuning.path_clearance_m
+    straight = tuning.path_straight_s * max(speed, _polar_at(chart.polar, _wrap(heading - wind_from)))
     short = _wrap(heading - yaw)
-    c_short = _turn_clearance(x, y, yaw, short, radius, straight, boundary, sweep_step)
+    c_short = _turn_clearance(boat.x, boat.y, yaw, short, radius, straight, chart.boundary, tuning.sweep_step_rad)
     to_wind = _wrap(wind_from - yaw)
-    slow_tack = (speed < tack_min_speed and abs(to_wind) > dead_zone
+    slow_tack = (speed < tuning.tack_min_speed_mps and abs(to_wind) > tuning.dead_zone_rad
                  and to_wind * short > 0.0 and abs(to_wind) < abs(short))
-    if slow_tack or c_short < path_clearance:
+    if slow_tack or c_short < clearance:
         long = short - math.copysign(TWO_PI, short)
-        c_long = _turn_clearance(x, y, yaw, long, radius, straight, boundary, sweep_step)
-        if (slow_tack and c_long >= path_clearance) or (not slow_tack and c_long > c_short):
+        c_long = _turn_clearance(boat.x, boat.y, yaw, long, radius, straight, chart.boundary, tuning.sweep_step_rad)
+        if (slow_tack and c_long >= clearance) or (not slow_tack and c_long > c_short):
             return long, c_long
     return short, c_short
 
 
 @numba.njit(cache=True)
-def _decide(x, y, yaw, speed, wind_x, wind_y, aim_x, aim_y, side, polar, grid, boundary, target, params, physics,
-            waypoints, waypoint_costs):
-    """(action index, new tack, chosen heading) for one boat; see the module docstring."""
-    alpha_min = params[0]
-    lookahead_s = params[1]
-    margin_m = params[2]
-    switch_margin = params[4]
-    deadband = params[5]
-    top_speed = params[7]
-    reach = params[8]  # longer than any ray inside the course
-    escape_speed = params[10]
-    escape_distance = params[11]
-    path_clearance = params[13]
-    max_yaw_rate = params[14]
-    waypoint_radius = params[15]
-
-    wind_from = math.atan2(-wind_y, -wind_x)
-    aim_x, aim_y, via = _route(x, y, aim_x, aim_y, waypoints, waypoint_costs, boundary)
-    beta = math.atan2(aim_y - y, aim_x - x)
-    delta = _wrap(beta - wind_from)  # the target's bearing off the wind, signed
-    step = math.pi / 180.0
-    n_grid = grid.shape[1]
-    best_vmg = np.full(2, -np.inf)  # per tack: 0 = wind on the starboard side (heading wind_from + alpha), 1 = port
-    best_heading = np.zeros(2)
-    # 1-2: the best allowed heading of each tack by velocity made good: candidates in order of
-    # their VMG, each checked against the boundary until one is allowed (usually the first)
-    n = n_grid + 1
-    vmgs = np.empty(n)
-    headings = np.empty(n)
-    needs = np.empty(n)
+def _fill_candidates(boat, s, wind_from, beta, chart, tuning, cand):
+    """One tack's candidates (s = 1: headings wind_from + alpha, the wind on the starboard side;
+    s = -1: port): the grid's angles off the wind, and the exact bearing ``beta`` to the aim when it
+    lies on this tack outside the dead zone; each with its VMG toward ``beta`` and the free distance
+    it needs ahead."""
+    grid = chart.grid
+    n_grid = grid.shape[0]
     c0 = math.cos(wind_from - beta)
     s0 = math.sin(wind_from - beta)
+    for k in range(n_grid):  # cos(wind_from + s alpha - beta) from the tabulated cos, sin of alpha
+        g = grid[k]
+        p = g.speed_mps
+        cand.heading[k] = wind_from + s * g.alpha_rad
+        cand.need[k] = tuning.lookahead_s * max(p, boat.speed_mps) + tuning.lookahead_margin_m
+        cand.vmg[k] = p * (g.cos_alpha * c0 - s * g.sin_alpha * s0)
+    alpha = s * _wrap(beta - wind_from)
+    p = _polar_at(chart.polar, alpha)
+    cand.heading[n_grid] = beta
+    cand.need[n_grid] = tuning.lookahead_s * max(p, boat.speed_mps) + tuning.lookahead_margin_m
+    cand.vmg[n_grid] = p if alpha >= tuning.alpha_min_rad else -np.inf
+
+
+@numba.njit(cache=True)
+def _first_allowed(boat, cand, boundary, reach):
+    """The index of the best-VMG candidate with the free distance it needs ahead, or -1: candidates
+    in order of VMG, each checked against the boundary until one is allowed (usually the first)."""
+    for _ in range(cand.vmg.shape[0]):
+        k = np.argmax(cand.vmg)
+        if cand.vmg[k] == -np.inf:
+            return -1
+        if _free_distance(boat.x, boat.y, cand.heading[k], boundary, reach) >= cand.need[k]:
+            return k
+        cand.vmg[k] = -np.inf
+    return -1
+
+
+@numba.njit(cache=True)
+def _best_headings(boat, wind_from, beta, chart, tuning):
+    """Steps 1-2: per tack (0: the wind on the starboard side, 1: port) the best allowed heading by
+    velocity made good toward ``beta``, and that VMG (-inf: the tack has no allowed heading)."""
+    best_vmg = np.full(2, -np.inf)
+    best_heading = np.zeros(2)
+    n = chart.grid.shape[0] + 1
+    cand = Candidates(np.empty(n), np.empty(n), np.empty(n))
     for si in range(2):
-        s = 1.0 if si == 0 else -1.0
-        for k in range(n_grid):  # cos(wind_from + s alpha - beta) from the tabulated cos, sin of alpha
-            p = grid[1, k]
-            headings[k] = wind_from + s * grid[0, k]
-            needs[k] = lookahead_s * max(p, speed) + margin_m
-            vmgs[k] = p * (grid[2, k] * c0 - s * grid[3, k] * s0)
-        alpha = s * delta  # the exact bearing, when it lies on this tack outside the dead zone
-        p = _polar_at(polar, alpha)
-        headings[n_grid] = beta
-        needs[n_grid] = lookahead_s * max(p, speed) + margin_m
-        vmgs[n_grid] = p if alpha >= alpha_min else -np.inf
-        for _ in range(n):
-            k = np.argmax(vmgs)
-            if vmgs[k] == -np.inf:
-                break
-            if _free_distance(x, y, headings[k], boundary, reach) >= needs[k]:
-                best_vmg[si] = vmgs[k]
-                best_heading[si] = headings[k]
-                break
-            vmgs[k] = -np.inf
-    open_heading = yaw
-    if best_vmg[0] == -np.inf and best_vmg[1] == -np.inf:  # boxed in: find the most open water
-        open_distance = -1.0
-        for k in range(360):
-            heading = wind_from + k * step
-            if abs(_wrap(heading - wind_from)) < alpha_min:
-                continue
-            free = _free_distance(x, y, heading, boundary, reach)
-            if free > open_distance:
-                open_distance = free
-                open_heading = heading
-    # the layline: does a tack's best heading meet the target before the boundary?
+        _fill_candidates(boat, 1.0 if si == 0 else -1.0, wind_from, beta, chart, tuning, cand)
+        k = _first_allowed(boat, cand, chart.boundary, tuning.reach_m)
+        if k >= 0:
+            best_vmg[si] = cand.vmg[k]
+            best_heading[si] = cand.heading[k]
+    return best_vmg, best_heading
+
+
+@numba.njit(cache=True)
+def _fetches(boat, aim, best_vmg, best_heading, target, boundary, tuning):
+    """The layline: per tack, does its best heading meet the target before the boundary? Bound for a
+    waypoint round a corner (``aim`` = x, y, via_waypoint), fetching it means passing close by."""
+    aim_x, aim_y, via = aim
+    x = boat.x
+    y = boat.y
+    reach = tuning.reach_m
     fetches = np.zeros(2, dtype=np.bool_)
     for si in range(2):
         if best_vmg[si] > -np.inf:
             h = best_heading[si]
             ex = x + reach * math.cos(h)
             ey = y + reach * math.sin(h)
-            if via:  # bound for a waypoint round a corner: fetching it means passing close by
+            if via:
                 ahead = (aim_x - x) * math.cos(h) + (aim_y - y) * math.sin(h)
                 off = abs((aim_y - y) * math.cos(h) - (aim_x - x) * math.sin(h))
-                fetches[si] = ahead > 0.0 and off < waypoint_radius
+                fetches[si] = ahead > 0.0 and off < tuning.waypoint_radius_m
             else:
                 hit_target = first_crossing(x, y, ex, ey, target)
                 fetches[si] = hit_target <= 1.0 and hit_target < first_crossing(x, y, ex, ey, boundary)
-    # 3: tack or gybe with hysteresis; a tack needs a clear way to its heading (_way_there)
-    radius = max(speed, _polar_at(polar, _wrap(yaw - wind_from))) / max_yaw_rate
+    return fetches
+
+
+@numba.njit(cache=True)
+def _choose_tack(boat, side, wind_from, best_vmg, best_heading, fetches, chart, tuning):
+    """Step 3, (tack, signed turn): stay on tack ``side`` unless the other fetches and this one does
+    not, this one is blocked (no clear way to its heading), or the other is better by switch_margin."""
+    radius = max(boat.speed_mps, _polar_at(chart.polar, _wrap(boat.yaw - wind_from))) / tuning.max_yaw_rate_radps
     cur = side
     other = 1 - side
-    turn_cur, clear_cur = _way_there(x, y, yaw, speed, best_vmg[cur], best_heading[cur], wind_from, radius, polar,
-                                     boundary, params)
-    cur_ok = clear_cur >= path_clearance
+    turn, clear_cur = _way_there(boat, best_vmg[cur], best_heading[cur], wind_from, radius, chart, tuning)
+    cur_ok = clear_cur >= tuning.path_clearance_m
     wants_other = not cur_ok or (fetches[other] and not fetches[cur]) or \
-        best_vmg[other] - best_vmg[cur] > switch_margin * top_speed
-    turn = turn_cur
+        best_vmg[other] - best_vmg[cur] > tuning.switch_margin * tuning.top_speed_mps
     if wants_other and best_vmg[other] > -np.inf:
-        turn_other, clear_other = _way_there(x, y, yaw, speed, best_vmg[other], best_heading[other], wind_from,
-                                             radius, polar, boundary, params)
-        if clear_other >= path_clearance or (not cur_ok and clear_other > clear_cur) or best_vmg[cur] == -np.inf:
-            cur = other
-            turn = turn_other
-    # 4: steer
-    if speed < escape_speed and distance_to_edges(x, y, boundary, 0, boundary.shape[0]) < escape_distance:
-        desired = _escape_heading(x, y, wind_x, wind_y, alpha_min, wind_from, boundary, physics)
-        error = _wrap(desired - yaw)
+        turn_other, clear_other = _way_there(boat, best_vmg[other], best_heading[other], wind_from, radius, chart,
+                                             tuning)
+        if clear_other >= tuning.path_clearance_m or (not cur_ok and clear_other > clear_cur) or \
+                best_vmg[cur] == -np.inf:
+            return other, turn_other
+    return cur, turn
+
+
+@numba.njit(cache=True)
+def _open_heading(boat, wind_from, boundary, tuning):
+    """Boxed in (no allowed heading on either tack): the heading outside the dead zone with the most
+    free water ahead, every degree (the current heading if none is outside it)."""
+    open_heading = boat.yaw
+    open_distance = -1.0
+    step = math.pi / 180.0
+    for k in range(360):
+        heading = wind_from + k * step
+        if abs(_wrap(heading - wind_from)) < tuning.alpha_min_rad:
+            continue
+        free = _free_distance(boat.x, boat.y, heading, boundary, tuning.reach_m)
+        if free > open_distance:
+            open_distance = free
+            open_heading = heading
+    return open_heading
+
+
+@numba.njit(cache=True)
+def _steer(boat, wind_from, cur, turn, best_vmg, best_heading, chart, tuning):
+    """Step 4, (action index, desired heading): escape the shore when stopped against it, else turn
+    by ``turn`` toward the tack's heading, or, boxed in, toward the most open water."""
+    boundary = chart.boundary
+    if boat.speed_mps < tuning.escape_speed_mps and \
+            distance_to_edges(boat.x, boat.y, boundary, 0, boundary.shape[0]) < tuning.escape_distance_m:
+        desired = _escape_heading(boat, wind_from, tuning.alpha_min_rad, boundary, chart.physics)
+        error = _wrap(desired - boat.yaw)
     elif best_vmg[cur] > -np.inf:
         desired = best_heading[cur]
         error = turn
     else:
-        desired = open_heading  # boxed in: steer for the most open water
-        error = _wrap(desired - yaw)
-    if error > deadband:
-        action = 0
-    elif error < -deadband:
-        action = 2
-    else:
-        action = 1
+        desired = _open_heading(boat, wind_from, boundary, tuning)
+        error = _wrap(desired - boat.yaw)
+    if error > tuning.deadband_rad:
+        return LEFT, desired
+    if error < -tuning.deadband_rad:
+        return RIGHT, desired
+    return STRAIGHT, desired
+
+
+@numba.njit(cache=True)
+def _decide(situation, tuning, target, routes, polar, grid, boundary, physics):
+    """(action index, new tack, chosen heading) for one boat: ``situation`` and ``tuning`` are
+    one-record arrays (SITUATION, TUNING); the steps are in the package README."""
+    boat = situation[0]
+    t = tuning[0]
+    chart = Chart(polar, grid, boundary, routes, physics)
+    wind_from = math.atan2(-boat.wind_y, -boat.wind_x)
+    aim = _route(boat.x, boat.y, boat.aim_x, boat.aim_y, routes, boundary)
+    beta = math.atan2(aim[1] - boat.y, aim[0] - boat.x)
+    best_vmg, best_heading = _best_headings(boat, wind_from, beta, chart, t)
+    fetches = _fetches(boat, aim, best_vmg, best_heading, target, boundary, t)
+    cur, turn = _choose_tack(boat, boat.side, wind_from, best_vmg, best_heading, fetches, chart, t)
+    action, desired = _steer(boat, wind_from, cur, turn, best_vmg, best_heading, chart, t)
     return action, cur, desired
 
 
@@ -398,8 +459,53 @@ def _corner_waypoints(boundary: np.ndarray, aims: np.ndarray, offset_m: float) -
     return np.ascontiguousarray(waypoints), costs
 
 
+def _tuning(wc: WorldConfig, c: AutopilotConfig, polar_mps: np.ndarray, boundary: np.ndarray) -> Tuning:
+    span = boundary.max(axis=0) - boundary.min(axis=0)
+    values = dict(
+        alpha_min_rad=math.radians(wc.dead_zone_half_angle_deg + c.dead_zone_margin_deg),
+        lookahead_s=c.lookahead_s,
+        lookahead_margin_m=c.lookahead_margin_m,
+        tack_min_speed_mps=c.tack_min_speed_mps,
+        switch_margin=c.switch_margin,
+        deadband_rad=math.radians(c.heading_deadband_deg),
+        dead_zone_rad=math.radians(wc.dead_zone_half_angle_deg),
+        top_speed_mps=polar_mps.max(),
+        reach_m=2.0 * float(np.hypot(*span)) + 1.0,
+        sweep_step_rad=math.radians(c.sweep_step_deg),
+        escape_speed_mps=c.escape_speed_mps,
+        escape_distance_m=c.escape_distance_m,
+        path_straight_s=c.path_straight_s,
+        path_clearance_m=c.path_clearance_m,
+        max_yaw_rate_radps=wc.max_yaw_rate_radps,
+        waypoint_radius_m=c.waypoint_radius_m,
+    )
+    return Tuning(**{name: float(value) for name, value in values.items()})
+
+
+def _candidate_grid(alpha_min_rad: float, polar_mps: np.ndarray) -> np.ndarray:
+    """GRID records of the candidate angles off the wind, 1 deg apart from the dead zone's edge to dead downwind."""
+    alpha = np.minimum(math.pi, alpha_min_rad + np.deg2rad(np.arange(0.0, 181.0)))
+    alpha = alpha[: int(np.searchsorted(alpha, math.pi)) + 1]
+    grid = np.empty(alpha.shape, GRID)
+    grid["alpha_rad"] = alpha
+    grid["speed_mps"] = np.interp(np.rad2deg(alpha), np.arange(181.0), polar_mps)
+    grid["cos_alpha"] = np.cos(alpha)
+    grid["sin_alpha"] = np.sin(alpha)
+    return grid
+
+
+def _routes(waypoints: np.ndarray, costs: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per target, ROUTE records of the waypoints with each one's shortest distance on to that target's aim."""
+    routes = []
+    for row in costs:
+        table = np.empty(len(waypoints), ROUTE)
+        table["x"], table["y"], table["cost_m"] = waypoints[:, 0], waypoints[:, 1], row
+        routes.append(table)
+    return tuple(routes)
+
+
 class Autopilot:
-    """The scripted tacking teacher of one boat; see the module docstring."""
+    """The scripted tacking teacher of one boat (the package README describes its decisions)."""
 
     def __init__(self, course: Course, world_config: WorldConfig | None = None,
                  config: AutopilotConfig | None = None):
@@ -412,36 +518,14 @@ class Autopilot:
         self.targets = tuple(np.ascontiguousarray(t) for t in self.course.targets)
         self.aim_points = np.array([_pole_of_polygon(t, 40) for t in self.targets])
         self.waypoints, self.waypoint_costs = _corner_waypoints(self.boundary, self.aim_points, c.waypoint_offset_m)
-        span = self.boundary.max(axis=0) - self.boundary.min(axis=0)
-        self.params = np.array([
-            math.radians(wc.dead_zone_half_angle_deg + c.dead_zone_margin_deg),
-            c.lookahead_s,
-            c.lookahead_margin_m,
-            c.tack_min_speed_mps,
-            c.switch_margin,
-            math.radians(c.heading_deadband_deg),
-            math.radians(wc.dead_zone_half_angle_deg),
-            float(self.polar_mps.max()),
-            2.0 * float(np.hypot(*span)) + 1.0,
-            math.radians(c.sweep_step_deg),
-            c.escape_speed_mps,
-            c.escape_distance_m,
-            c.path_straight_s,
-            c.path_clearance_m,
-            wc.max_yaw_rate_radps,
-            c.waypoint_radius_m,
-        ])
-        self.physics = wc.physics_vector()
-        # candidate angles off the wind, 1 deg apart from the dead zone's edge to dead downwind:
-        # rows alpha (rad), polar speed (m/s), cos alpha, sin alpha
-        alpha = np.minimum(math.pi, self.params[0] + np.deg2rad(np.arange(0.0, 181.0)))
-        alpha = alpha[: int(np.searchsorted(alpha, math.pi)) + 1]
-        speed = np.interp(np.rad2deg(alpha), np.arange(181.0), self.polar_mps)
-        self.grid = np.ascontiguousarray(np.stack([alpha, speed, np.cos(alpha), np.sin(alpha)]))
-        if not 0.0 < c.sweep_step_deg <= 90.0:
-            raise ValueError(f"AutopilotConfig.sweep_step_deg must be in (0, 90], got {c.sweep_step_deg}")
-        if self.params[0] >= math.pi:
+        self.tuning = _tuning(wc, c, self.polar_mps, self.boundary)
+        if self.tuning.alpha_min_rad >= math.pi:
             raise ValueError("the dead zone plus its margin leaves no heading to sail")
+        self._tuning = np.array([tuple(self.tuning)], TUNING)
+        self._grid = _candidate_grid(self.tuning.alpha_min_rad, self.polar_mps)
+        self._routes = _routes(self.waypoints, self.waypoint_costs)
+        self._physics = wc.physics()
+        self._situation = np.zeros(1, SITUATION)
         self._resets_on_contact = wc.contact_resets_to_start
         rate = wc.max_yaw_rate_radps
         self.yaw_rates_radps = np.array([rate, 0.0, -rate])  # the commanded yaw rate of each action index
@@ -466,6 +550,19 @@ class Autopilot:
             obs, b = pose_xyyaw, int(velocity_body)
             pose_xyyaw, velocity_body, true_wind_map = obs.pose[b], obs.velocity_body[b], obs.true_wind_map
         x, y, yaw = float(pose_xyyaw[0]), float(pose_xyyaw[1]), float(pose_xyyaw[2])
+        self._follow_target(x, y)
+        u, v = float(velocity_body[0]), float(velocity_body[1])
+        aim = self.aim_points[self.target_index]
+        self._situation[0] = (x, y, yaw, math.sqrt(u * u + v * v), float(true_wind_map[0]), float(true_wind_map[1]),
+                              aim[0], aim[1], self.side)
+        i = self.target_index
+        action, self.side, self.desired_heading_rad = _decide(
+            self._situation, self._tuning, self.targets[i], self._routes[i], self.polar_mps, self._grid, self.boundary,
+            self._physics)
+        return action
+
+    def _follow_target(self, x: float, y: float) -> None:
+        """Back to target 0 after a jump (a reset by the sim); on to the next once inside the current one."""
         last = self._last_xy
         if last is not None and not self._resets_on_contact and \
                 (x - last[0]) ** 2 + (y - last[1]) ** 2 > self.config.reset_jump_m ** 2:
@@ -474,11 +571,3 @@ class Autopilot:
         target = self.targets[self.target_index]
         if point_in_polygon(x, y, target, 0, target.shape[0]):  # the referee's test: entered the target
             self.target_index = (self.target_index + 1) % len(self.targets)
-            target = self.targets[self.target_index]
-        u, v = float(velocity_body[0]), float(velocity_body[1])
-        aim = self.aim_points[self.target_index]
-        action, self.side, self.desired_heading_rad = _decide(
-            x, y, yaw, math.sqrt(u * u + v * v), float(true_wind_map[0]), float(true_wind_map[1]),
-            aim[0], aim[1], self.side, self.polar_mps, self.grid, self.boundary, target, self.params, self.physics,
-            self.waypoints, self.waypoint_costs[self.target_index])
-        return action
