@@ -5,12 +5,24 @@ state is a smooth 72-value function of its angle plus a little seeded noise, and
 boat that passes angle 0 or pi "enters a target" and gets +1000 (else -1), so the
 teacher's rounds are counted from rewards exactly as with the real sim. Anchored
 boats do not move and get 0.
+
+``PAPER_WORLD`` is the description of sail_sim's default world (40 frames/s, target reward
+1000, two targets a round), which the toy world follows; ``in_paper_world(config)`` sets a
+config's world values from it.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from sail_agent.core import STRAIGHT
+from sail_agent.core import STRAIGHT, AgentConfig
+from sail_sim.core import WorldConfig, default_course, describe
+
+PAPER_WORLD = describe(WorldConfig(), default_course(), ("teacher", "robot1", "robot2"))
+
+
+def in_paper_world(config: AgentConfig) -> AgentConfig:
+    """``config`` with the paper world's turn rate, target reward and targets per round."""
+    return config.in_world(PAPER_WORLD)
 
 
 class RingWorld:
@@ -51,3 +63,8 @@ def run(agent, world: RingWorld, frames: int, changes: list | None = None) -> No
         actions = decision.actions.copy()
         actions[agent.is_teacher] = world.teacher_action()
         world.step(actions)
+
+
+def mean_squared_distance(partition, states: np.ndarray) -> float:
+    """Mean squared Euclidean distance of ``states`` to their nearest generator (within-cell spread)."""
+    return float(np.mean(np.sum((states - partition.generators[partition.nearest(states)]) ** 2, axis=1)))

@@ -3,7 +3,7 @@
 import hashlib
 from pathlib import Path
 
-from agent_toy import RingWorld, run
+from agent_toy import RingWorld, in_paper_world, run
 import numpy as np
 import pytest
 from sail_agent.core import (
@@ -17,7 +17,8 @@ from sail_agent.core import (
 )
 
 BOATS = ["teacher", "robot1", "robot2"]
-CONFIG = AgentConfig(m=20, teach_rounds=2, anchor_steps=150, total_steps=900, measure_every_steps=50, seed=3)
+CONFIG = in_paper_world(AgentConfig(m=20, teach_rounds=2, anchor_steps=150, total_steps=900, measure_every_steps=50,
+                                    seed=3))
 N = 800
 
 

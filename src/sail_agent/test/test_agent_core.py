@@ -2,14 +2,13 @@
 
 import math
 
-from agent_toy import RingWorld, run
+from agent_toy import PAPER_WORLD, RingWorld, in_paper_world, mean_squared_distance, run
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 import numpy as np
 import pytest
 from sail_agent.core import (
-    DEFAULT_TURN_RATE_RADPS,
     MAX_ENTROPY_BITS,
     STRAIGHT,
     TURN_LEFT,
@@ -24,7 +23,9 @@ from sail_agent.core import (
     action_of_yaw_rate,
     entropy_bits,
     s_star_construction,
+    select_action,
     selection_probabilities,
+    update_q,
     yaw_rate_of_action,
 )
 from scipy.stats import chisquare
@@ -34,22 +35,30 @@ BOATS = ["teacher", "robot1", "robot2"]
 
 # --- actions ------------------------------------------------------------------------------
 
-def test_actions_are_plus_one_zero_minus_one_degree_per_frame():
-    assert DEFAULT_TURN_RATE_RADPS == pytest.approx(math.radians(40.0))
-    np.testing.assert_allclose(yaw_rate_of_action([TURN_LEFT, STRAIGHT, TURN_RIGHT]),
-                               [math.radians(40), 0.0, -math.radians(40)])
+def test_actions_are_plus_one_zero_minus_one_turn_step_per_frame():
+    w = PAPER_WORLD.turn_rate_radps
+    assert w == pytest.approx(math.radians(40.0))  # 1 deg per frame at 40 frames/s
+    np.testing.assert_allclose(yaw_rate_of_action([TURN_LEFT, STRAIGHT, TURN_RIGHT], w), [w, 0.0, -w])
+    np.testing.assert_allclose(yaw_rate_of_action([TURN_LEFT, TURN_RIGHT], 0.25), [0.25, -0.25])
 
 
-def test_action_of_yaw_rate_takes_the_nearest_action():
-    w = DEFAULT_TURN_RATE_RADPS
-    assert action_of_yaw_rate(w) == TURN_LEFT
-    assert action_of_yaw_rate(-w) == TURN_RIGHT
-    assert action_of_yaw_rate(0.3 * w) == STRAIGHT
-    assert action_of_yaw_rate(0.7 * w) == TURN_LEFT
-    assert action_of_yaw_rate(-5 * w) == TURN_RIGHT  # beyond the maximum: still the nearest of three
-    np.testing.assert_array_equal(action_of_yaw_rate(yaw_rate_of_action([0, 1, 2])), [0, 1, 2])
+@pytest.mark.parametrize("w", [math.radians(40.0), math.radians(20.0)])
+def test_action_of_yaw_rate_takes_the_nearest_action(w):
+    assert action_of_yaw_rate(w, w) == TURN_LEFT
+    assert action_of_yaw_rate(-w, w) == TURN_RIGHT
+    assert action_of_yaw_rate(0.3 * w, w) == STRAIGHT
+    assert action_of_yaw_rate(0.7 * w, w) == TURN_LEFT
+    assert action_of_yaw_rate(-5 * w, w) == TURN_RIGHT  # beyond the maximum: still the nearest of three
+    np.testing.assert_array_equal(action_of_yaw_rate(yaw_rate_of_action([0, 1, 2], w), w), [0, 1, 2])
     with pytest.raises(ValueError):
-        action_of_yaw_rate(float("nan"))
+        action_of_yaw_rate(float("nan"), w)
+
+
+def test_a_turn_at_20_frames_per_second_is_not_read_as_straight():
+    # Half the yaw rate of 40 frames/s: decoded with that world's turn rate it would be a tie, read straight.
+    w20 = math.radians(20.0)
+    assert action_of_yaw_rate(w20, w20) == TURN_LEFT
+    assert action_of_yaw_rate(w20, math.radians(40.0)) == STRAIGHT
 
 
 # --- Q-learning ---------------------------------------------------------------------------
@@ -58,14 +67,22 @@ def test_update_rule_on_a_hand_worked_example():
     learner = QLearner(m=2, alpha=0.5, gamma=0.9, epsilon=0.0, beta=0.1)
     learner.q[1] = [5.0, -2.0, 3.0]
     # Q(0, right) = (1 - 0.5) * 0 + 0.5 * (-1 + 0.9 * max(5, -2, 3)) = 1.75
-    learner.update([0], [TURN_RIGHT], [-1.0], [1])
+    update_q(learner.q, 0, TURN_RIGHT, -1.0, 1, learner.alpha, learner.gamma)
     assert learner.q[0, TURN_RIGHT] == pytest.approx(1.75)
     # Two boats in the same frame update in order: the second sees the first's result.
     # Q(1, left) = 0.5 * 5 + 0.5 * (10 + 0.9 * 5) = 9.75, then Q(0, right) = 0.5 * 1.75 + 0.5 * (0 + 0.9 * 9.75)
-    learner.update([1, 0], [TURN_LEFT, TURN_RIGHT], [10.0, 0.0], [1, 1])
+    update_q(learner.q, 1, TURN_LEFT, 10.0, 1, learner.alpha, learner.gamma)
+    update_q(learner.q, 0, TURN_RIGHT, 0.0, 1, learner.alpha, learner.gamma)
     assert learner.q[1, TURN_LEFT] == pytest.approx(9.75)
     assert learner.q[0, TURN_RIGHT] == pytest.approx(0.5 * 1.75 + 0.5 * 0.9 * 9.75)
     np.testing.assert_array_equal(learner.q[0, :2], [0.0, 0.0])
+
+
+def _select(learner, cells, rng, greedy_only=False):
+    """The mixture rule for each cell, two uniforms per selection (as SharedAgent draws them)."""
+    uniforms = rng.random((len(cells), 2))
+    return np.array([select_action(learner.q[c], u[0], u[1], learner.epsilon, learner.beta, greedy_only)
+                     for c, u in zip(cells, uniforms, strict=True)])
 
 
 def test_update_defaults_are_the_papers():
@@ -78,7 +95,7 @@ def test_update_defaults_are_the_papers():
 def test_selection_frequencies_match_the_mixture_probabilities(row):
     epsilon, beta, n = 0.3, 0.1, 60_000
     learner = QLearner(m=1, alpha=0.0, gamma=0.0, epsilon=epsilon, beta=beta, q=np.array([row]))
-    actions = learner.select(np.zeros(n, dtype=np.int64), np.random.default_rng(12345))
+    actions = _select(learner, np.zeros(n, dtype=np.int64), np.random.default_rng(12345))
     counts = np.bincount(actions, minlength=3)
     expected = selection_probabilities(np.array(row), epsilon, beta)[0] * n
     keep = expected > 0
@@ -94,7 +111,7 @@ def test_selection_probabilities_are_exact_for_a_known_row():
 
 def test_greedy_only_always_takes_the_best_action():
     learner = QLearner(m=2, alpha=0.0, gamma=0.0, epsilon=1.0, beta=0.1, q=np.array([[1.0, 2.0, 0.0], [0, 0, 3]]))
-    actions = learner.select(np.array([0, 1] * 500), np.random.default_rng(0), greedy_only=True)
+    actions = _select(learner, np.array([0, 1] * 500), np.random.default_rng(0), greedy_only=True)
     np.testing.assert_array_equal(actions, [1, 2] * 500)
 
 
@@ -139,7 +156,7 @@ def test_nearest_matches_brute_force():
 
 def test_kmeans_has_lower_within_cell_distance_than_random_picks():
     recorded = _clustered_states(np.random.default_rng(6))
-    spread = {m: Discretiser.from_recorded(recorded, 25, m, np.random.default_rng(7)).mean_squared_distance(recorded)
+    spread = {m: mean_squared_distance(Discretiser.from_recorded(recorded, 25, m, np.random.default_rng(7)), recorded)
               for m in ("random", "kmeans")}
     assert spread["kmeans"] < spread["random"]
 
@@ -168,7 +185,8 @@ def test_s_star_construction_on_a_hand_built_example():
 
 # --- SharedAgent frames -------------------------------------------------------------------
 
-SMALL = AgentConfig(m=20, teach_rounds=2, anchor_steps=150, total_steps=900, measure_every_steps=100, seed=11)
+SMALL = in_paper_world(AgentConfig(m=20, teach_rounds=2, anchor_steps=150, total_steps=900, measure_every_steps=100,
+                                   seed=11))
 
 
 def test_schedule_phase_sequence_on_the_toy_world():
@@ -200,7 +218,7 @@ def test_record_phase_anchors_robots_and_does_not_learn():
 
 
 def test_teacher_transitions_use_the_applied_action():
-    config = AgentConfig(m=2, alpha=0.5, gamma=0.5, epsilon=0.0, total_steps=100)
+    config = in_paper_world(AgentConfig(m=2, alpha=0.5, gamma=0.5, epsilon=0.0, total_steps=100))
     part = Discretiser(np.array([[0.0, 0.0], [10.0, 0.0]]))
     agent = SharedAgent(config, ["teacher", "robot"], ["teacher"], 2, discretiser=part)
     agent.schedule.phase = Phase.TEACH
@@ -216,7 +234,7 @@ def test_teacher_transitions_use_the_applied_action():
 
 
 def test_absent_boat_is_not_updated_and_keeps_its_action():
-    config = AgentConfig(m=2, alpha=0.5, gamma=0.5, epsilon=0.0, total_steps=100)
+    config = in_paper_world(AgentConfig(m=2, alpha=0.5, gamma=0.5, epsilon=0.0, total_steps=100))
     part = Discretiser(np.array([[0.0], [10.0]]))
     agent = SharedAgent(config, ["teacher", "robot"], ["teacher"], 1, discretiser=part)
     agent.schedule.phase = Phase.ANCHOR
@@ -246,7 +264,7 @@ def test_malformed_input_is_refused_and_changes_nothing(bad, match):
 
 
 def test_summed_reward_per_window():
-    config = AgentConfig(m=5, measure_every_steps=4, total_steps=100)
+    config = in_paper_world(AgentConfig(m=5, measure_every_steps=4, total_steps=100))
     agent = SharedAgent(config, BOATS, ["teacher"], 3)
     rng = np.random.default_rng(0)
     rewards = rng.integers(-5, 5, size=(12, 3)).astype(float)
@@ -283,4 +301,4 @@ def test_config_refuses_out_of_range_values():
     with pytest.raises(ValueError, match="discretiser"):
         AgentConfig(discretiser="grid")
     with pytest.raises(ValueError, match="evaluate=True needs a partition"):
-        SharedAgent(AgentConfig(evaluate=True), BOATS, ["teacher"], 72)
+        SharedAgent(in_paper_world(AgentConfig(evaluate=True)), BOATS, ["teacher"], 72)

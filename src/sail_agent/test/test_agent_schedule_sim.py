@@ -5,17 +5,18 @@ world.set_anchored(...) for changes; world.step(yaw rates). The teacher is sail_
 scripted tacking teacher (the one the demo and the headless experiment use).
 """
 
+from agent_toy import mean_squared_distance
 import numpy as np
 import pytest
 from sail_agent.core import AgentConfig, Discretiser, Phase, SharedAgent, action_of_yaw_rate, yaw_rate_of_action
 from sail_perception.core import NearnessFourier, PerceptionConfig
-from sail_sim.core import World, WorldConfig
+from sail_sim.core import World, WorldConfig, default_course, describe
 from sail_teleop.core import Autopilot
 
 BOATS = ("teacher", "robot1", "robot2")
 WORLD = WorldConfig()
 CONFIG = AgentConfig(m=50, teach_rounds=1, anchor_steps=1000, total_steps=6500, measure_every_steps=500,
-                     epsilon=0.1, seed=5)
+                     epsilon=0.1, seed=5).in_world(describe(WORLD, default_course(), BOATS))
 
 
 def headless(config: AgentConfig, frames: int, swap_at: int | None = None, swap=None):
@@ -24,7 +25,7 @@ def headless(config: AgentConfig, frames: int, swap_at: int | None = None, swap=
     perception = NearnessFourier(PerceptionConfig())
     agent = SharedAgent(config, BOATS, ["teacher"], perception.state_size)
     teacher = Autopilot(world.course, world.config)
-    turn_rate = world.config.max_yaw_rate_radps
+    turn_rate = config.turn_rate_radps
     rewards = np.zeros(len(BOATS))
     log = {"pose": [], "phase": [], "changes": [], "teacher_states": [], "anchored": []}
     anchored = np.zeros(len(BOATS), dtype=bool)
@@ -100,8 +101,8 @@ def test_kmeans_beats_random_picks_on_recorded_teacher_states(run):
     _, _, log = run
     recorded = np.unique(np.array(log["teacher_states"]), axis=0)
     assert recorded.shape[0] > 500
-    spread = {method: Discretiser.from_recorded(recorded, 50, method, np.random.default_rng(1))
-              .mean_squared_distance(recorded) for method in ("random", "kmeans")}
+    spread = {method: mean_squared_distance(Discretiser.from_recorded(recorded, 50, method, np.random.default_rng(1)),
+                                            recorded) for method in ("random", "kmeans")}
     assert spread["kmeans"] < spread["random"]
 
 

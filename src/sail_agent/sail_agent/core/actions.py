@@ -1,13 +1,11 @@
-"""The three actions of the paper: turn left, go straight, turn right, one degree per frame.
+"""The three actions of the paper: turn left, go straight, turn right, at the world's turn rate.
 
-Index 0 = turn left (+turn rate, counter-clockwise as REP-103 yaw), 1 = straight,
-2 = turn right (-turn rate). The turn rate in rad/s is 1 deg/frame x 40 frames/s by
-default; it is a parameter of the node and the trainer, not of the learner.
+Index 0 = turn left (+turn rate, counter-clockwise as REP-103 yaw), 1 = straight, 2 = turn right
+(-turn rate). The turn rate is the world's (``WorldDescription.turn_rate_radps``: one full turn
+step per frame), so every caller passes it.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -15,22 +13,18 @@ TURN_LEFT = 0
 STRAIGHT = 1
 TURN_RIGHT = 2
 N_ACTIONS = 3
-ACTION_NAMES = ("turn_left", "straight", "turn_right")
-
-FRAME_RATE_HZ = 40.0
-DEFAULT_TURN_RATE_RADPS = math.radians(1.0) * FRAME_RATE_HZ
 
 
-def yaw_rate_of_action(action, turn_rate_radps: float = DEFAULT_TURN_RATE_RADPS):
+def yaw_rate_of_action(action, turn_rate_radps: float):
     """The commanded yaw rate (rad/s) of an action index or an array of them."""
     return turn_rate_radps * (1 - np.asarray(action, dtype=np.int64)).astype(np.float64)
 
 
-def action_of_yaw_rate(yaw_rate_radps, turn_rate_radps: float = DEFAULT_TURN_RATE_RADPS):
+def action_of_yaw_rate(yaw_rate_radps, turn_rate_radps: float):
     """The action whose yaw rate is nearest to ``yaw_rate_radps`` (scalar or array).
 
-    Used for the teacher, whose applied yaw rate the sim reports in ``odom``; a
-    non-finite yaw rate is refused with ValueError (the node drops such messages).
+    Used for the teacher, whose applied yaw rate the sim reports in ``odom``; a non-finite yaw
+    rate is refused with ValueError.
     """
     w = np.asarray(yaw_rate_radps, dtype=np.float64)
     if not np.all(np.isfinite(w)):

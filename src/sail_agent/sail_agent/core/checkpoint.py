@@ -1,8 +1,8 @@
 """One versioned checkpoint file per run: an uncompressed .npz with a JSON header and a SHA-256.
 
 Layout: ``header`` (uint8, UTF-8 JSON: format name, version, every AgentConfig
-value, boats, state size, step, schedule counters, the RNG's bit-generator
-state), the arrays of the agent (Q, generators, recorded states while still
+value, the world's among them, boats, state size, step, schedule counters, the RNG's
+bit-generator state), the arrays of the agent (Q, generators, recorded states while still
 recording, per-boat transition memory, measurements so far) and ``sha256``, the
 digest of the header and of every array's name, dtype, shape and bytes in name
 order. Writing is atomic: a temporary file in the same directory, flushed and
@@ -24,8 +24,10 @@ import zipfile
 
 import numpy as np
 
+from sail_agent.core.config import WORLD_FIELDS
+
 FORMAT = "sail_agent.checkpoint"
-VERSION = 1
+VERSION = 2
 # Config values that may differ between a checkpoint and the run resuming it.
 MAY_DIFFER_ON_RESUME = ("evaluate", "total_steps")
 
@@ -43,7 +45,7 @@ class CheckpointForeign(CheckpointError):
 
 
 class CheckpointMismatch(CheckpointError):
-    """A valid checkpoint of a different run (other m, state size, boats, parameters)."""
+    """A valid checkpoint of a different run (other m, state size, boats, parameters or world)."""
 
 
 def _digest(header_bytes: bytes, arrays: dict[str, np.ndarray]) -> str:
@@ -126,7 +128,7 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict[str, np.ndarray
 
 def check_expectations(path, header: dict, saved_config, config=None, boat_names=None, teacher_boats=None,
                        state_size=None) -> None:
-    """Raise CheckpointMismatch naming every expectation the checkpoint does not meet."""
+    """Raise CheckpointMismatch naming every expectation the checkpoint does not meet, with both values."""
     problems = []
     if state_size is not None and int(state_size) != header["state_size"]:
         problems.append(f"state size {header['state_size']} in the file, {state_size} expected")
@@ -135,9 +137,20 @@ def check_expectations(path, header: dict, saved_config, config=None, boat_names
     if teacher_boats is not None and list(teacher_boats) != header["teacher_boats"]:
         problems.append(f"teacher boats {header['teacher_boats']} in the file, {list(teacher_boats)} expected")
     if config is not None:
-        ours, theirs = config.as_dict(), saved_config.as_dict()
-        for name in ours:
-            if name not in MAY_DIFFER_ON_RESUME and ours[name] != theirs.get(name):
-                problems.append(f"{name} = {theirs.get(name)!r} in the file, {ours[name]!r} expected")
+        problems += _config_differences(config.as_dict(), saved_config.as_dict())
     if problems:
         raise CheckpointMismatch(f"{path}: checkpoint does not match this run: " + "; ".join(problems))
+
+
+def _config_differences(ours: dict, theirs: dict) -> list[str]:
+    problems, world = [], []
+    for name, value in ours.items():
+        if name in MAY_DIFFER_ON_RESUME or value == theirs.get(name) or (name in WORLD_FIELDS and value is None):
+            continue  # a config not yet in a world expects nothing of the world
+        if name in WORLD_FIELDS:
+            world.append(f"{name} = {theirs.get(name)!r} in the file, {value!r} in this world")
+        else:
+            problems.append(f"{name} = {theirs.get(name)!r} in the file, {value!r} expected")
+    if world:
+        problems.append("trained in another world: " + ", ".join(world))
+    return problems

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 import enum
 import math
 
+from sail_common.world import WorldDescription
+
 DISCRETISERS = ("random", "kmeans")
+# AgentConfig fields that are the world's, and their names in the WorldDescription.
+WORLD_FIELDS = {"turn_rate_radps": "turn_rate_radps", "target_reward": "reward_target",
+                "targets_per_round": "targets_per_round"}
 
 
 class Phase(enum.Enum):
@@ -23,8 +28,9 @@ class Phase(enum.Enum):
 class AgentConfig:
     """Learning and schedule parameters; defaults are the paper's where it gives them.
 
-    epsilon is left open by the paper (0.1 here). Steps count frames since the
-    agent started, the recording phase included.
+    epsilon is left open by the paper (0.1 here). Steps count frames since the agent started,
+    the recording phase included. The last three fields are the world's: None until
+    ``in_world`` sets them from the world description (a SharedAgent needs them).
     """
 
     m: int = 100                      # number of Voronoi generators (discrete states)
@@ -38,10 +44,12 @@ class AgentConfig:
     teach_rounds: int = 10            # teacher rounds per TEACH phase
     anchor_steps: int = 500_000       # frames per ANCHOR phase
     total_steps: int = 3_000_000      # frames until DONE
-    target_reward: float = 1000.0     # a reward >= this means the boat entered its target
     measure_every_steps: int = 10_000  # window of the summed-reward measurement, frames
     seed: int = 0                     # seed of the agent's one numpy Generator
     evaluate: bool = False            # greedy acting, no updates, no schedule
+    turn_rate_radps: float | None = None  # the world's: yaw rate of a turn action
+    target_reward: float | None = None    # the world's: a reward >= this means the boat entered its target
+    targets_per_round: int | None = None  # the world's: targets of the course, one round
 
     def __post_init__(self):
         problems = []
@@ -61,11 +69,37 @@ class AgentConfig:
         for name in ("teach_rounds", "anchor_steps", "total_steps", "seed"):
             if getattr(self, name) < 0:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 0")
-        if not math.isfinite(self.target_reward):
-            problems.append(f"target_reward = {self.target_reward} must be finite")
+        problems += self._world_problems()
         if problems:
             raise ValueError("invalid AgentConfig: " + "; ".join(problems))
+
+    def _world_problems(self) -> list[str]:
+        problems = []
+        if self.turn_rate_radps is not None and not (math.isfinite(self.turn_rate_radps) and self.turn_rate_radps > 0):
+            problems.append(f"turn_rate_radps = {self.turn_rate_radps} must be finite and > 0")
+        if self.target_reward is not None and not math.isfinite(self.target_reward):
+            problems.append(f"target_reward = {self.target_reward} must be finite")
+        if self.targets_per_round is not None and self.targets_per_round < 1:
+            problems.append(f"targets_per_round = {self.targets_per_round} must be >= 1")
+        return problems
+
+    @property
+    def missing_world(self) -> list[str]:
+        """The world's fields not yet set."""
+        return [name for name in WORLD_FIELDS if getattr(self, name) is None]
+
+    def in_world(self, world: WorldDescription, source: str = "the agent config") -> AgentConfig:
+        """This config with the world's turn rate, target reward and targets per round.
+
+        A value already set must be the world's: else ``WorldMismatch`` names both values.
+        """
+        for name, world_name in WORLD_FIELDS.items():
+            value = getattr(self, name)
+            if value is not None:
+                world.expect(world_name, value, f"{source} ({name})")
+        return replace(self, **{name: getattr(world, world_name) for name, world_name in WORLD_FIELDS.items()})
 
     def as_dict(self) -> dict:
         """Every field, for checkpoints and logs."""
         return asdict(self)
+

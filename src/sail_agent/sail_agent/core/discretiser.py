@@ -69,7 +69,7 @@ class Discretiser:
         """Dimension D of the state vectors."""
         return self.generators.shape[1]
 
-    def scratch(self, n_boats: int) -> np.ndarray:
+    def _scratch(self, n_boats: int) -> np.ndarray:
         """A reusable (n_boats, m) buffer for the distance products."""
         buf = self._dots.get(n_boats)
         if buf is None:
@@ -84,16 +84,8 @@ class Discretiser:
         if x.shape[1] != self.state_size:
             raise ValueError(f"states have {x.shape[1]} values, the partition expects {self.state_size}")
         cells = np.empty(x.shape[0], dtype=np.int64) if out is None else out
-        dots = np.matmul(x, self.generators_t, out=self.scratch(x.shape[0]))
+        dots = np.matmul(x, self.generators_t, out=self._scratch(x.shape[0]))
         return cells_from_dots(dots, self.generator_norms, cells)
-
-    def mean_squared_distance(self, states: np.ndarray) -> float:
-        """Mean squared Euclidean distance of ``states`` to their nearest generator (within-cell spread)."""
-        x = np.asarray(states, dtype=np.float64)
-        cells = np.empty(x.shape[0], dtype=np.int64)
-        for start in range(0, x.shape[0], 4096):
-            self.nearest(x[start:start + 4096], cells[start:start + 4096])
-        return float(np.mean(np.sum((x - self.generators[cells]) ** 2, axis=1)))
 
     @classmethod
     def from_recorded(

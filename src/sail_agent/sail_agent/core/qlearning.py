@@ -23,7 +23,8 @@ MAX_ENTROPY_BITS = math.log2(N_ACTIONS)
 
 
 @numba.njit(cache=True, inline="always")
-def _update(q, cell, action, reward, next_cell, alpha, gamma):
+def update_q(q, cell, action, reward, next_cell, alpha, gamma):
+    """Q(cell, action) <- (1 - alpha) Q(cell, action) + alpha (reward + gamma max_a Q(next_cell, a)), in place."""
     row = q[next_cell]
     best_next = row[0]
     for a in range(1, row.shape[0]):
@@ -33,7 +34,8 @@ def _update(q, cell, action, reward, next_cell, alpha, gamma):
 
 
 @numba.njit(cache=True, inline="always")
-def _select(row, u_mode, u_pick, epsilon, beta, greedy_only):
+def select_action(row, u_mode, u_pick, epsilon, beta, greedy_only):
+    """The mixture rule's action for one Q row, from the two uniforms u_mode and u_pick."""
     n = row.shape[0]
     best = row[0]
     for a in range(1, n):
@@ -63,22 +65,6 @@ def _select(row, u_mode, u_pick, epsilon, beta, greedy_only):
     return n - 1
 
 
-@numba.njit(cache=True)
-def update_batch(q, cells, actions, rewards, next_cells, mask, alpha, gamma):
-    """Apply the update for every masked transition, in index order (so results are deterministic)."""
-    for b in range(cells.shape[0]):
-        if mask[b]:
-            _update(q, cells[b], actions[b], rewards[b], next_cells[b], alpha, gamma)
-
-
-@numba.njit(cache=True)
-def select_batch(q, cells, uniforms, epsilon, beta, greedy_only, out):
-    """Select an action per cell; ``uniforms`` is (B, 2): (u_mode, u_pick) per boat."""
-    for b in range(cells.shape[0]):
-        out[b] = _select(q[cells[b]], uniforms[b, 0], uniforms[b, 1], epsilon, beta, greedy_only)
-    return out
-
-
 def softmax(q_rows: np.ndarray, beta: float) -> np.ndarray:
     """P(a|s) proportional to exp(beta Q(s, a)), row-wise, stable (the max is subtracted)."""
     z = beta * np.asarray(q_rows, dtype=np.float64)
@@ -104,7 +90,7 @@ def entropy_bits(q_rows: np.ndarray, beta: float) -> np.ndarray:
 
 
 class QLearner:
-    """One zero-initialised Q-table (m, 3) with the paper's update and mixture selection."""
+    """One zero-initialised Q-table (m, 3) and the parameters of the paper's update and mixture selection."""
 
     def __init__(self, m: int, alpha: float, gamma: float, epsilon: float, beta: float,
                  q: np.ndarray | None = None):
@@ -119,27 +105,6 @@ class QLearner:
             if q.shape != (m, N_ACTIONS):
                 raise ValueError(f"Q-table shape {q.shape} does not match ({m}, {N_ACTIONS})")
             self.q = q
-
-    @property
-    def m(self) -> int:
-        """Number of discrete states."""
-        return self.q.shape[0]
-
-    def update(self, cells, actions, rewards, next_cells, mask=None) -> None:
-        """Update Q for each transition (cells[i], actions[i], rewards[i], next_cells[i]) where mask[i]."""
-        cells = np.asarray(cells, dtype=np.int64)
-        if mask is None:
-            mask = np.ones(cells.shape[0], dtype=np.bool_)
-        update_batch(self.q, cells, np.asarray(actions, dtype=np.int64), np.asarray(rewards, dtype=np.float64),
-                     np.asarray(next_cells, dtype=np.int64), np.asarray(mask, dtype=np.bool_),
-                     self.alpha, self.gamma)
-
-    def select(self, cells, rng: np.random.Generator, greedy_only: bool = False) -> np.ndarray:
-        """Choose an action per cell, drawing two uniforms per cell from ``rng``."""
-        cells = np.asarray(cells, dtype=np.int64)
-        uniforms = rng.random((cells.shape[0], 2))
-        out = np.empty(cells.shape[0], dtype=np.int64)
-        return select_batch(self.q, cells, uniforms, self.epsilon, self.beta, greedy_only, out)
 
     def entropy(self) -> np.ndarray:
         """H(s) in bits for every state."""

@@ -1,13 +1,12 @@
 """The paper's semi-autonomous schedule (section 5) as a small state machine over steps and targets.
 
-RECORD (teacher sails ``record_rounds`` round(s), robots anchored, states recorded)
--> TEACH (robots released; ``teach_rounds`` teacher rounds) -> ANCHOR
-(``anchor_steps`` frames, teacher anchored) -> TEACH -> ANCHOR ... and DONE once
-``total_steps`` frames have passed. Rounds are counted as targets / 2: a boat
-enters a target when its reward is >= ``target_reward``, and a round is two
-targets (east then west), so no event topic is needed. Counting targets since the
-phase began makes a round that an ANCHOR phase interrupts count in the next TEACH.
-RECORD also waits for at least m recorded states, so the partition can be built.
+RECORD (teacher sails ``record_rounds`` round(s), robots anchored, states recorded) -> TEACH
+(robots released; ``teach_rounds`` teacher rounds) -> ANCHOR (``anchor_steps`` frames, teacher
+anchored) -> TEACH -> ANCHOR ... and DONE once ``total_steps`` frames have passed. A round is
+``targets_per_round`` targets (the world's: one visit of each target of the course), a target
+being a reward >= ``target_reward``, so no event topic is needed. Counting targets since the
+phase began makes a round that an ANCHOR phase interrupts count in the next TEACH. RECORD also
+waits for at least m recorded states, so the partition can be built.
 """
 
 from __future__ import annotations
@@ -55,7 +54,7 @@ class Schedule:
 
     def teacher_rounds_in_phase(self, teacher_targets: int) -> int:
         """Teacher rounds completed since the current phase began."""
-        return (teacher_targets - self.phase_start_targets) // 2
+        return (teacher_targets - self.phase_start_targets) // self.config.targets_per_round
 
     def advance(self, step: int, teacher_targets: int, recorded_states: int) -> PhaseChange | None:
         """Move to the next phase if this frame ends the current one; return the change or None.
