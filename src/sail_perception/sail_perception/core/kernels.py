@@ -56,6 +56,74 @@ def _flushed(value):  # pragma: no cover - compiled
     return 0.0 if value <= FLUSH_NEARNESS else value  # NaN is kept
 
 
+@numba.njit(cache=True, inline="always")
+def _fold(row, folded, b):  # pragma: no cover - compiled
+    """Fold one signal's R = 4Q rays into ``folded[b]``'s four rows over the first quadrant's rays 0..Q.
+
+    The mirror image about the bow (ray i and R - i) splits l into the parts that cos and sin
+    see; the half turn (i and R/2 - i) splits each again into the parts that even and odd
+    harmonics see: [0] cos part for even k, [1] cos part for odd k, [2] sin part for odd k,
+    [3] sin part for even k.
+    """
+    n_rays = row.shape[0]
+    half = n_rays // 2
+    quarter = n_rays // 4
+    # mirrored about the bow: c_i = l_i + l_(R-i), s_i = l_i - l_(R-i), for i in 0..R/2
+    c0 = _flushed(row[0])
+    ch = _flushed(row[half])
+    folded[b, 0, 0] = c0 + ch
+    folded[b, 1, 0] = c0 - ch
+    folded[b, 2, 0] = 0.0
+    folded[b, 3, 0] = 0.0
+    for i in range(1, quarter):
+        left = _flushed(row[i])
+        right = _flushed(row[n_rays - i])
+        left_far = _flushed(row[half - i])
+        right_far = _flushed(row[half + i])
+        c_near = left + right
+        s_near = left - right
+        c_far = left_far + right_far
+        s_far = left_far - right_far
+        folded[b, 0, i] = c_near + c_far
+        folded[b, 1, i] = c_near - c_far
+        folded[b, 2, i] = s_near + s_far
+        folded[b, 3, i] = s_near - s_far
+    # the beam rays (i = R/4) are their own half-turn images
+    left = _flushed(row[quarter])
+    right = _flushed(row[n_rays - quarter])
+    folded[b, 0, quarter] = left + right
+    folded[b, 1, quarter] = 0.0  # cos(k pi/2) = 0 for odd k
+    folded[b, 2, quarter] = left - right
+    folded[b, 3, quarter] = 0.0  # sin(k pi/2) = 0 for even k
+
+
+@numba.njit(cache=True, inline="always", fastmath={"reassoc", "contract"})
+def _project(folded, basis, n_harmonics, rotation, out, col):  # pragma: no cover - compiled
+    """Harmonics 0..n_harmonics of one signal from every boat's ``folded`` rows into ``out[:, col:]``:
+    a0, then a_k, b_k turned back from the rays' start angle to the bow frame by ``rotation``."""
+    padded = basis.shape[2]
+    for k in range(n_harmonics + 1):
+        odd = k % 2
+        cos_row = basis[0, k]
+        sin_row = basis[1, k]
+        ck = rotation[k, 0]
+        sk = rotation[k, 1]
+        for b in range(folded.shape[0]):
+            cos_part = folded[b, odd]
+            sin_part = folded[b, 3 - odd]
+            a = 0.0
+            c = 0.0
+            for i in range(padded):
+                a += cos_part[i] * cos_row[i]
+                c += sin_part[i] * sin_row[i]
+            if k == 0:
+                out[b, col] = a
+                continue
+            a, c = a * ck - c * sk, a * sk + c * ck
+            out[b, col + 2 * k - 1] = a
+            out[b, col + 2 * k] = c
+
+
 @numba.njit(cache=True, fastmath={"reassoc", "contract"})
 def fold_and_project(nearness, n_signals, basis, harmonics, rotation, wind, wind_weight, out):  # pragma: no cover
     """Weighted Fourier coefficients of each signal, then the weighted wind, into ``out`` rows.
@@ -66,71 +134,18 @@ def fold_and_project(nearness, n_signals, basis, harmonics, rotation, wind, wind
     of k*angle_min (1, 0 when rays start at the bow: exact); wind (B, W) with W in {0, 2};
     out (B, sum(2N_s+1) + W).
 
-    Folding: the mirror image about the bow (ray i and R - i) splits l into the parts that
-    cos and sin see; the half turn (i and R/2 - i) splits each again into the parts that even
-    and odd harmonics see. Every harmonic is then one dot product over Q+1 rays instead of R.
+    Every harmonic is one dot product over Q+1 folded rays (``_fold``) instead of R.
     Reassociation only lets those dot products use SIMD lanes; no NaN/inf assumption is made.
     """
     n_boats = nearness.shape[0]
     n_rays = nearness.shape[1] // n_signals
-    half = n_rays // 2
-    quarter = n_rays // 4
-    # [b, 0]: cos part for even k, [b, 1]: cos part for odd k, [b, 2]: sin part for odd k, [b, 3]: even k
-    padded = basis.shape[3]
-    folded = np.zeros((n_boats, 4, padded))
+    folded = np.zeros((n_boats, 4, basis.shape[3]))
     col = 0
     for s in range(n_signals):
         base = s * n_rays
         for b in range(n_boats):
-            row = nearness[b, base : base + n_rays]
-            # mirrored about the bow: c_i = l_i + l_(R-i), s_i = l_i - l_(R-i), for i in 0..R/2
-            c0 = _flushed(row[0])
-            ch = _flushed(row[half])
-            folded[b, 0, 0] = c0 + ch
-            folded[b, 1, 0] = c0 - ch
-            folded[b, 2, 0] = 0.0
-            folded[b, 3, 0] = 0.0
-            for i in range(1, quarter):
-                left = _flushed(row[i])
-                right = _flushed(row[n_rays - i])
-                left_far = _flushed(row[half - i])
-                right_far = _flushed(row[half + i])
-                c_near = left + right
-                s_near = left - right
-                c_far = left_far + right_far
-                s_far = left_far - right_far
-                folded[b, 0, i] = c_near + c_far
-                folded[b, 1, i] = c_near - c_far
-                folded[b, 2, i] = s_near + s_far
-                folded[b, 3, i] = s_near - s_far
-            # the beam rays (i = R/4) are their own half-turn images
-            left = _flushed(row[quarter])
-            right = _flushed(row[n_rays - quarter])
-            folded[b, 0, quarter] = left + right
-            folded[b, 1, quarter] = 0.0  # cos(k pi/2) = 0 for odd k
-            folded[b, 2, quarter] = left - right
-            folded[b, 3, quarter] = 0.0  # sin(k pi/2) = 0 for even k
-        for k in range(harmonics[s] + 1):
-            odd = k % 2
-            cos_row = basis[s, 0, k]
-            sin_row = basis[s, 1, k]
-            ck = rotation[k, 0]
-            sk = rotation[k, 1]
-            for b in range(n_boats):
-                cos_part = folded[b, odd]
-                sin_part = folded[b, 3 - odd]
-                a = 0.0
-                c = 0.0
-                for i in range(padded):
-                    a += cos_part[i] * cos_row[i]
-                    c += sin_part[i] * sin_row[i]
-                if k == 0:
-                    out[b, col] = a
-                    continue
-                # rays start at angle_min: turn each harmonic back to the bow frame
-                a, c = a * ck - c * sk, a * sk + c * ck
-                out[b, col + 2 * k - 1] = a
-                out[b, col + 2 * k] = c
+            _fold(nearness[b, base : base + n_rays], folded, b)
+        _project(folded, basis[s], harmonics[s], rotation, out, col)
         col += 2 * harmonics[s] + 1
     for b in range(n_boats):
         for w in range(wind.shape[1]):
