@@ -16,6 +16,7 @@
   <exec_depend>python3-numba</exec_depend>
 
   <test_depend>builtin_interfaces</test_depend>
+  <test_depend>sail_sim</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 
