@@ -1,5 +1,5 @@
-"""autopilot_node: one command per odom (zero until the wind is heard), the core's decisions, faults;
-and with sim_node in lockstep, whole rounds counted on /teacher/event."""
+"""autopilot_node: the world from its description, one stamped command per odom (zero until the wind is heard),
+the core's decisions, faults; and with sim_node in lockstep, whole rounds counted on /teacher/event."""
 
 from __future__ import annotations
 
@@ -8,16 +8,20 @@ import math
 import os
 import sys
 
-from geometry_msgs.msg import Twist, Vector3Stamped
+from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from sail_common.clock import frame_stamp, stamp_ns
+from sail_common.description import publish_world
+from sail_common.messages import set_yaw
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP
 from sail_common.testing import MessageCollector, spin_until, wait_for_count
-from sail_sim.core import World, WorldConfig, default_course
+from sail_common.world import WorldMismatch
+from sail_sim.core import World, WorldConfig, default_course, describe
 from sail_teleop.core import Autopilot
 from sail_teleop.nodes.autopilot_node import AutopilotNode
 from std_msgs.msg import String
@@ -26,11 +30,12 @@ MAX_RATE = math.radians(40.0)
 NS = f"/autopilot_test_{os.getpid()}"  # a namespace of this test run's own: no other graph can cross-talk
 
 
-def odom_msg(x: float, y: float, yaw: float, u: float = 0.0, v: float = 0.0) -> Odometry:
+def odom_msg(k: int, x: float, y: float, yaw: float, u: float = 0.0, v: float = 0.0) -> Odometry:
     msg = Odometry()
+    msg.header.stamp = frame_stamp(k, 40.0)
     msg.header.frame_id = "map"
     msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
-    msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    set_yaw(msg.pose.pose.orientation, yaw)
     msg.twist.twist.linear.x, msg.twist.twist.linear.y = u, v
     return msg
 
@@ -42,75 +47,113 @@ def wind_msg(wind) -> Vector3Stamped:
     return msg
 
 
+class Rig:
+    """An autopilot node, and a probe that publishes the world, odom and wind and collects the commands."""
+
+    def __init__(self, ros_context, executor, world_config=None, boats=("teacher",), overrides=()):
+        self.executor = executor
+        self.probe = Node("autopilot_probe", context=ros_context, namespace=NS)
+        self.world_config = world_config or WorldConfig()
+        self.world_publisher = publish_world(self.probe, describe(self.world_config, default_course(), boats))
+        self.node = AutopilotNode(context=ros_context, namespace=NS,
+                                  parameter_overrides=[Parameter("mode", value="lockstep"), *overrides])
+        executor.add_node(self.node)
+        executor.add_node(self.probe)
+        self.odom = self.probe.create_publisher(Odometry, "teacher/odom", LOCKSTEP)
+        self.wind = self.probe.create_publisher(Vector3Stamped, "wind", LOCKSTEP)
+        self.commands = MessageCollector(self.probe, TwistStamped, "teacher/cmd_vel", COMMAND)
+
+    def wait_configured(self) -> Rig:
+        spin_until(self.executor, lambda: self.node.autopilot is not None, 10.0, "the world description")
+        for pub in (self.odom, self.wind):
+            wait_for_count(self.executor, pub.get_subscription_count, 1, what=f"{pub.topic_name} subscription")
+        wait_for_count(self.executor, self.node.publisher.get_subscription_count, 1, what="cmd_vel subscription")
+        return self
+
+    def hear_wind(self) -> None:
+        self.wind.publish(wind_msg(self.world_config.true_wind_map()))
+        spin_until(self.executor, lambda: self.node.true_wind_map is not None, 10.0, "the wind")
+
+
 @pytest.fixture
 def rig(ros_context, executor):
-    node = AutopilotNode(context=ros_context, parameter_overrides=[Parameter("mode", value="lockstep")],
-                         namespace=NS)
-    probe = Node("autopilot_probe", context=ros_context, namespace=NS)
-    executor.add_node(node)
-    executor.add_node(probe)
-    odom = probe.create_publisher(Odometry, "teacher/odom", LOCKSTEP)
-    wind = probe.create_publisher(Vector3Stamped, "wind", LOCKSTEP)
-    commands = MessageCollector(probe, Twist, "teacher/cmd_vel", COMMAND)
-    for pub in (odom, wind):
-        wait_for_count(executor, pub.get_subscription_count, 1, what=f"{pub.topic_name} subscription")
-    wait_for_count(executor, lambda: node.publisher.get_subscription_count(), 1, what="cmd_vel subscription")
-    return node, probe, odom, wind, commands
+    return Rig(ros_context, executor).wait_configured()
 
 
 def test_one_command_per_odom_zero_until_the_wind_is_heard(rig, executor):
-    node, _, odom, wind, commands = rig
     # Heading 90 deg, far off the core's choice: with wind it would turn at once.
     for k in range(3):
-        odom.publish(odom_msg(0.0, 10.0, math.radians(90.0)))
-        commands.wait(executor, k + 1)
-    assert [m.angular.z for m in commands.messages] == [0.0, 0.0, 0.0]
-    wind.publish(wind_msg(WorldConfig().true_wind_map()))
-    spin_until(executor, lambda: node.true_wind_map is not None, 10.0, "the wind")
-    odom.publish(odom_msg(0.0, 10.0, math.radians(90.0)))
-    commands.wait(executor, 4)
-    assert abs(commands.messages[3].angular.z) == pytest.approx(MAX_RATE)
-    assert node.commands_sent == 4
+        rig.odom.publish(odom_msg(k, 0.0, 10.0, math.radians(90.0)))
+        rig.commands.wait(executor, k + 1)
+    assert [m.twist.angular.z for m in rig.commands.messages] == [0.0, 0.0, 0.0]
+    rig.hear_wind()
+    rig.odom.publish(odom_msg(3, 0.0, 10.0, math.radians(90.0)))
+    rig.commands.wait(executor, 4)
+    assert abs(rig.commands.messages[3].twist.angular.z) == pytest.approx(MAX_RATE)
+    assert rig.node.commands_sent == 4
+    assert {m.header.frame_id for m in rig.commands.messages} == {"teacher/base_link"}
+
+
+def test_each_answer_is_stamped_with_its_odoms_stamp(rig, executor):
+    rig.hear_wind()
+    frames = [7, 3, 12_345, 0, 8]  # any stamps, in any order: each answer carries its own odom's
+    for n, k in enumerate(frames):
+        rig.odom.publish(odom_msg(k, 0.0, 10.0, 0.0))
+        rig.commands.wait(executor, n + 1)
+    assert [stamp_ns(m.header.stamp) for m in rig.commands.messages] == \
+        [stamp_ns(frame_stamp(k, 40.0)) for k in frames]
 
 
 def test_the_node_makes_the_cores_decisions(rig, executor):
     """Odoms of a real trajectory in, the same actions out as the core's act(obs, boat) in the trainer."""
-    node, _, odom, wind, commands = rig
-    world_config = WorldConfig()
-    wind.publish(wind_msg(world_config.true_wind_map()))
-    spin_until(executor, lambda: node.true_wind_map is not None, 10.0, "the wind")
-    world = World(world_config, default_course(), ("teacher",))
-    reference = Autopilot(default_course(), world_config)
+    rig.hear_wind()
+    world = World(rig.world_config, default_course(), ("teacher",))
+    reference = Autopilot(default_course(), rig.world_config)
     expected = []
     for k in range(120):
         obs = world.observe()
         action = reference.act(obs, 0)
         expected.append(reference.yaw_rates_radps[action])
         x, y, yaw = obs.pose[0]
-        odom.publish(odom_msg(x, y, yaw, *obs.velocity_body[0]))
-        commands.wait(executor, k + 1)
-        world.step(np.array([commands.messages[k].angular.z]))
-    assert [m.angular.z for m in commands.messages] == pytest.approx(expected, abs=1e-12)
+        rig.odom.publish(odom_msg(k, x, y, yaw, *obs.velocity_body[0]))
+        rig.commands.wait(executor, k + 1)
+        world.step(np.array([rig.commands.messages[k].twist.angular.z]))
+    assert [m.twist.angular.z for m in rig.commands.messages] == pytest.approx(expected, abs=1e-12)
     assert len(set(np.sign(expected))) > 1  # it did steer, not just hold
 
 
+def test_the_world_description_sets_course_rules_and_turn_rate(ros_context, executor):
+    world_config = WorldConfig(frame_rate_hz=20.0, contact_resets_to_start=True, true_wind_from_deg=45.0)
+    rig = Rig(ros_context, executor, world_config=world_config).wait_configured()
+    pilot = rig.node.autopilot
+    assert pilot.world_config == world_config
+    np.testing.assert_array_equal(pilot.boundary, default_course().boundary)
+    rig.hear_wind()
+    rig.odom.publish(odom_msg(0, 0.0, 10.0, math.radians(90.0)))
+    (command,) = rig.commands.wait(executor, 1)
+    assert abs(command.twist.angular.z) == world_config.max_yaw_rate_radps == pytest.approx(math.radians(20.0))
+    for name in ("course_file", "contact_resets_to_start", "frame_rate_hz", "max_turn_deg_per_frame"):
+        assert not rig.node.has_parameter(name)  # the world's, not the node's
+
+
+def test_a_boat_the_world_does_not_have_is_refused(ros_context, executor):
+    Rig(ros_context, executor, boats=("robot1", "robot2"))
+    with pytest.raises(WorldMismatch, match="autopilot_node drives 'teacher'"):
+        spin_until(executor, lambda: False, 10.0, "the world description")
+
+
 def test_bad_odom_is_counted_and_not_answered(rig, executor):
-    """An extra answer would be taken for the next frame's by a lockstep sim: a bad odom gets none."""
-    node, probe, odom, wind, commands = rig
-    faults = MessageCollector(probe, String, f"{NS}/sail_autopilot/input_faults", LATCHED)
-    wind.publish(wind_msg(WorldConfig().true_wind_map()))
-    spin_until(executor, lambda: node.true_wind_map is not None, 10.0, "the wind")
-    odom.publish(odom_msg(math.nan, 0.0, 0.0))
+    faults = MessageCollector(rig.probe, String, f"{NS}/sail_autopilot/input_faults", LATCHED)
+    rig.hear_wind()
+    rig.odom.publish(odom_msg(1, math.nan, 0.0, 0.0))
     spin_until(executor, lambda: faults.messages and json.loads(faults.messages[-1].data), 10.0, "a fault count")
     assert json.loads(faults.messages[-1].data) == {"teacher/odom:non-finite pose or velocity": 1}
-    odom.publish(odom_msg(0.0, 0.0, 0.0))  # the next good odom is answered, and only it
-    commands.wait(executor, 1)
-    assert node.commands_sent == 1
+    rig.odom.publish(odom_msg(2, 0.0, 0.0, 0.0))  # the next good odom is answered, and only it
+    (command,) = rig.commands.wait(executor, 1)
+    assert rig.node.commands_sent == 1 and stamp_ns(command.header.stamp) == stamp_ns(frame_stamp(2, 40.0))
 
 
-def test_bad_parameters_are_refused(ros_context, tmp_path):
-    with pytest.raises(InvalidParameterValueException, match="cannot read"):
-        AutopilotNode(context=ros_context, parameter_overrides=[Parameter("course_file", value=str(tmp_path / "x"))])
+def test_bad_parameters_are_refused(ros_context):
     with pytest.raises(InvalidParameterValueException, match="sweep_step_deg"):
         AutopilotNode(context=ros_context, parameter_overrides=[Parameter("sweep_step_deg", value=0.0)])
 
