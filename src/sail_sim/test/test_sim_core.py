@@ -312,6 +312,16 @@ def test_default_wind_blows_from_east_north_east():
     assert np.linalg.norm(w) == pytest.approx(CFG.true_wind_speed_mps)
 
 
+def test_the_kernels_read_the_config_by_name():
+    physics = replace(CFG, contact_resets_to_start=True, reward_stall=-7.0).physics()
+    assert physics.shape == (1,) and not physics.flags.writeable
+    record = physics[0]
+    assert record["dt_s"] == 1.0 / RATE and record["max_yaw_rate_radps"] == CFG.max_yaw_rate_radps
+    assert record["dead_zone_half_angle_rad"] == math.radians(CFG.dead_zone_half_angle_deg)
+    assert bool(record["contact_resets_to_start"]) and record["reward_stall"] == -7.0
+    assert record["reward_target"] == CFG.reward_target and record["reward_step"] == CFG.reward_step
+
+
 def test_config_refuses_nonsense():
     with pytest.raises(ValueError, match="boat_mass_kg"):
         WorldConfig(boat_mass_kg=0.0)

@@ -6,8 +6,8 @@ from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
-from sail_sim.core import Course, World, default_course
-from sail_sim.core.reference import reference_ranges
+from sail_sim.core import Course, World, WorldConfig, default_course
+from sail_sim.core.reference import reference_ranges, reference_scans
 
 RECT = [(0.0, 0.0), (100.0, 0.0), (100.0, 50.0), (0.0, 50.0)]
 TARGET = [(60.0, 10.0), (80.0, 10.0), (80.0, 30.0), (60.0, 30.0)]
@@ -89,6 +89,41 @@ def test_kernel_matches_the_numpy_reference_on_the_concave_default_course():
         checked += 8
 
 
+@pytest.mark.parametrize("n_rays", [4, 8, 36, 72, 720])
+def test_other_ray_counts_match_the_reference(n_rays):
+    course = default_course()
+    world = World(WorldConfig(n_rays=n_rays), course, boat_names=[f"b{i}" for i in range(4)])
+    rng = np.random.default_rng(n_rays)
+    checked = 0
+    while checked < 40:
+        xy = rng.uniform([-100.0, -40.0], [100.0, 40.0], size=(4, 2))
+        if not course.inside_area(xy).all():
+            continue
+        for b in range(4):
+            world.place_boat(b, float(xy[b, 0]), float(xy[b, 1]), float(rng.uniform(-math.pi, math.pi)))
+        obs = world.observe()
+        assert obs.target_ranges.shape == obs.boundary_ranges.shape == (4, n_rays)
+        inside = course.inside_target(obs.target_index, obs.pose[:, :2])
+        ref_target, ref_boundary = reference_scans(obs.pose, course.boundary, list(course.targets), obs.target_index,
+                                                   inside, n_rays)
+        np.testing.assert_allclose(obs.boundary_ranges, ref_boundary, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(obs.target_ranges, ref_target, rtol=1e-9, atol=1e-9)
+        checked += 4
+
+
+def test_ray_j_of_a_coarse_scan_points_at_j_quarter_turns():
+    world = World(WorldConfig(n_rays=4), Course(boundary=RECT, targets=(TARGET, OTHER), starts=[(50.0, 25.0, 0.0)]),
+                  boat_names=["b"])
+    world.place_boat(0, 30.0, 20.0, 0.0)
+    assert world.observe().boundary_ranges[0] == pytest.approx([70.0, 30.0, 30.0, 20.0], abs=1e-12)
+
+
+@pytest.mark.parametrize("n_rays", [0, 2, 6, 90, 361, 360.0, True])
+def test_ray_counts_that_are_not_a_multiple_of_4_are_refused(n_rays):
+    with pytest.raises(ValueError, match="n_rays must be a multiple of 4"):
+        WorldConfig(n_rays=n_rays)
+
+
 def test_the_scan_follows_the_current_target():
     world = World()
     yaw = math.radians(-20.0)  # close-hauled, clear of the dead zone
@@ -136,14 +171,14 @@ def test_kernel_matches_the_reference_on_random_concave_polygons(radii, phase, f
     x, y = frac * to_outline * math.cos(bearing), frac * to_outline * math.sin(bearing)
     assume(kernels.distance_to_edges(x, y, poly, 0, len(poly)) > 1e-3)
     out = np.empty(360)
-    kernels.cast_polygon(x, y, yaw, poly, 0, len(poly), out, kernels.RAY_COS, kernels.RAY_SIN, np.empty(len(poly)))
+    kernels.cast_polygon(x, y, yaw, poly, out, kernels.ray_directions(360), np.empty(len(poly)))
     ref = reference_ranges(x, y, yaw, poly)
     assert np.isfinite(out).all()  # from inside, every ray meets the outline
     np.testing.assert_allclose(out, ref, rtol=1e-7, atol=1e-7)
     # From outside (beyond the farthest vertex), rays miss or hit exactly as the reference says.
     far = 1.5 * float(np.max(radii))
     ox, oy = far * math.cos(bearing), far * math.sin(bearing)
-    kernels.cast_polygon(ox, oy, yaw, poly, 0, len(poly), out, kernels.RAY_COS, kernels.RAY_SIN, np.empty(len(poly)))
+    kernels.cast_polygon(ox, oy, yaw, poly, out, kernels.ray_directions(360), np.empty(len(poly)))
     ref = reference_ranges(ox, oy, yaw, poly)
     grazing = np.isinf(out) != np.isinf(ref)
     assert grazing.sum() <= 2  # only rays that graze a vertex may differ in hit/miss

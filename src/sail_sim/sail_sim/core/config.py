@@ -1,4 +1,4 @@
-"""The world's constants: one frozen dataclass, units in the names."""
+"""The world's constants: one frozen dataclass, units in the names; ``physics()`` is the kernels' view of it."""
 
 from __future__ import annotations
 
@@ -6,6 +6,25 @@ from dataclasses import dataclass, fields
 import math
 
 import numpy as np
+
+# The constants the kernels read, by name: one record of this dtype (``WorldConfig.physics()``).
+PHYSICS_DTYPE = np.dtype([
+    ("dt_s", np.float64),
+    ("max_yaw_rate_radps", np.float64),
+    ("boat_mass_kg", np.float64),
+    ("sail_coeff_n_per_mps2", np.float64),
+    ("surge_drag_coeff_n_per_mps2", np.float64),
+    ("sway_drag_coeff_n_per_mps2", np.float64),
+    ("dead_zone_half_angle_rad", np.float64),
+    ("stall_speed_mps", np.float64),
+    ("contact_margin_m", np.float64),
+    ("contact_rearm_distance_m", np.float64),
+    ("reward_target", np.float64),
+    ("reward_boundary", np.float64),
+    ("reward_stall", np.float64),
+    ("reward_step", np.float64),
+    ("contact_resets_to_start", np.bool_),
+])
 
 
 @dataclass(frozen=True)
@@ -67,8 +86,9 @@ class WorldConfig:
         if not 0.0 <= self.dead_zone_half_angle_deg <= 180.0:
             raise ValueError(f"WorldConfig.dead_zone_half_angle_deg must be in [0, 180], got "
                              f"{self.dead_zone_half_angle_deg}")
-        if self.n_rays != 360:
-            raise ValueError("WorldConfig.n_rays: the sensors have 360 rays at 1 deg steps")
+        if isinstance(self.n_rays, bool) or not isinstance(self.n_rays, int) or self.n_rays < 4 or self.n_rays % 4:
+            raise ValueError(f"WorldConfig.n_rays must be a multiple of 4 and >= 4 (the state's harmonics need "
+                             f"a quarter turn to be a whole number of rays), got {self.n_rays!r}")
 
     @property
     def dt_s(self) -> float:
@@ -86,9 +106,15 @@ class WorldConfig:
         to_rad = math.radians((self.true_wind_from_deg if from_deg is None else from_deg) + 180.0)
         return np.array([speed * math.cos(to_rad), speed * math.sin(to_rad)])
 
-    def physics_vector(self) -> np.ndarray:
-        """The constants the kernels read, in the order of kernels.P_* indices."""
-        return np.array([
+    @property
+    def ray_increment_rad(self) -> float:
+        """The angle between neighbouring rays of a scan."""
+        return math.radians(360.0 / self.n_rays)
+
+    def physics(self) -> np.ndarray:
+        """The constants the kernels read: a (1,) array of one ``PHYSICS_DTYPE`` record."""
+        record = np.zeros(1, dtype=PHYSICS_DTYPE)
+        record[0] = (
             self.dt_s,
             self.max_yaw_rate_radps,
             self.boat_mass_kg,
@@ -99,9 +125,11 @@ class WorldConfig:
             self.stall_speed_mps,
             self.contact_margin_m,
             self.contact_rearm_distance_m,
-            1.0 if self.contact_resets_to_start else 0.0,
             self.reward_target,
             self.reward_boundary,
             self.reward_stall,
             self.reward_step,
-        ], dtype=np.float64)
+            self.contact_resets_to_start,
+        )
+        record.setflags(write=False)
+        return record

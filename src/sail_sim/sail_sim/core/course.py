@@ -97,6 +97,7 @@ class Course:
     starts: np.ndarray
     target_names: tuple[str, ...] = ("east", "west")
     _packed: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
+    _polygons: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         boundary = _frozen(_polygon("boundary", self.boundary))
@@ -112,10 +113,11 @@ class Course:
         object.__setattr__(self, "target_names", tuple(str(n) for n in self.target_names))
         if len(targets) < 2:
             raise CourseError(f"targets: the course needs at least two target areas, got {len(targets)}")
-        verts, offsets = _pack(targets)
-        verts.setflags(write=False)
-        offsets.setflags(write=False)
-        object.__setattr__(self, "_packed", (verts, offsets))
+        for name, polygons in (("_packed", targets), ("_polygons", (boundary, *targets))):
+            verts, offsets = _pack(polygons)
+            verts.setflags(write=False)
+            offsets.setflags(write=False)
+            object.__setattr__(self, name, (verts, offsets))
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Course):
@@ -130,6 +132,11 @@ class Course:
     def packed_targets(self) -> tuple[np.ndarray, np.ndarray]:
         """All target vertices in one (N, 2) array and the (T + 1,) offsets of each target."""
         return self._packed
+
+    @property
+    def packed_polygons(self) -> tuple[np.ndarray, np.ndarray]:
+        """The boundary and then every target in one (N, 2) array, and the (T + 2,) offsets of each."""
+        return self._polygons
 
     def validate(self) -> Course:
         """Raise CourseError naming the first problem; return self when the course is sound."""

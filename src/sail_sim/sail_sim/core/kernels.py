@@ -2,7 +2,10 @@
 
 Everything per frame for all boats happens in two calls (``step_kernel``, ``observe_kernel``)
 so that the Python overhead per frame stays a few microseconds. Polygons are (K, 2) vertex
-arrays, implicitly closed; several polygons are packed as one vertex array plus offsets.
+arrays, implicitly closed; several polygons are packed as one vertex array plus offsets (the
+course's: 0 the boundary, 1 + k target k). The world's constants come as ``physics``, a (1,)
+array of one ``config.PHYSICS_DTYPE`` record read by field name (an array dispatches much
+faster than a tuple of the same values).
 """
 
 from __future__ import annotations
@@ -12,9 +15,6 @@ import math
 import numba
 import numpy as np
 
-# physics_vector() indices (WorldConfig.physics_vector keeps this order)
-P_DT, P_MAX_YAW_RATE, P_MASS, P_SAIL, P_SURGE_DRAG, P_SWAY_DRAG, P_DEAD_ZONE, P_STALL_SPEED = range(8)
-P_MARGIN, P_REARM, P_RESET_TO_START, P_R_TARGET, P_R_BOUNDARY, P_R_STALL, P_R_STEP = range(8, 15)
 # float state columns per boat: position (m), heading (rad), body velocity (m/s), applied yaw rate (rad/s)
 S_X, S_Y, S_YAW, S_U, S_V, S_YAW_RATE = range(6)
 N_STATE = 6
@@ -26,8 +26,12 @@ E_TARGET, E_ROUND, E_BOUNDARY, E_STALL = range(4)
 N_EVENTS = 4
 
 TWO_PI = 2.0 * math.pi
-RAY_COS = np.cos(np.deg2rad(np.arange(360)))
-RAY_SIN = np.sin(np.deg2rad(np.arange(360)))
+
+
+def ray_directions(n_rays: int) -> np.ndarray:
+    """(2, n_rays): cos and sin of each ray's angle from the bow, ray j at j * 360 / n_rays deg CCW."""
+    angles = np.deg2rad(np.arange(n_rays) * (360.0 / n_rays))
+    return np.ascontiguousarray(np.stack([np.cos(angles), np.sin(angles)]))
 
 
 @numba.njit(cache=True, inline="always")
@@ -45,20 +49,21 @@ def apparent_wind_body(u, v, yaw, wind_x, wind_y):
 
 
 @numba.njit(cache=True)
-def advance_velocity(u, v, yaw, wind_x, wind_y, p):
+def advance_velocity(u, v, yaw, wind_x, wind_y, physics):
     """One frame of surge and sway, semi-implicit in the quadratic drag (stable at any dt).
 
     Sail trimmed at half the apparent-wind angle phi: drive c W^2 (1 - cos phi), side force
     c W^2 sin phi to leeward. With f = -apparent wind (where the air comes from) in the body
     frame, W cos phi = f_x and W sin phi = f_y, so no trigonometry is needed.
     """
+    p = physics[0]
     aw_x, aw_y = apparent_wind_body(u, v, yaw, wind_x, wind_y)
     w = math.sqrt(aw_x * aw_x + aw_y * aw_y)
-    drive = p[P_SAIL] * w * (w + aw_x)
-    side = p[P_SAIL] * w * aw_y
-    dt_per_m = p[P_DT] / p[P_MASS]
-    u_new = (u + dt_per_m * drive) / (1.0 + dt_per_m * p[P_SURGE_DRAG] * abs(u))
-    v_new = (v + dt_per_m * side) / (1.0 + dt_per_m * p[P_SWAY_DRAG] * abs(v))
+    drive = p.sail_coeff_n_per_mps2 * w * (w + aw_x)
+    side = p.sail_coeff_n_per_mps2 * w * aw_y
+    dt_per_m = p.dt_s / p.boat_mass_kg
+    u_new = (u + dt_per_m * drive) / (1.0 + dt_per_m * p.surge_drag_coeff_n_per_mps2 * abs(u))
+    v_new = (v + dt_per_m * side) / (1.0 + dt_per_m * p.sway_drag_coeff_n_per_mps2 * abs(v))
     return u_new, v_new
 
 
@@ -136,44 +141,46 @@ def first_crossing(x0, y0, x1, y1, verts):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def cast_polygon(px, py, yaw, verts, start, end, out, ray_cos, ray_sin, deg):
-    """Exact ranges along 360 body-frame rays (1 deg, CCW from the bow) to the polygon's outline.
+def cast_polygon(px, py, yaw, polygon, out, rays, bearing):
+    """Exact ranges from (px, py) along the body-frame rays ``rays`` (2, R) to the polygon's outline.
 
-    Each edge is tested only against the integer-degree rays inside the angular span it covers
-    seen from the boat; out[j] stays +inf where no edge is hit. ``deg`` is scratch (>= K).
+    Each edge is tested only against the rays inside the angular span it covers seen from the
+    boat; out[j] stays +inf where no edge is hit. ``bearing`` is scratch (>= K).
     """
-    for j in range(360):
+    n_rays = out.shape[0]
+    rays_per_deg = n_rays / 360.0
+    half_turn = 0.5 * n_rays
+    for j in range(n_rays):
         out[j] = np.inf
-    n = end - start
+    n = polygon.shape[0]
     for i in range(n):
-        a = math.atan2(verts[start + i, 1] - py, verts[start + i, 0] - px) - yaw
-        deg[i] = math.degrees(a) % 360.0
+        a = math.atan2(polygon[i, 1] - py, polygon[i, 0] - px) - yaw
+        bearing[i] = (math.degrees(a) % 360.0) * rays_per_deg  # in rays from the bow
     c = math.cos(yaw)
     s = math.sin(yaw)
     for i in range(n):
-        ia = start + i
-        ib = start + (i + 1) % n
-        ax = verts[ia, 0]
-        ay = verts[ia, 1]
-        ex = verts[ib, 0] - ax
-        ey = verts[ib, 1] - ay
+        ib = (i + 1) % n
+        ax = polygon[i, 0]
+        ay = polygon[i, 1]
+        ex = polygon[ib, 0] - ax
+        ey = polygon[ib, 1] - ay
         qcross = (ax - px) * ey - (ay - py) * ex  # cross(a - p, e)
-        da = deg[i]
-        delta = deg[(i + 1) % n] - da
-        if delta > 180.0:
-            delta -= 360.0
-        elif delta < -180.0:
-            delta += 360.0
+        da = bearing[i]
+        delta = bearing[ib] - da
+        if delta > half_turn:
+            delta -= n_rays
+        elif delta < -half_turn:
+            delta += n_rays
         lo = da
         if delta < 0.0:
             lo = da + delta
             delta = -delta
-        j0 = math.ceil(lo)
-        j1 = math.floor(lo + delta)
-        for jr in range(j0, j1 + 1):
-            j = jr - 360 if jr >= 360 else jr  # lo is in [0, 360) and a span is below 180 deg
-            dx = c * ray_cos[j] - s * ray_sin[j]
-            dy = s * ray_cos[j] + c * ray_sin[j]
+        for jr in range(math.ceil(lo), math.floor(lo + delta) + 1):
+            # lo is above -half a turn and a span below half a turn: one wrap at most. The index is
+            # unsigned, which spares numba's negative-index test in this innermost loop.
+            j = np.uint64(jr + n_rays if jr < 0 else (jr - n_rays if jr >= n_rays else jr))
+            dx = c * rays[0, j] - s * rays[1, j]
+            dy = s * rays[0, j] + c * rays[1, j]
             denom = dx * ey - dy * ex
             if denom != 0.0:
                 t = qcross / denom
@@ -182,113 +189,138 @@ def cast_polygon(px, py, yaw, verts, start, end, out, ray_cos, ray_sin, deg):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def observe_kernel(state, istate, boundary, target_verts, target_offsets, wind, ray_cos, ray_sin,
-                   target_ranges, boundary_ranges, apparent_wind):
-    """Both scans and the apparent wind of every boat."""
-    n_b = state.shape[0]
-    deg = np.empty(max(boundary.shape[0], target_verts.shape[0]))
-    for b in range(n_b):
+def observe_kernel(state, istate, polygons, offsets, wind, rays, ranges, apparent_wind):
+    """Both scans of every boat, ranges[0] (B, R) to its current target and ranges[1] to the boundary,
+    and its apparent wind (B, 2)."""
+    boundary = polygons[offsets[0]:offsets[1]]
+    bearing = np.empty(polygons.shape[0])
+    for b in range(state.shape[0]):
         x = state[b, S_X]
         y = state[b, S_Y]
         yaw = state[b, S_YAW]
         aw_x, aw_y = apparent_wind_body(state[b, S_U], state[b, S_V], yaw, wind[0], wind[1])
         apparent_wind[b, 0] = aw_x
         apparent_wind[b, 1] = aw_y
-        cast_polygon(x, y, yaw, boundary, 0, boundary.shape[0], boundary_ranges[b], ray_cos, ray_sin, deg)
-        k = istate[b, I_TARGET]
-        t0 = target_offsets[k]
-        t1 = target_offsets[k + 1]
-        if point_in_polygon(x, y, target_verts, t0, t1):
-            for j in range(360):
-                target_ranges[b, j] = 0.0  # inside the area: it is at distance 0 in every direction
+        cast_polygon(x, y, yaw, boundary, ranges[1, b], rays, bearing)
+        k = istate[b, I_TARGET] + 1
+        if point_in_polygon(x, y, polygons, offsets[k], offsets[k + 1]):
+            ranges[0, b, :] = 0.0  # inside the area: it is at distance 0 in every direction
         else:
-            cast_polygon(x, y, yaw, target_verts, t0, t1, target_ranges[b], ray_cos, ray_sin, deg)
+            cast_polygon(x, y, yaw, polygons[offsets[k]:offsets[k + 1]], ranges[0, b], rays, bearing)
 
 
 @numba.njit(cache=True)
-def step_kernel(state, istate, starts, cmd, boundary, target_verts, target_offsets, p, wind, reward, events):
-    """Advance every boat one frame; fill reward (B,) and events (4, B). Returns -1, or the index
-    of the first boat whose command is not finite (then nothing has changed)."""
+def _move(state, istate, b, cmd, start, boundary, physics, wind):
+    """Boat b's heading, velocity and position after one frame, stopped at the boundary.
+    Returns the fraction of the move at which it met the boundary (> 1: none) and whether
+    that contact counts."""
+    p = physics[0]
+    rate = min(p.max_yaw_rate_radps, max(-p.max_yaw_rate_radps, cmd))
+    dt = p.dt_s
+    yaw = wrap_angle(state[b, S_YAW] + rate * dt)
+    state[b, S_YAW] = yaw
+    state[b, S_YAW_RATE] = rate
+    u, v = advance_velocity(state[b, S_U], state[b, S_V], yaw, wind[0], wind[1], physics)
+    x0 = state[b, S_X]
+    y0 = state[b, S_Y]
+    c = math.cos(yaw)
+    s = math.sin(yaw)
+    x1 = x0 + dt * (c * u - s * v)
+    y1 = y0 + dt * (s * u + c * v)
+    hit = first_crossing(x0, y0, x1, y1, boundary)
+    counted = False
+    if hit <= 1.0:
+        u = 0.0
+        v = 0.0
+        if p.contact_resets_to_start:
+            x1 = start[0]
+            y1 = start[1]
+            state[b, S_YAW] = start[2]
+            counted = True
+            istate[b, I_CONTACT_LATCHED] = 0
+        else:
+            length = math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2)
+            back = max(0.0, hit - p.contact_margin_m / length)
+            x1 = x0 + back * (x1 - x0)
+            y1 = y0 + back * (y1 - y0)
+            counted = istate[b, I_CONTACT_LATCHED] == 0
+            istate[b, I_CONTACT_LATCHED] = 1
+    elif istate[b, I_CONTACT_LATCHED]:
+        if distance_to_edges(x1, y1, boundary, 0, boundary.shape[0]) > p.contact_rearm_distance_m:
+            istate[b, I_CONTACT_LATCHED] = 0
+    state[b, S_X] = x1
+    state[b, S_Y] = y1
+    state[b, S_U] = u
+    state[b, S_V] = v
+    return hit, counted
+
+
+@numba.njit(cache=True)
+def _stall_counts(state, istate, b, p, wind_from):
+    """Whether boat b has just stalled; the latch follows the stall state every frame, even when
+    a contact outranks it."""
+    u = state[b, S_U]
+    v = state[b, S_V]
+    off_wind = abs(wrap_angle(state[b, S_YAW] - wind_from))
+    stalled = off_wind <= p.dead_zone_half_angle_rad and math.sqrt(u * u + v * v) < p.stall_speed_mps
+    counted = stalled and istate[b, I_STALL_LATCHED] == 0
+    istate[b, I_STALL_LATCHED] = 1 if stalled else 0
+    return counted
+
+
+@numba.njit(cache=True)
+def _enter_target(state, istate, b, polygons, offsets, events):
+    """Whether boat b is inside its current target; if so that target is reached (and a round
+    complete after the last one) and the next one is current."""
+    k = istate[b, I_TARGET]
+    if not point_in_polygon(state[b, S_X], state[b, S_Y], polygons, offsets[k + 1], offsets[k + 2]):
+        return False
+    n_targets = offsets.shape[0] - 2
+    events[E_TARGET, b] = True
+    if k == n_targets - 1:
+        events[E_ROUND, b] = True
+        istate[b, I_ROUNDS] += 1
+    istate[b, I_TARGET] = (k + 1) % n_targets
+    return True
+
+
+@numba.njit(cache=True)
+def step_kernel(state, istate, cmd, starts, polygons, offsets, physics, wind):
+    """Advance every boat one frame. Returns (bad, reward (B,), events (4, B)): bad is -1, or the
+    index of the first boat whose command is not finite (then nothing has changed)."""
     n_b = state.shape[0]
+    reward = np.empty(n_b)
+    events = np.zeros((N_EVENTS, n_b), dtype=np.bool_)
     for b in range(n_b):
         if not math.isfinite(cmd[b]):
-            return b
-    n_targets = target_offsets.shape[0] - 1
+            return b, reward, events
+    p = physics[0]
+    boundary = polygons[offsets[0]:offsets[1]]
     wind_from = math.atan2(-wind[1], -wind[0])
-    max_rate = p[P_MAX_YAW_RATE]
-    dt = p[P_DT]
     for b in range(n_b):
-        for e in range(4):
-            events[e, b] = False
         if istate[b, I_ANCHORED]:
             state[b, S_U] = 0.0
             state[b, S_V] = 0.0
             state[b, S_YAW_RATE] = 0.0
             reward[b] = 0.0
             continue
-        rate = min(max_rate, max(-max_rate, cmd[b]))
-        yaw = wrap_angle(state[b, S_YAW] + rate * dt)
-        state[b, S_YAW] = yaw
-        state[b, S_YAW_RATE] = rate
-        u, v = advance_velocity(state[b, S_U], state[b, S_V], yaw, wind[0], wind[1], p)
-        x0 = state[b, S_X]
-        y0 = state[b, S_Y]
-        c = math.cos(yaw)
-        s = math.sin(yaw)
-        x1 = x0 + dt * (c * u - s * v)
-        y1 = y0 + dt * (s * u + c * v)
-        hit = first_crossing(x0, y0, x1, y1, boundary)
-        contact_counted = False
-        if hit <= 1.0:
-            u = 0.0
-            v = 0.0
-            if p[P_RESET_TO_START] != 0.0:
-                x1 = starts[b, 0]
-                y1 = starts[b, 1]
-                state[b, S_YAW] = starts[b, 2]
-                contact_counted = True
-                istate[b, I_CONTACT_LATCHED] = 0
-            else:
-                length = math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2)
-                back = max(0.0, hit - p[P_MARGIN] / length)
-                x1 = x0 + back * (x1 - x0)
-                y1 = y0 + back * (y1 - y0)
-                contact_counted = istate[b, I_CONTACT_LATCHED] == 0
-                istate[b, I_CONTACT_LATCHED] = 1
-        elif istate[b, I_CONTACT_LATCHED]:
-            if distance_to_edges(x1, y1, boundary, 0, boundary.shape[0]) > p[P_REARM]:
-                istate[b, I_CONTACT_LATCHED] = 0
-        state[b, S_X] = x1
-        state[b, S_Y] = y1
-        state[b, S_U] = u
-        state[b, S_V] = v
-        # The stall latch follows the stall state every frame, even when a contact outranks it.
-        off_wind = abs(wrap_angle(state[b, S_YAW] - wind_from))
-        stalled = off_wind <= p[P_DEAD_ZONE] and math.sqrt(u * u + v * v) < p[P_STALL_SPEED]
-        stall_counted = stalled and istate[b, I_STALL_LATCHED] == 0
-        istate[b, I_STALL_LATCHED] = 1 if stalled else 0
+        hit, contact_counted = _move(state, istate, b, cmd[b], starts[b], boundary, physics, wind)
+        stall_counted = _stall_counts(state, istate, b, p, wind_from)
         if contact_counted:
-            reward[b] = p[P_R_BOUNDARY]
+            reward[b] = p.reward_boundary
             events[E_BOUNDARY, b] = True
         elif stall_counted:
-            reward[b] = p[P_R_STALL]
+            reward[b] = p.reward_stall
             events[E_STALL, b] = True
+        elif hit > 1.0 and _enter_target(state, istate, b, polygons, offsets, events):
+            reward[b] = p.reward_target
         else:
-            k = istate[b, I_TARGET]
-            if hit > 1.0 and point_in_polygon(x1, y1, target_verts, target_offsets[k], target_offsets[k + 1]):
-                reward[b] = p[P_R_TARGET]
-                events[E_TARGET, b] = True
-                if k == n_targets - 1:
-                    events[E_ROUND, b] = True
-                    istate[b, I_ROUNDS] += 1
-                istate[b, I_TARGET] = (k + 1) % n_targets
-            else:
-                reward[b] = p[P_R_STEP]
-    return -1
+            reward[b] = p.reward_step
+    return -1, reward, events
 
 
 @numba.njit(cache=True)
-def polar_kernel(angles_off_wind, wind_speed, p, n_frames):
+def polar_kernel(angles_off_wind, wind_speed, physics, n_frames):
     """Steady-state speed (m/s) at fixed headings, the true wind blowing from angle 0."""
     out = np.empty(angles_off_wind.shape[0])
     wind_x = -wind_speed  # from +x, flowing to -x
@@ -297,6 +329,6 @@ def polar_kernel(angles_off_wind, wind_speed, p, n_frames):
         u = 0.0
         v = 0.0
         for _ in range(n_frames):
-            u, v = advance_velocity(u, v, yaw, wind_x, 0.0, p)
+            u, v = advance_velocity(u, v, yaw, wind_x, 0.0, physics)
         out[n] = math.sqrt(u * u + v * v)
     return out

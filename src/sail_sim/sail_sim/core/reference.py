@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
-RAY_ANGLES_RAD = np.deg2rad(np.arange(360.0))
 VERTEX_TOLERANCE = 1e-12  # of an edge's length
 
 
-def reference_ranges(x: float, y: float, yaw: float, polygon: np.ndarray) -> np.ndarray:
-    """(360,) ranges from (x, y) along rays yaw + j deg to the polygon's outline, +inf on a miss."""
-    theta = yaw + RAY_ANGLES_RAD
+def reference_ranges(x: float, y: float, yaw: float, polygon: np.ndarray, n_rays: int = 360) -> np.ndarray:
+    """(n_rays,) ranges from (x, y) along rays yaw + j * 360 / n_rays deg to the polygon's outline, +inf on a miss."""
+    theta = yaw + np.deg2rad(np.arange(n_rays) * (360.0 / n_rays))
     d = np.stack([np.cos(theta), np.sin(theta)], axis=1)[:, None, :]  # (R, 1, 2)
     a = polygon[None, :, :]  # (1, K, 2)
     e = (np.roll(polygon, -1, axis=0) - polygon)[None, :, :]
@@ -29,16 +28,17 @@ def reference_ranges(x: float, y: float, yaw: float, polygon: np.ndarray) -> np.
 
 
 def reference_scans(pose: np.ndarray, boundary: np.ndarray, targets: list[np.ndarray],
-                    target_index: np.ndarray, inside_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Both scans of every boat, boat by boat: (B, 360) target and boundary ranges."""
+                    target_index: np.ndarray, inside_target: np.ndarray,
+                    n_rays: int = 360) -> tuple[np.ndarray, np.ndarray]:
+    """Both scans of every boat, boat by boat: (B, n_rays) target and boundary ranges."""
     n = len(pose)
-    target_ranges = np.empty((n, 360))
-    boundary_ranges = np.empty((n, 360))
+    target_ranges = np.empty((n, n_rays))
+    boundary_ranges = np.empty((n, n_rays))
     for b in range(n):
         x, y, yaw = pose[b]
-        boundary_ranges[b] = reference_ranges(x, y, yaw, boundary)
+        boundary_ranges[b] = reference_ranges(x, y, yaw, boundary, n_rays)
         if inside_target[b]:
             target_ranges[b] = 0.0
         else:
-            target_ranges[b] = reference_ranges(x, y, yaw, targets[target_index[b]])
+            target_ranges[b] = reference_ranges(x, y, yaw, targets[target_index[b]], n_rays)
     return target_ranges, boundary_ranges

@@ -3,7 +3,7 @@
 ### Description
 Boats sail in a navigable area under a true wind from East-North-East and must enter two
 target areas in turn (east, then west: a round). Each boat senses exact ranges to its
-current target area and to the boundary along 360 rays, and the apparent wind.
+current target area and to the boundary along ``n_rays`` rays (360 by default), and the apparent wind.
 
 ### Frames and units
 REP-103: map is ENU (x east, y north, m), yaw CCW from east (rad, in [-pi, pi)); body frame
@@ -47,7 +47,7 @@ get reward 0 and no events; their scans and wind are still observed.
 
 ### Observation (``observe()``)
 pose, body velocity, applied yaw rate, apparent wind (body), true wind (map), ranges along
-the 360 rays (ray j at j deg CCW from the bow) to the current target area (0 when inside it)
+the R = n_rays rays (ray j at j * 360 / R deg CCW from the bow) to the current target area (0 when inside it)
 and to the boundary, +inf where a ray misses; current target index; anchored flags.
 
 ### Determinism
@@ -81,8 +81,8 @@ class Observation:
     applied_yaw_rate_radps: np.ndarray  # (B,) yaw rate applied during the last frame
     apparent_wind_body: np.ndarray  # (B, 2) air velocity relative to the boat, body frame, m/s
     true_wind_map: np.ndarray  # (2,) air velocity in map, m/s
-    target_ranges: np.ndarray  # (B, 360) m to the current target area, +inf on a miss
-    boundary_ranges: np.ndarray  # (B, 360) m to the boundary, +inf on a miss
+    target_ranges: np.ndarray  # (B, R) m to the current target area, +inf on a miss
+    boundary_ranges: np.ndarray  # (B, R) m to the boundary, +inf on a miss
     target_index: np.ndarray  # (B,) int, index into Course.targets
     anchored: np.ndarray  # (B,) bool
 
@@ -117,9 +117,9 @@ class World:
             raise ValueError(f"boat names must be unique, got {self.boat_names}")
         self.n_boats = len(self.boat_names)
         self.seed = self.config.seed if seed is None else int(seed)
-        self._params = self.config.physics_vector()
-        self._boundary = self.course.boundary
-        self._target_verts, self._target_offsets = self.course.packed_targets
+        self._physics = self.config.physics()
+        self._polygons, self._offsets = self.course.packed_polygons
+        self._rays = kernels.ray_directions(self.config.n_rays)
         n_starts = len(self.course.starts)
         self.start_poses = np.ascontiguousarray(self.course.starts[np.arange(self.n_boats) % n_starts])
         self.start_poses.setflags(write=False)
@@ -213,11 +213,10 @@ class World:
     def observe(self) -> Observation:
         """The observation of the current frame (both scans, winds, poses)."""
         n = self.n_boats
-        target_ranges = np.empty((n, 360))
-        boundary_ranges = np.empty((n, 360))
+        ranges = np.empty((2, n, self.config.n_rays))
         apparent = np.empty((n, 2))
-        kernels.observe_kernel(self._state, self._istate, self._boundary, self._target_verts, self._target_offsets,
-                               self._wind, kernels.RAY_COS, kernels.RAY_SIN, target_ranges, boundary_ranges, apparent)
+        kernels.observe_kernel(self._state, self._istate, self._polygons, self._offsets, self._wind, self._rays,
+                               ranges, apparent)
         state = self._state
         return Observation(
             frame=self.frame,
@@ -226,8 +225,8 @@ class World:
             applied_yaw_rate_radps=state[:, kernels.S_YAW_RATE].copy(),
             apparent_wind_body=apparent,
             true_wind_map=self._wind.copy(),
-            target_ranges=target_ranges,
-            boundary_ranges=boundary_ranges,
+            target_ranges=ranges[0],
+            boundary_ranges=ranges[1],
             target_index=self._istate[:, kernels.I_TARGET].copy(),
             anchored=self._istate[:, kernels.I_ANCHORED].astype(bool),
         )
@@ -237,10 +236,8 @@ class World:
         cmd = np.asarray(yaw_rate_cmd_radps, dtype=np.float64)
         if cmd.shape != (self.n_boats,):
             raise ValueError(f"step: expected {self.n_boats} yaw rates, got shape {cmd.shape}")
-        reward = np.empty(self.n_boats)
-        events = np.empty((kernels.N_EVENTS, self.n_boats), dtype=np.bool_)
-        bad = kernels.step_kernel(self._state, self._istate, self.start_poses, cmd, self._boundary,
-                                  self._target_verts, self._target_offsets, self._params, self._wind, reward, events)
+        bad, reward, events = kernels.step_kernel(self._state, self._istate, cmd, self.start_poses, self._polygons,
+                                                  self._offsets, self._physics, self._wind)
         if bad >= 0:
             raise ValueError(f"step: the yaw rate of boat {bad} ({self.boat_names[bad]}) is {cmd[bad]}, not finite")
         self.frame += 1
@@ -266,5 +263,5 @@ def steady_state_polar(config: WorldConfig, angles_off_wind_rad, settle_s: float
     config's constant true wind. Symmetric in the sign of the angle."""
     angles = np.ascontiguousarray(np.abs(np.asarray(angles_off_wind_rad, dtype=np.float64)).ravel())
     n_frames = int(round(settle_s * config.frame_rate_hz))
-    speeds = kernels.polar_kernel(angles, config.true_wind_speed_mps, config.physics_vector(), n_frames)
+    speeds = kernels.polar_kernel(angles, config.true_wind_speed_mps, config.physics(), n_frames)
     return speeds.reshape(np.shape(angles_off_wind_rad))
