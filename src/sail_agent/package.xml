@@ -11,12 +11,16 @@
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>nav_msgs</depend>
+  <depend>sensor_msgs</depend>
+  <depend>builtin_interfaces</depend>
   <depend>std_srvs</depend>
   <depend>sail_common</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
 
+  <test_depend>sail_sim</test_depend>
+  <test_depend>sail_perception</test_depend>
   <test_depend>sail_teleop</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

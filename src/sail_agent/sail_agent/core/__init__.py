@@ -15,8 +15,10 @@ from sail_agent.core.checkpoint import (
     CheckpointForeign,
     CheckpointMismatch,
 )
+from sail_agent.core.checkpointing import Checkpoints
 from sail_agent.core.config import DISCRETISERS, WORLD_FIELDS, AgentConfig, Phase
 from sail_agent.core.discretiser import Discretiser, PartitionError
+from sail_agent.core.frame_inputs import FrameInput, FrameInputs
 from sail_agent.core.measurements import Measurements, SStar, s_star_construction
 from sail_agent.core.qlearning import (
     MAX_ENTROPY_BITS,
@@ -31,8 +33,9 @@ from sail_agent.core.schedule import PhaseChange, Schedule
 
 __all__ = [
     "N_ACTIONS", "STRAIGHT", "TURN_LEFT", "TURN_RIGHT", "action_of_yaw_rate", "yaw_rate_of_action", "Decision",
-    "InvalidInput", "Measurements", "SharedAgent", "CheckpointCorrupt", "CheckpointError", "CheckpointForeign",
-    "CheckpointMismatch", "DISCRETISERS", "WORLD_FIELDS", "AgentConfig", "Phase", "Discretiser", "PartitionError",
-    "SStar", "s_star_construction", "MAX_ENTROPY_BITS", "QLearner", "entropy_bits", "select_action",
-    "selection_probabilities", "softmax", "update_q", "PhaseChange", "Schedule",
+    "InvalidInput", "SharedAgent", "Checkpoints", "FrameInput", "FrameInputs", "CheckpointCorrupt",
+    "CheckpointError", "CheckpointForeign", "CheckpointMismatch", "DISCRETISERS", "WORLD_FIELDS", "AgentConfig",
+    "Phase", "Discretiser", "PartitionError", "Measurements", "SStar", "s_star_construction", "MAX_ENTROPY_BITS",
+    "QLearner", "entropy_bits", "select_action", "selection_probabilities", "softmax", "update_q", "PhaseChange",
+    "Schedule",
 ]

@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass, replace
 import enum
 import math
 
-from sail_common.world import WorldDescription
+from sail_common.world import WorldDescription, WorldMismatch
 
 DISCRETISERS = ("random", "kmeans")
 # AgentConfig fields that are the world's, and their names in the WorldDescription.
@@ -91,12 +91,18 @@ class AgentConfig:
     def in_world(self, world: WorldDescription, source: str = "the agent config") -> AgentConfig:
         """This config with the world's turn rate, target reward and targets per round.
 
-        A value already set must be the world's: else ``WorldMismatch`` names both values.
+        A value already set must be the world's: else ``WorldMismatch`` names both values of each.
         """
+        problems = []
         for name, world_name in WORLD_FIELDS.items():
             value = getattr(self, name)
-            if value is not None:
-                world.expect(world_name, value, f"{source} ({name})")
+            try:
+                if value is not None:
+                    world.expect(world_name, value, f"{source} ({name})")
+            except WorldMismatch as exc:
+                problems.append(str(exc))
+        if problems:
+            raise WorldMismatch("; ".join(problems))
         return replace(self, **{name: getattr(world, world_name) for name, world_name in WORLD_FIELDS.items()})
 
     def as_dict(self) -> dict:

@@ -1,0 +1,113 @@
+"""Each boat's state, reward and odom of a frame, paired by stamp into the arrays of ``SharedAgent.step``.
+
+One ``sail_common.frames.FrameAssembler`` over the parts (boat index, kind), kinds ``state``,
+``reward`` and ``odom``, keeps incomplete frames: a frame is released when all its parts have
+come, when a newer frame is released, when ``timeout_s`` of the injected clock has passed since
+its first part, or when more than ``capacity`` frames are open. A boat is present in a frame
+when its three parts came and are valid; a malformed message (its fault is given, or its value
+is not finite or of the wrong length) is an invalid part, so its frame still completes early.
+Every dropped or missing input is reported through ``on_fault(topic, fault)``: ``<boat>/<kind>``
+with the fault, ``late`` or ``duplicate``; ``frame`` with ``went on without <boats>`` or
+``mispaired`` (a part whose own stamp is not its frame's). Pure Python and numpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
+
+import numpy as np
+from sail_common.frames import DUPLICATE, LATE, Frame, FrameAssembler
+
+from sail_agent.core.actions import STRAIGHT, action_of_yaw_rate
+
+KINDS = ("state", "reward", "odom")
+
+
+class FrameInput(NamedTuple):
+    """One frame's inputs, in boat order, for ``SharedAgent.step(states, rewards, applied, present)``."""
+
+    stamp: int            # the frame's stamp, integer ns
+    states: np.ndarray    # (B, D) float64; zeros for absent boats
+    rewards: np.ndarray   # (B,) float64; 0 for absent boats
+    applied: np.ndarray   # (B,) int64 action applied during the last frame; STRAIGHT for absent boats
+    present: np.ndarray   # (B,) bool
+
+
+def mispaired(frame: Frame) -> bool:
+    """Whether a part of ``frame`` carries a stamp of its own other than the frame's."""
+    return any(stamp != frame.stamp for stamp, _ in frame.parts.values())
+
+
+class FrameInputs:
+    """Pairs the boats' messages by stamp; ``state``, ``reward``, ``odom`` and ``poll`` return released frames."""
+
+    def __init__(self, boat_names: Sequence[str], state_size: int, turn_rate_radps: float,
+                 clock: Callable[[], float], timeout_s: float, on_fault: Callable[[str, str], None]):
+        self.boat_names = tuple(boat_names)
+        self.state_size = int(state_size)
+        self.turn_rate_radps = float(turn_rate_radps)
+        self._on_fault = on_fault
+        parts = [(i, kind) for i in range(len(self.boat_names)) for kind in KINDS]
+        self.assembler = FrameAssembler(parts, clock, timeout_s=timeout_s, keep_incomplete=True)
+
+    def state(self, boat: int, stamp: int, values, fault: str | None = None) -> list[FrameInput]:
+        """Boat ``boat``'s state for frame ``stamp`` (``fault``: why its message is malformed, values unused)."""
+        if fault is None:
+            x = np.asarray(values, dtype=np.float64)
+            if x.shape != (self.state_size,):
+                fault = f"{x.size} values, expected {self.state_size}"
+            elif not np.all(np.isfinite(x)):
+                fault = "non-finite value"
+        return self._offer(boat, "state", stamp, None if fault else x, fault)
+
+    def reward(self, boat: int, stamp: int, reward: float, fault: str | None = None) -> list[FrameInput]:
+        """Boat ``boat``'s reward of the frame that ended at ``stamp``."""
+        if fault is None and not np.isfinite(reward):
+            fault = "non-finite reward"
+        return self._offer(boat, "reward", stamp, None if fault else float(reward), fault)
+
+    def odom(self, boat: int, stamp: int, yaw_rate_radps: float, fault: str | None = None) -> list[FrameInput]:
+        """Boat ``boat``'s odom of frame ``stamp``: the yaw rate applied during the last frame gives its action."""
+        if fault is None and not np.isfinite(yaw_rate_radps):
+            fault = "non-finite yaw rate"
+        action = None if fault else action_of_yaw_rate(yaw_rate_radps, self.turn_rate_radps)
+        return self._offer(boat, "odom", stamp, action, fault)
+
+    def poll(self) -> list[FrameInput]:
+        """Frames whose timeout has run out (call it often, from a steady-clock timer)."""
+        return self._inputs(self.assembler.poll())
+
+    def _offer(self, boat: int, kind: str, stamp: int, value, fault: str | None) -> list[FrameInput]:
+        topic = f"{self.boat_names[boat]}/{kind}"
+        if fault is not None:
+            self._on_fault(topic, fault)
+        counts = self.assembler.counts
+        late, duplicate = counts[LATE], counts[DUPLICATE]
+        frames = self.assembler.offer(stamp, (boat, kind), (stamp, value))
+        if counts[LATE] > late:
+            self._on_fault(topic, "late")
+        elif counts[DUPLICATE] > duplicate:
+            self._on_fault(topic, "duplicate")
+        return self._inputs(frames)
+
+    def _inputs(self, frames: list[Frame]) -> list[FrameInput]:
+        return [self._input(frame) for frame in frames]
+
+    def _input(self, frame: Frame) -> FrameInput:
+        n = len(self.boat_names)
+        states = np.zeros((n, self.state_size))
+        rewards = np.zeros(n)
+        applied = np.full(n, STRAIGHT, dtype=np.int64)
+        present = np.zeros(n, dtype=np.bool_)
+        if mispaired(frame):
+            self._on_fault("frame", "mispaired")
+        for i in range(n):
+            parts = [frame.parts.get((i, kind), (None, None))[1] for kind in KINDS]
+            if all(p is not None for p in parts):
+                states[i], rewards[i], applied[i] = parts
+                present[i] = True
+        if not present.all():
+            missing = ", ".join(self.boat_names[i] for i in np.flatnonzero(~present))
+            self._on_fault("frame", f"went on without {missing}")
+        return FrameInput(frame.stamp, states, rewards, applied, present)
