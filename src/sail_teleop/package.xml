@@ -11,6 +11,8 @@
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>nav_msgs</depend>
+  <depend>rosgraph_msgs</depend>
+  <depend>builtin_interfaces</depend>
   <depend>rcl_interfaces</depend>
   <depend>sail_common</depend>
   <depend>sail_sim</depend>

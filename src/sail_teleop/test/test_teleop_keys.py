@@ -95,7 +95,11 @@ def test_bindings_refuse_a_key_bound_twice_and_bad_timeouts():
     with pytest.raises(ValueError, match="empty"):
         KeyBindings(left_keys=("",))
     with pytest.raises(ValueError, match="hold_timeout_s"):
-        KeyState(hold_timeout_s=math.nan)
+        KeyState(RATE, hold_timeout_s=math.nan)
+    with pytest.raises(ValueError, match="turn_rate_radps"):
+        KeyState(-RATE)
+    with pytest.raises(TypeError):
+        KeyState()  # the turn rate is the world's: no default of its own
 
 
 def test_clock_running_backwards_ends_the_hold():

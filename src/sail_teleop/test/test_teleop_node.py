@@ -1,4 +1,5 @@
-"""teleop_node through an executor: keys in, Twist at the frame rate out, zero after the hold, zero on shutdown."""
+"""teleop_node through an executor: the world's rate and turn rate, keys in, TwistStamped stamped with the newest
+/clock out, zero after the hold, zero on shutdown."""
 
 from __future__ import annotations
 
@@ -8,42 +9,63 @@ import os
 import signal
 import sys
 
-from geometry_msgs.msg import Twist, TwistStamped
+from geometry_msgs.msg import TwistStamped
 import pytest
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sail_common.qos import COMMAND, LATCHED
+from rosgraph_msgs.msg import Clock
+from sail_common.clock import frame_stamp, stamp_ns
+from sail_common.description import publish_world
+from sail_common.qos import COMMAND, LATCHED, LOCKSTEP
 from sail_common.testing import MessageCollector, spin_until, wait_for_count
-from sail_teleop.nodes.teleop_node import DEFAULT_TURN_RATE_RADPS, KEY_TOPIC, TeleopNode
+from sail_sim.core import WorldConfig, default_course, describe
+from sail_teleop.nodes.teleop_node import KEY_TOPIC, TeleopNode
 from std_msgs.msg import String
 
-RATE = DEFAULT_TURN_RATE_RADPS
 NS = f"/teleop_test_{os.getpid()}"  # a namespace of this test run's own: no other graph can cross-talk
 CMD = "teacher/cmd_vel"  # relative, inside NS
 BASE = [Parameter("cmd_vel_topic", value=CMD)]
+WORLD = describe(WorldConfig(), default_course(), ("teacher",))
+RATE = WORLD.turn_rate_radps
 
 
-def yaw(msg) -> float:
-    return (msg.twist if isinstance(msg, TwistStamped) else msg).angular.z
+def yaw(msg: TwistStamped) -> float:
+    return msg.twist.angular.z
 
 
-class Rig:
-    """A teleop node and a test node (key publisher, command collector) in one executor."""
+class Probe:
+    """A test node that publishes the world, /clock and keys, and collects the teleop's commands."""
 
-    def __init__(self, ros_context, executor, overrides=(), msg_type=Twist):
+    def __init__(self, ros_context, executor, world=WORLD):
         self.executor = executor
-        self.teleop = TeleopNode(context=ros_context, parameter_overrides=BASE + list(overrides), namespace=NS)
-        self.probe = Node("teleop_probe", context=ros_context, namespace=NS)
-        executor.add_node(self.teleop)
-        executor.add_node(self.probe)
-        self.keys = self.probe.create_publisher(String, KEY_TOPIC, COMMAND)
-        self.commands = MessageCollector(self.probe, msg_type, CMD, COMMAND)
-        wait_for_count(executor, self.keys.get_subscription_count, 1, what="teleop key subscription")
-        self.commands.wait(executor, 1)  # the timer runs: commands flow before any key
+        self.world = world
+        self.node = Node("teleop_probe", context=ros_context, namespace=NS)
+        executor.add_node(self.node)
+        self.world_publisher = publish_world(self.node, world)
+        self.clock = self.node.create_publisher(Clock, "/clock", LOCKSTEP)
+        self.keys = self.node.create_publisher(String, KEY_TOPIC, COMMAND)
+        self.commands = MessageCollector(self.node, TwistStamped, CMD, COMMAND)
+
+    def tick(self, frame: int) -> None:
+        self.clock.publish(Clock(clock=frame_stamp(frame, self.world.frame_rate_hz)))
 
     def press(self, key: str) -> None:
         self.keys.publish(String(data=key))
+
+
+class Rig(Probe):
+    """A teleop node under a probe, commands flowing (frame 1 on /clock)."""
+
+    def __init__(self, ros_context, executor, overrides=(), world=WORLD):
+        super().__init__(ros_context, executor, world)
+        self.teleop = TeleopNode(context=ros_context, parameter_overrides=BASE + list(overrides), namespace=NS)
+        executor.add_node(self.teleop)
+        spin_until(executor, lambda: self.teleop.keys is not None, 10.0, "the world description")
+        wait_for_count(executor, self.keys.get_subscription_count, 1, what="teleop key subscription")
+        wait_for_count(executor, self.clock.get_subscription_count, 1, what="teleop /clock subscription")
+        self.tick(1)
+        self.commands.wait(executor, 1)  # the timer runs: commands flow before any key
 
     def wait_yaw(self, value: float, timeout_s: float = 10.0) -> int:
         """Spin until a command with ``value`` arrives after the ones seen so far; return its index."""
@@ -57,14 +79,56 @@ class Rig:
                     if math.isclose(yaw(self.commands.messages[i]), value, abs_tol=1e-12))
 
 
-def test_defaults_and_frame_rate(ros_context, executor):
+def test_defaults_rate_and_turn_rate_from_the_world(ros_context, executor):
     plain = TeleopNode(context=ros_context, namespace=NS)
-    assert plain.publisher.topic_name == "/teacher/cmd_vel"  # absolute by default: the teacher boat's
+    assert plain.get_parameter("cmd_vel_topic").value == "/teacher/cmd_vel"  # absolute: the teacher boat's
+    for name in ("turn_rate_radps", "frame_rate_hz", "stamped"):  # the world's, or always stamped
+        assert not plain.has_parameter(name)
     plain.destroy_node()
     rig = Rig(ros_context, executor)
     assert rig.teleop.timer.timer_period_ns == 25_000_000  # 40 fps
-    assert rig.teleop.config.turn_rate_radps == pytest.approx(math.radians(40.0))
+    assert rig.teleop.keys.turn_rate_radps == RATE == pytest.approx(math.radians(40.0))
     assert all(yaw(m) == 0.0 for m in rig.commands.messages)  # no key: zero
+    assert {m.header.frame_id for m in rig.commands.messages} == {"teacher/base_link"}
+
+
+def test_turn_rate_and_rate_follow_a_world_at_20_frames_per_second(ros_context, executor):
+    world = describe(WorldConfig(frame_rate_hz=20.0), default_course(), ("teacher",))
+    rig = Rig(ros_context, executor, [Parameter("hold_timeout_s", value=5.0)], world=world)
+    assert rig.teleop.timer.timer_period_ns == 50_000_000
+    rig.press("left")
+    rig.wait_yaw(world.turn_rate_radps)
+    assert world.turn_rate_radps == pytest.approx(math.radians(20.0))  # 1 deg per frame at 20 fps
+    assert rig.teleop.keys.command(rig.teleop._now_s()) == world.turn_rate_radps
+
+
+def test_no_command_before_the_first_clock(ros_context, executor):
+    """Before any /clock there is no frame to answer: the timer's tick publishes nothing. The first command
+    received (one writer, reliable, in order) is then the answer to the first frame heard."""
+    probe = Probe(ros_context, executor)
+    teleop = TeleopNode(context=ros_context, parameter_overrides=BASE, namespace=NS)
+    executor.add_node(teleop)
+    spin_until(executor, lambda: teleop.timer is not None, 10.0, "the world description")
+    wait_for_count(executor, teleop.publisher.get_subscription_count, 1, what="command subscriber")
+    wait_for_count(executor, probe.clock.get_subscription_count, 1, what="teleop /clock subscription")
+    for _ in range(3):
+        teleop._publish_command()  # what the timer calls
+    probe.tick(4)
+    first = probe.commands.wait(executor, 1)[0]
+    assert stamp_ns(first.header.stamp) == stamp_ns(frame_stamp(4, 40.0))
+
+
+def test_commands_are_stamped_with_the_newest_clock(ros_context, executor):
+    rig = Rig(ros_context, executor)
+    assert stamp_ns(rig.commands.messages[0].header.stamp) == stamp_ns(frame_stamp(1, 40.0))
+    for frame in (5, 6, 12_345):
+        rig.tick(frame)
+        want = stamp_ns(frame_stamp(frame, 40.0))
+        spin_until(executor, lambda w=want: stamp_ns(rig.commands.messages[-1].header.stamp) == w, 10.0,
+                   f"a command of frame {frame}")
+        seen = len(rig.commands.messages)
+        rig.commands.wait(executor, seen + 2)  # the timer goes on answering that frame until the next comes
+        assert {stamp_ns(m.header.stamp) for m in rig.commands.messages[seen - 1:]} == {want}
 
 
 def test_key_held_full_turn_then_zero_after_the_hold_timeout(ros_context, executor):
@@ -93,17 +157,16 @@ def test_auto_repeat_keeps_turning_and_stop_key_stops(ros_context, executor):
     rig.wait_yaw(0.0)
 
 
-def test_bindings_and_turn_rate_are_parameters_and_change_live(ros_context, executor):
-    rig = Rig(ros_context, executor, [Parameter("left_keys", value=["a"]), Parameter("turn_rate_radps", value=0.5),
-                                      Parameter("hold_timeout_s", value=0.3)])
+def test_bindings_are_parameters_and_change_live(ros_context, executor):
+    rig = Rig(ros_context, executor, [Parameter("left_keys", value=["a"]), Parameter("hold_timeout_s", value=0.3)])
     rig.press("a")
-    rig.wait_yaw(0.5)
+    rig.wait_yaw(RATE)
     rig.wait_yaw(0.0)
     result = rig.teleop.set_parameters([Parameter("right_keys", value=["a"])])[0]
     assert not result.successful and "bound twice" in result.reason
     assert rig.teleop.set_parameters([Parameter("right_keys", value=["d"])])[0].successful
     rig.press("d")
-    rig.wait_yaw(-0.5)
+    rig.wait_yaw(-RATE)
 
 
 def test_bad_values_refused_at_start(ros_context):
@@ -115,7 +178,7 @@ def test_bad_values_refused_at_start(ros_context):
 
 def test_malformed_keys_are_counted_not_fatal(ros_context, executor):
     rig = Rig(ros_context, executor)
-    faults = MessageCollector(rig.probe, String, f"{NS}/sail_teleop/input_faults", LATCHED)
+    faults = MessageCollector(rig.node, String, f"{NS}/sail_teleop/input_faults", LATCHED)
     rig.press("")
     rig.press("k" * 100)
     spin_until(executor, lambda: faults.messages and sum(json.loads(faults.messages[-1].data).values()) == 2,
@@ -124,41 +187,34 @@ def test_malformed_keys_are_counted_not_fatal(ros_context, executor):
     rig.wait_yaw(RATE)
 
 
-def test_stamped_option(ros_context, executor):
-    rig = Rig(ros_context, executor, [Parameter("stamped", value=True)], msg_type=TwistStamped)
-    rig.press("left")
-    rig.wait_yaw(RATE)
-    msgs = rig.commands.messages
-    assert msgs[-1].header.frame_id == "teacher/base_link"
-    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs]
-    assert stamps == sorted(stamps) and stamps[-1] > 0
-
-
 def test_zero_on_shutdown_in_process(ros_context, executor):
     rig = Rig(ros_context, executor, [Parameter("hold_timeout_s", value=5.0)])
     rig.press("left")
     rig.wait_yaw(RATE)
+    rig.tick(7)
+    spin_until(executor, lambda: stamp_ns(rig.commands.messages[-1].header.stamp) == stamp_ns(frame_stamp(7, 40.0)),
+               10.0, "a command of frame 7")
     executor.remove_node(rig.teleop)
     rig.teleop.destroy_node()  # what the graph runner does: destroy sends the zero too
     spin_until(executor, lambda: yaw(rig.commands.messages[-1]) == 0.0, 10.0, "the zero command")
+    assert stamp_ns(rig.commands.messages[-1].header.stamp) == stamp_ns(frame_stamp(7, 40.0))
 
 
 def test_zero_on_sigint_of_the_executable(ros_context, executor, launch):
-    probe = Node("teleop_probe", context=ros_context, namespace=NS)
-    executor.add_node(probe)
-    keys = probe.create_publisher(String, KEY_TOPIC, COMMAND)
-    commands = MessageCollector(probe, Twist, CMD, COMMAND)
+    probe = Probe(ros_context, executor)
     proc = launch.start([sys.executable, "-m", "sail_teleop.nodes.teleop_node", "--ros-args", "-r", f"__ns:={NS}",
                          "-p", f"cmd_vel_topic:={CMD}", "-p", "hold_timeout_s:=5.0"], name="teleop_node")
-    wait_for_count(executor, keys.get_subscription_count, 1, 30.0, "teleop key subscription")
-    commands.wait(executor, 1, timeout_s=30.0)
+    wait_for_count(executor, probe.keys.get_subscription_count, 1, 30.0, "teleop key subscription")
+    wait_for_count(executor, probe.clock.get_subscription_count, 1, 30.0, "teleop /clock subscription")
+    probe.tick(3)
+    probe.commands.wait(executor, 1, timeout_s=30.0)
 
     def turning() -> bool:
-        keys.publish(String(data="left"))
+        probe.press("left")
         executor.spin_once(timeout_sec=0.05)
-        return bool(commands.messages) and yaw(commands.messages[-1]) == RATE
+        return bool(probe.commands.messages) and yaw(probe.commands.messages[-1]) == RATE
 
     spin_until(executor, turning, 10.0, "a full left turn")
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=15) == 0, launch.log(proc)
-    spin_until(executor, lambda: yaw(commands.messages[-1]) == 0.0, 10.0, "the zero command on shutdown")
+    spin_until(executor, lambda: yaw(probe.commands.messages[-1]) == 0.0, 10.0, "the zero command on shutdown")

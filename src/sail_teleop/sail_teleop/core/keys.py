@@ -21,9 +21,13 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 import math
 
-LEFT = 1
-STRAIGHT = 0
-RIGHT = -1
+# The sign of a held turn (the yaw rate's: REP-103, counter-clockwise positive).
+CCW = 1
+NO_TURN = 0
+CW = -1
+
+HOLD_TIMEOUT_S = 0.7  # a first press counts as held this long: bridges a keyboard's repeat delay
+REPEAT_TIMEOUT_S = 0.15  # an auto-repeat counts as held this long: a few repeat intervals
 
 QUIT = "\x03"  # the decoder's name for Ctrl-C / Ctrl-D: a request to quit, never published
 ESC = 0x1B
@@ -65,15 +69,16 @@ class KeyState:
       went down last, so this is also what holding both keys gives.
     - A stop key ends the turn at once; other keys are ignored.
     - ``command(now_s)`` is ``+turn_rate_radps`` (left, counter-clockwise) or
-      ``-turn_rate_radps`` (right) while held, else 0. A clock that runs backwards
-      (a sim reset) ends the hold rather than extending it.
+      ``-turn_rate_radps`` (right) while held, else 0; the turn rate is the world's
+      (``WorldDescription.turn_rate_radps``). A clock that runs backwards (a sim reset)
+      ends the hold rather than extending it.
     """
 
-    turn_rate_radps: float = math.radians(40.0)
-    hold_timeout_s: float = 0.7
-    repeat_timeout_s: float = 0.15
+    turn_rate_radps: float
+    hold_timeout_s: float = HOLD_TIMEOUT_S
+    repeat_timeout_s: float = REPEAT_TIMEOUT_S
     bindings: KeyBindings = field(default_factory=KeyBindings)
-    direction: int = STRAIGHT
+    direction: int = NO_TURN
     held_since_s: float = -math.inf
     held_until_s: float = -math.inf
 
@@ -86,9 +91,9 @@ class KeyState:
     def press(self, key: str, now_s: float) -> bool:
         """Register one key event at ``now_s``; True if the key is bound to something."""
         if key in self.bindings.left_keys:
-            self._turn(LEFT, now_s)
+            self._turn(CCW, now_s)
         elif key in self.bindings.right_keys:
-            self._turn(RIGHT, now_s)
+            self._turn(CW, now_s)
         elif key in self.bindings.stop_keys:
             self.release()
         else:
@@ -106,15 +111,15 @@ class KeyState:
 
     def release(self) -> None:
         """End any turn now."""
-        self.direction = STRAIGHT
+        self.direction = NO_TURN
         self.held_since_s = -math.inf
         self.held_until_s = -math.inf
 
     def held(self, now_s: float) -> int:
-        """The direction held at ``now_s``: LEFT (+1), RIGHT (-1) or STRAIGHT (0)."""
-        if self.direction != STRAIGHT and self.held_since_s <= now_s <= self.held_until_s:
+        """The turn held at ``now_s``: CCW (+1, left), CW (-1, right) or NO_TURN (0)."""
+        if self.direction != NO_TURN and self.held_since_s <= now_s <= self.held_until_s:
             return self.direction
-        return STRAIGHT
+        return NO_TURN
 
     def command(self, now_s: float) -> float:
         """The yaw-rate command (rad/s, counter-clockwise positive) at ``now_s``."""
