@@ -1,4 +1,5 @@
 # agent_node parameters (the defaults); use with --ros-args --params-file agent.yaml
+# The turn rate, target reward and targets per round come from /world_description.
 sail_agent:
   ros__parameters:
     boats: [teacher, robot1, robot2]  # every boat the agent serves, in update order
@@ -17,12 +18,9 @@ sail_agent:
     anchor_steps: 500000  # frames per anchor phase
     total_steps: 3000000  # frames until the schedule is done
     measure_every_steps: 10000  # window of the summed-reward measurement
-    target_reward: 1000.0  # a reward >= this means a boat entered its target
     seed: 0  # seed of the agent's random generator
     evaluate: false  # greedy acting without updates or schedule (needs resume from a checkpoint)
     checkpoint_path: ""  # checkpoint file ('' = no checkpoints)
     checkpoint_interval_steps: 100000  # frames between periodic checkpoints (0 = only on shutdown and on request)
-    resume: false  # load checkpoint_path at start if it exists (it must match these parameters)
-    turn_rate_radps: 0.6981317007977318  # yaw rate of a turn action, rad/s (1 deg per frame)
-    pairing_window_s: 0.0125  # realtime: a boat's three messages pair only within this wall time
-    missing_boat_timeout_s: 0.5  # wall time after which a frame goes on without a silent boat
+    resume: false  # load checkpoint_path at start if it exists (it must match these parameters and the world)
+    missing_boat_timeout_s: 0.5  # steady-clock time after a frame's first message before it goes on without a silent boat

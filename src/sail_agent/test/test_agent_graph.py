@@ -1,12 +1,12 @@
-"""agent_node with the real sim_node, three perception_nodes and autopilot_node in one executor, lockstep.
+"""agent_node with the real sim_node, three perception_nodes and autopilot_node in one executor.
 
-sail_teleop's scripted tacking teacher (autopilot_node) drives /teacher/cmd_vel. The
-teacher's first round is recorded, the partition is built, the robots are released through
-/<boat>/set_anchored, they move, and Q changes; the sim's frames and the agent's steps stay
-in step.
+Every node takes the world from the sim's /world_description. sail_teleop's scripted tacking
+teacher (autopilot_node) drives /teacher/cmd_vel. In lockstep the teacher's first round is
+recorded, the partition is built, the robots are released through /<boat>/set_anchored, they
+move, and Q changes; the sim's frames and the agent's steps stay in step.
 """
 
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
@@ -14,6 +14,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sail_agent.core import Phase
 from sail_agent.nodes.agent_node import AgentNode
+from sail_common.clock import stamp_ns
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP
 from sail_common.testing import MessageCollector, spin_until
 from sail_perception.nodes.perception_node import PerceptionNode
@@ -87,7 +88,7 @@ def test_realtime_mode_follows_the_frames(ros_context, executor):
     perception = [PerceptionNode(context=ros_context, namespace=b, parameter_overrides=[realtime]) for b in BOATS]
     agent = AgentNode(context=ros_context, parameter_overrides=[realtime, Parameter("m", value=30)])
     probe = Node("realtime_probe", context=ros_context)
-    commands = MessageCollector(probe, Twist, "/robot1/cmd_vel", COMMAND)
+    commands = MessageCollector(probe, TwistStamped, "/robot1/cmd_vel", COMMAND)
     nodes = [sim, *perception, agent, probe]
     for node in nodes:
         executor.add_node(node)
@@ -95,11 +96,14 @@ def test_realtime_mode_follows_the_frames(ros_context, executor):
         spin_until(executor, lambda: agent.agent.step_count >= 40, 30.0, "40 realtime frames")
         commands.wait(executor, 20)
         assert agent.agent.phase is Phase.RECORD
-        # No message was malformed; a frame may go on without a boat when this VM stalls the process
-        # in the middle of a frame (pairing is by arrival time), but most frames are whole.
-        malformed = {k: v for k, v in agent.faults.counts.items() if not k.startswith("frame:")}
+        # No message was malformed and no frame mispaired; best effort may lose a message (its boat then
+        # misses that frame, and the message may come late), most of all before every reader has matched.
+        malformed = {k: v for k, v in agent.faults.counts.items()
+                     if not (k.startswith("frame:went on without") or k.endswith(":late"))}
         assert malformed == {}
         assert sum(agent.faults.counts.values()) <= agent.agent.step_count // 4, agent.faults.counts
+        stamps = [stamp_ns(m.header.stamp) for m in commands.messages]
+        assert stamps == sorted(set(stamps)), "one command per frame, each stamped with its frame"
         assert np.all(sim.world.anchored[1:]) and not sim.world.anchored[0]
     finally:
         for node in nodes:
