@@ -24,7 +24,7 @@ from sail_agent.core import (
     entropy_bits,
     s_star_construction,
     select_action,
-    selection_probabilities,
+    softmax,
     update_q,
     yaw_rate_of_action,
 )
@@ -76,6 +76,14 @@ def test_update_rule_on_a_hand_worked_example():
     assert learner.q[1, TURN_LEFT] == pytest.approx(9.75)
     assert learner.q[0, TURN_RIGHT] == pytest.approx(0.5 * 1.75 + 0.5 * 0.9 * 9.75)
     np.testing.assert_array_equal(learner.q[0, :2], [0.0, 0.0])
+
+
+def selection_probabilities(q_rows: np.ndarray, epsilon: float, beta: float) -> np.ndarray:
+    """The exact action probabilities of the mixture rule: (1 - eps) greedy (ties shared) + eps softmax."""
+    q_rows = np.atleast_2d(np.asarray(q_rows, dtype=np.float64))
+    greedy = (q_rows == q_rows.max(axis=1, keepdims=True)).astype(np.float64)
+    greedy /= greedy.sum(axis=1, keepdims=True)
+    return (1.0 - epsilon) * greedy + epsilon * softmax(q_rows, beta)
 
 
 def _select(learner, cells, rng, greedy_only=False):

@@ -25,7 +25,6 @@ from sail_agent.core.qlearning import (
     QLearner,
     entropy_bits,
     select_action,
-    selection_probabilities,
     softmax,
     update_q,
 )
@@ -36,6 +35,5 @@ __all__ = [
     "InvalidInput", "SharedAgent", "Checkpoints", "FrameInput", "FrameInputs", "CheckpointCorrupt",
     "CheckpointError", "CheckpointForeign", "CheckpointMismatch", "DISCRETISERS", "WORLD_FIELDS", "AgentConfig",
     "Phase", "Discretiser", "PartitionError", "Measurements", "SStar", "s_star_construction", "MAX_ENTROPY_BITS",
-    "QLearner", "entropy_bits", "select_action", "selection_probabilities", "softmax", "update_q", "PhaseChange",
-    "Schedule",
+    "QLearner", "entropy_bits", "select_action", "softmax", "update_q", "PhaseChange", "Schedule",
 ]

@@ -73,14 +73,6 @@ def softmax(q_rows: np.ndarray, beta: float) -> np.ndarray:
     return e / e.sum(axis=-1, keepdims=True)
 
 
-def selection_probabilities(q_rows: np.ndarray, epsilon: float, beta: float) -> np.ndarray:
-    """The exact action probabilities of the mixture rule: (1 - eps) greedy (ties shared) + eps softmax."""
-    q_rows = np.atleast_2d(np.asarray(q_rows, dtype=np.float64))
-    greedy = (q_rows == q_rows.max(axis=1, keepdims=True)).astype(np.float64)
-    greedy /= greedy.sum(axis=1, keepdims=True)
-    return (1.0 - epsilon) * greedy + epsilon * softmax(q_rows, beta)
-
-
 def entropy_bits(q_rows: np.ndarray, beta: float) -> np.ndarray:
     """Action-selection entropy H(s) = -sum P log2 P of the softmax, per row; in [0, log2 3]."""
     p = softmax(q_rows, beta)
