@@ -93,7 +93,8 @@ def test_realtime_mode_follows_the_frames(ros_context, executor):
     for node in nodes:
         executor.add_node(node)
     try:
-        spin_until(executor, lambda: agent.agent.step_count >= 40, 30.0, "40 realtime frames")
+        spin_until(executor, lambda: agent.agent is not None and agent.agent.step_count >= 40, 30.0,
+                   "40 realtime frames")
         commands.wait(executor, 20)
         assert agent.agent.phase is Phase.RECORD
         # No message was malformed and no frame mispaired; best effort may lose a message (its boat then
