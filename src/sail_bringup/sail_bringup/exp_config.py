@@ -26,15 +26,17 @@ import math
 from typing import Any
 
 from sail_agent.core import DISCRETISERS, AgentConfig
+from sail_common.world import WorldDescription
 from sail_perception.core import PerceptionConfig
-from sail_sim.core import Course, WorldConfig, default_course
+from sail_sim.core import Course, WorldConfig, default_course, describe
 
 PAPER_GRID_M = (10, 20, 50, 100, 200, 500)
 PAPER_GRID_SEEDS = (0, 1)
 PAPER_STEPS = 3_000_000
 # Agent fields that get their own flags (or none): m, seed, total_steps and evaluate are set per run;
-# target_reward and targets_per_round are the world's.
-_AGENT_OWN_FLAGS = ("m", "seed", "total_steps", "evaluate", "discretiser", "target_reward", "targets_per_round")
+# turn_rate_radps, target_reward and targets_per_round are the world's.
+_AGENT_OWN_FLAGS = ("m", "seed", "total_steps", "evaluate", "discretiser", "turn_rate_radps", "target_reward",
+                    "targets_per_round")
 
 
 def autopilot_config_class():
@@ -95,16 +97,14 @@ class ExperimentConfig:
     def __post_init__(self):
         if self.teacher is None:
             object.__setattr__(self, "teacher", autopilot_config_class()())
-        wrong = [f"{name}: {ours!r} vs the world's {world!r}" for name, ours, world in self._world_values()
-                 if ours != world]
-        if wrong:
-            raise ValueError("the agent and perception take these values from the world: " + "; ".join(wrong))
+        world = self.description
+        object.__setattr__(self, "agent", self.agent.in_world(world, "the agent config"))
+        world.expect("n_rays", self.perception.n_rays, "the perception config (n_rays)")
 
-    def _world_values(self) -> list[tuple[str, object, object]]:
-        """(name, this config's value, the world's) of every value the world decides."""
-        return [("agent.target_reward", self.agent.target_reward, self.world.reward_target),
-                ("agent.targets_per_round", self.agent.targets_per_round, len(self.course["targets"])),
-                ("perception.n_rays", self.perception.n_rays, self.world.n_rays)]
+    @property
+    def description(self) -> WorldDescription:
+        """The world's description, as sim_node publishes it for this world."""
+        return describe(self.world, self.make_course(), self.trainer.boats)
 
     @property
     def run_name(self) -> str:
@@ -215,8 +215,7 @@ def config_from_args(args: argparse.Namespace, m: int, seed: int, discretiser: s
     world = WorldConfig(**{**_section_values(args, "world."), "seed": seed})
     course = (Course.from_yaml(args.course) if args.course else default_course()).to_dict()
     agent = AgentConfig(**{**_section_values(args, "agent."), "m": m, "seed": seed, "total_steps": args.steps,
-                           "discretiser": discretiser, "target_reward": world.reward_target,
-                           "targets_per_round": len(course["targets"])})
+                           "discretiser": discretiser})
     perception = PerceptionConfig(**{**_section_values(args, "perception."), "n_rays": world.n_rays})
     teacher_cls = autopilot_config_class()
     teacher_values = _section_values(args, "teacher.")

@@ -15,7 +15,7 @@ from sail_bringup.exp_files import CHECKPOINT_NAME, CSV_NAME, RUN_STATE_NAME, SU
 from sail_bringup.exp_loop import FrameLoop, make_autopilot
 from sail_bringup.exp_trainer import Trainer
 from sail_bringup.experiment import RunMismatch, main, run_one
-from sail_perception.core import NearnessFourier
+from sail_perception.core import NearnessFourier, PerceptionConfig
 from sail_sim.core import MIN_START_CLEARANCE_M, World
 from scipy.stats import linregress
 
@@ -224,7 +224,7 @@ def test_wire_exact_states_are_float32_values(tmp_path):
 
 def test_the_loop_equals_the_plain_loop_of_the_architecture(tmp_path):
     """Memoised action conversions and phase-gated anchoring change nothing: the trainer's loop and the
-    plain per-frame loop of docs/ARCHITECTURE.md give the same Q-table, rewards and poses."""
+    plain per-frame loop of docs/ARCHITECTURE.md (the world's turn rate) give the same Q-table, rewards and poses."""
     config = small_config(steps=6_000)
     boats = config.trainer.boats
     course = config.make_course()
@@ -237,16 +237,17 @@ def test_the_loop_equals_the_plain_loop_of_the_architecture(tmp_path):
     agent = SharedAgent(config.agent, boats, ["teacher"], 72)
     autopilot = make_autopilot(config, course)
     rewards = np.zeros(3)
+    turn = config.world.max_yaw_rate_radps
     for _ in range(6_000):
         obs = world.observe()
         x = perception.state(obs.target_ranges, obs.boundary_ranges, obs.apparent_wind_body)
-        decision = agent.step(x, rewards, action_of_yaw_rate(obs.applied_yaw_rate_radps))
+        decision = agent.step(x, rewards, action_of_yaw_rate(obs.applied_yaw_rate_radps, turn))
         for b in range(3):
             if world.anchored[b] != decision.anchored[b]:
                 world.set_anchored(b, bool(decision.anchored[b]))
         actions = decision.actions.copy()
         actions[0] = autopilot.act(obs, 0)
-        rewards = world.step(yaw_rate_of_action(actions)).reward
+        rewards = world.step(yaw_rate_of_action(actions, turn)).reward
     np.testing.assert_array_equal(loop.agent.q, agent.q)
     np.testing.assert_array_equal(loop.rewards, rewards)
     np.testing.assert_array_equal(loop.world.observe().pose, world.observe().pose)
@@ -297,3 +298,30 @@ def test_grid_with_two_jobs_runs_each_run_once_and_then_skips(tmp_path, capsys):
     second = capsys.readouterr().out
     assert "random_m010_seed0 [skipped]" in second and "random_m010_seed1 [skipped]" in second
     np.testing.assert_array_equal(final_q(tmp_path / "random_m010_seed0"), q0)
+
+
+def test_the_world_decides_target_reward_targets_per_round_rays_and_turn_rate():
+    from sail_bringup.exp_config import config_from_args
+    from sail_bringup.experiment import build_parser
+
+    args = build_parser().parse_args(["--out", "unused", "--world-reward-target", "500", "--world-frame-rate-hz", "20",
+                                      "--world-n-rays", "720"])
+    config = config_from_args(args, m=10, seed=0, discretiser="random")
+    assert config.agent.target_reward == 500.0
+    assert config.agent.turn_rate_radps == math.radians(1.0) * 20.0
+    assert config.agent.targets_per_round == 2
+    assert config.perception.n_rays == 720
+    three = {"boundary": [[-100, -40], [100, -40], [100, 40], [-100, 40]],
+             "targets": {"a": [[60, -15], [80, -15], [80, 15], [60, 15]], "b": [[-80, -15], [-60, -15], [-60, 15]],
+                         "c": [[-10, 20], [10, 20], [10, 35], [-10, 35]]},
+             "starts": [[0, 0, -67.5]]}
+    assert ExperimentConfig(course=three).agent.targets_per_round == 3
+
+
+def test_a_config_that_disagrees_with_its_world_is_refused_naming_both():
+    from sail_common.world import WorldMismatch
+
+    with pytest.raises(WorldMismatch, match="500.0.*1000.0|1000.0.*500.0"):
+        ExperimentConfig(agent=AgentConfig(target_reward=500.0))
+    with pytest.raises(WorldMismatch, match="n_rays"):
+        ExperimentConfig(perception=PerceptionConfig(n_rays=720))
