@@ -1,4 +1,4 @@
-"""Analytic cases of the nearness Fourier state (issue 4), against independent references."""
+"""Analytic cases of the nearness Fourier state, against independent references."""
 
 import math
 

@@ -1,46 +1,10 @@
 """The paper's state vector: Fourier coefficients of two nearness signals plus the apparent wind.
 
-Conventions (docs/ARCHITECTURE.md, INTERFACES.md):
-
-- Rays: ``n_rays`` (360) evenly spaced over the full circle, counter-clockwise from the bow
-  (REP-103 body frame: theta = 0 ahead, 90 deg to port/left). Ray i points at
-  ``angle_min_rad + 2 pi i / n_rays``; the coefficients are always in the bow frame
-  (theta = 0 ahead) whatever ``angle_min_rad`` is. A range is in metres, +inf on a miss
-  (REP-117).
-- Nearness l = exp(-d / lambda), lambda = ``length_scale_m``. The paper's exp(-d) is 0 in
-  floating point at its own distances (NOTES.md point 1). Default lambda = 25 m: on the
-  ~200 m x 80 m course a boat mid-course sees the side boundaries (40 m) at l = 0.2 and a
-  boundary 5 m off at 0.82, so l grades the last ~50 m before contact, where the boat
-  must act; a target area (~20 m) 50 m away shows at 0.14, one at the far end (~150 m)
-  still at 2.5e-3, well resolved in float32. +inf gives exactly 0; nearness below
-  exp(-700) (d > 700 lambda) is flushed to 0, as a float64 exp would nearly do anyway.
-- Fourier series with the correct discrete normalisation (NOTES.md point 2):
-  a0 = (1/R) sum l, a_k = (2/R) sum l cos(k theta), b_k = (2/R) sum l sin(k theta), so that
-  l = a0 + sum_k (a_k cos k theta + b_k sin k theta) holds exactly for band-limited signals
-  (k <= N < R/2). Per signal the order is a0, a1, b1, ..., aN, bN (2N + 1 values); each
-  signal has its own N (17 by default).
-- State: target block, boundary block, apparent wind (x, y) in the boat frame (the velocity
-  of the air relative to the boat, the direction it flows TO, m/s): 35 + 35 + 2 = 72 values.
-- Weights (paper, section 4): a0 and the wind x ``weight_a0`` / ``weight_wind`` (0.5), every
-  a_k, b_k x ``weight_harmonics`` (2). This is a separate, configurable step
-  (``weights``, ``state(..., weighted=False)``); in the hot path the weights are folded into
-  the basis, which is the same linear map. ``reconstruct`` divides them out again.
-
-Speed: one cosine and one sine basis per signal over the first quadrant's R/4 + 1 rays,
-precomputed with the normalisation and weights folded in; per call a numba kernel scales the
-ranges, one ``np.exp`` runs on the whole batch, and a second kernel folds each signal into
-quadrants (mirror about the bow, half turn; a quarter of the multiply-adds of a plain
-(R x (2N+1)) product) and projects it. ``n_rays`` must therefore be a multiple of 4.
-A boat's row is computed by the same code whatever the batch, so results are bit-identical
-between batched (trainer) and single-boat (node) calls.
-
-Float32: the wire (std_msgs/Float32MultiArray, LaserScan ranges) is float32. Ranges may be
-given as float32 (converted exactly to float64 inside); ``dtype=np.float32`` or a float32
-``out`` returns the float64 result rounded once to float32. The node does exactly
-``state(float32 ranges, ..., dtype=np.float32)``, so a caller doing the same gets the wire
-values bit for bit.
-
-The object keeps a scratch buffer between calls: one instance per thread.
+``NearnessFourier(config).state(target_ranges, boundary_ranges, apparent_wind_body)``: rays
+counter-clockwise from the bow (ray i at ``angle_min_rad + 2 pi i / n_rays``, coefficients always
+in the bow frame), nearness exp(-d / lambda), a0, a1, b1, ..., aN, bN per signal, then the wind,
+weighted as in the paper. The conventions, the float32 wire path and the speed are described in
+the package README. One instance per thread (it keeps a scratch buffer).
 """
 
 from __future__ import annotations
@@ -62,7 +26,7 @@ _FLOAT32 = np.dtype(np.float32)
 
 @dataclass(frozen=True)
 class PerceptionConfig:
-    """What the perception computes; every field is a parameter of perception_node."""
+    """What the perception computes (perception_node: the ray count from the world, the rest its parameters)."""
 
     n_rays: int = 360  # rays per scan over the full circle
     harmonics_target: int = 17  # N+ of the target nearness signal

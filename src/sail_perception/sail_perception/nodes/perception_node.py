@@ -109,6 +109,7 @@ class PerceptionNode(Node):
         self.record = RecordLayout(self.core.layout)
         self.pairing = FrameAssembler(PARTS, time.monotonic, keep_incomplete=False, capacity=s.pairing_buffer)
         self._counted = dict.fromkeys(PAIRING_FAULTS, 0)
+        self._counts_total = 0
         qos = stream_qos(s.mode)
         self.publisher = self.create_publisher(PointCloud2, "state", qos)
         self.create_subscription(LaserScan, TOPICS["target"], lambda m: self.on_scan("target", m), qos)
@@ -149,13 +150,20 @@ class PerceptionNode(Node):
 
     def _offer(self, part: str, stamp, value) -> None:
         released = self.pairing.offer(stamp_ns(stamp), part, value)
+        if self.pairing.counts.total() != self._counts_total:  # something was released or dropped
+            self._count_pairing_faults(TOPICS[part])
+        for frame in released:  # complete frames only (keep_incomplete=False), oldest first
+            self._publish(frame)
+
+    def _count_pairing_faults(self, topic: str) -> None:
+        """Report what the pairing dropped since the last call: late and duplicate parts under the topic
+        just offered (only an offer's own part can be), incomplete frames under ``pairing``."""
         counts = self.pairing.counts
         for kind, fault in PAIRING_FAULTS.items():
             for _ in range(counts[kind] - self._counted[kind]):
-                self.faults.drop(TOPICS[part] if kind in (LATE, DUPLICATE) else PAIRING, fault)
+                self.faults.drop(topic if kind in (LATE, DUPLICATE) else PAIRING, fault)
             self._counted[kind] = counts[kind]
-        for frame in released:  # complete frames only (keep_incomplete=False), oldest first
-            self._publish(frame)
+        self._counts_total = counts.total()
 
     def _publish(self, frame: Frame) -> None:
         target, header = frame.parts["target"]
