@@ -162,10 +162,11 @@ def bench_node(frames: int, warmup: int, blocks_n: int) -> dict[str, float]:
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from sail_common.clock import frame_stamp
+    from sail_common.description import publish_world
     from sail_common.qos import stream_qos
     from sail_perception.nodes.perception_node import PerceptionNode
-    from sensor_msgs.msg import LaserScan
-    from std_msgs.msg import Float32MultiArray
+    from sail_sim.core import WorldConfig, default_course, describe
+    from sensor_msgs.msg import LaserScan, PointCloud2
 
     namespace = f"bench_perception_{os.getpid()}"  # topics of our own, whatever else runs on the domain
     context = Context()
@@ -176,17 +177,19 @@ def bench_node(frames: int, warmup: int, blocks_n: int) -> dict[str, float]:
         context=context, namespace=namespace, parameter_overrides=[Parameter("mode", value="lockstep")]
     )
     driver = Node("bench_driver", context=context)
+    world_publisher = publish_world(driver, describe(WorldConfig(), default_course(), (namespace,)))  # noqa: F841
     executor.add_node(node)
     executor.add_node(driver)
     pub_target = driver.create_publisher(LaserScan, f"/{namespace}/scan/target", qos)
     pub_boundary = driver.create_publisher(LaserScan, f"/{namespace}/scan/boundary", qos)
     pub_wind = driver.create_publisher(Vector3Stamped, f"/{namespace}/apparent_wind", qos)
     arrivals: list[float] = []
-    driver.create_subscription(Float32MultiArray, f"/{namespace}/state",
+    driver.create_subscription(PointCloud2, f"/{namespace}/state",
                                lambda _msg: arrivals.append(time.perf_counter()), qos)
     deadline = time.monotonic() + 30.0
-    while not (pub_target.get_subscription_count() and pub_boundary.get_subscription_count()
-               and pub_wind.get_subscription_count() and node._publisher.get_subscription_count()):
+    while not (node.pairing is not None and pub_target.get_subscription_count()
+               and pub_boundary.get_subscription_count() and pub_wind.get_subscription_count()
+               and node.publisher.get_subscription_count()):
         if time.monotonic() > deadline:
             raise RuntimeError("discovery did not complete within 30 s")
         executor.spin_once(timeout_sec=0.05)
@@ -238,8 +241,8 @@ def bench_node(frames: int, warmup: int, blocks_n: int) -> dict[str, float]:
         scans_t[k].header.stamp = scans_b[k].header.stamp = winds[k].header.stamp = stamp
         start = time.perf_counter()
         node.on_wind(winds[k])
-        node.on_scan(0, scans_t[k])
-        node.on_scan(1, scans_b[k])
+        node.on_scan("target", scans_t[k])
+        node.on_scan("boundary", scans_b[k])
         handler_us.append((time.perf_counter() - start) * 1e6)
     for n in (node, driver):
         executor.remove_node(n)
