@@ -71,28 +71,42 @@ def test_package_layout(package):
         assert f"'{exe} = {package}.nodes.{exe}:main'" in setup_py
 
 
+ROS_MODULES = {"rclpy", "std_msgs", "geometry_msgs", "sensor_msgs", "nav_msgs", "visualization_msgs",
+               "rosgraph_msgs", "std_srvs", "builtin_interfaces", "rcl_interfaces"}
+# sail_common's ROS-free modules, which the cores share (pairing, the world's description).
+PURE_COMMON = ("frames", "world", "domain", "messages")
+
+
+def _imports(path: Path) -> set[str]:
+    """Every module ``path`` imports absolutely, by its full dotted name."""
+    imported = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            imported |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            imported.add(node.module)
+    return imported
+
+
+def _ros_imports(path: Path) -> set[str]:
+    allowed = {f"sail_common.{name}" for name in PURE_COMMON}
+    return {m for m in _imports(path)
+            if m.split(".")[0] in ROS_MODULES or (m.split(".")[0] == "sail_common" and m not in allowed)}
+
+
 @pytest.mark.parametrize("package", PACKAGES)
 def test_core_imports_without_rclpy(package):
-    """The ROS-free layer of each package never imports rclpy or message packages."""
-    ros_modules = {"rclpy", "std_msgs", "geometry_msgs", "sensor_msgs", "nav_msgs",
-                   "visualization_msgs", "rosgraph_msgs", "std_srvs", "builtin_interfaces",
-                   "rcl_interfaces", "sail_common"}
+    """The ROS-free layer of each package never imports rclpy, message packages or sail_common's ROS plumbing."""
     if package == "sail_common":
-        return  # the ROS plumbing itself
-    core_files = [
-        p for p in (REPO / "src" / package / package).rglob("*.py")
-        if "nodes" not in p.relative_to(REPO / "src" / package).parts
-    ]
+        core_files = [REPO / "src" / package / package / f"{name}.py" for name in PURE_COMMON]
+    else:
+        core_files = [p for p in (REPO / "src" / package / package).rglob("*.py")
+                      if "nodes" not in p.relative_to(REPO / "src" / package).parts]
     if package == "sail_bringup":  # the graph runner is ROS glue; the headless experiment is not
         core_files = [p for p in core_files if p.name.startswith(("experiment", "report", "exp_"))]
+    assert core_files
     for path in core_files:
-        imported = set()
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Import):
-                imported |= {a.name.split(".")[0] for a in node.names}
-            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                imported.add(node.module.split(".")[0])
-        assert not imported & ros_modules, f"{path} imports {imported & ros_modules}"
+        assert not _ros_imports(path), f"{path} imports {_ros_imports(path)}"
 
 
 def test_ci_runs_exactly_make_test():

@@ -30,7 +30,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
-from sail_agent.core import CheckpointError, SharedAgent
+from sail_agent.core import WORLD_FIELDS, CheckpointError, SharedAgent
 from sail_common.domain import claim_domain
 
 from sail_bringup.graph import InProcessGraph, ProcessGraph, venv_prefix
@@ -87,7 +87,9 @@ def graph_config(args: argparse.Namespace, run_dir: Path) -> GraphConfig:
     # The agent resumes only a checkpoint of its own configuration: take every setting from it.
     saved = SharedAgent.load(args.checkpoint).config
     shutil.copyfile(args.checkpoint, checkpoint)  # the original stays untouched
-    settings = {f.name: getattr(saved, f.name) for f in fields(saved) if f.name != "evaluate"}
+    # The world's values are the sim's (the agent checks the checkpoint against them), not parameters.
+    settings = {f.name: getattr(saved, f.name) for f in fields(saved)
+                if f.name != "evaluate" and f.name not in WORLD_FIELDS}
     print(f"[demo] agent settings from {args.checkpoint}: m = {saved.m}, {saved.discretiser} partition, "
           f"seed {saved.seed}, step {SharedAgent.load(args.checkpoint).step_count:,}")
     return replace(cfg, m=saved.m, seed=saved.seed, discretiser=saved.discretiser, resume=True,
