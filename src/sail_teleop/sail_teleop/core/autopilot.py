@@ -4,7 +4,8 @@
 velocity, true wind) and the course; ``act`` returns the action index of this frame. The steps of
 a decision (candidate headings, lookahead, tacking with hysteresis, the way there, corner
 waypoints, the escape from the shore) are described in the package README. The numba kernels
-read their constants by name from ``Tuning`` and their arrays from ``Chart``.
+read their inputs by name: typed records (``TUNING``, ``SITUATION``, ``GRID``, ``ROUTE``) and, inside
+the kernels, the named tuples ``Chart`` and ``Candidates``.
 """
 
 from __future__ import annotations
@@ -54,7 +55,8 @@ class AutopilotConfig:
 
 
 class Tuning(NamedTuple):
-    """The constants the decision kernels read, from the world's config and AutopilotConfig."""
+    """The decision's constants, from the world's config and AutopilotConfig (``Autopilot.tuning``); the
+    kernels read them as one ``TUNING`` record with the same field names."""
 
     alpha_min_rad: float  # the closest a heading may point to the wind: dead zone + margin
     lookahead_s: float

@@ -1,16 +1,9 @@
 """keyboard_node (node ``sail_keyboard``): the terminal's keys as std_msgs/String on ``/keyboard/key``.
 
-One message per key press or auto-repeat: ``left``, ``right``, ``up``, ``down``,
-``space``, ``escape``, ``enter``, ``tab``, ``backspace`` or the character itself.
-
-The terminal on stdin is put in raw mode (no echo, no line buffering, no signal
-keys; output post-processing stays on so log lines print normally). A reader
-thread reads the keys while the main thread spins rclpy through the standard
-``sail_common.runtime.run``, so the node's parameters and services answer.
-Ctrl-C and Ctrl-D arrive as bytes in raw mode; like end of input they are a
-request to quit, delivered as SIGINT to this process, so every way out (SIGINT,
-SIGTERM, Ctrl-C, end of input, an exception) goes through the same shutdown,
-which restores the terminal settings saved at start.
+The terminal on stdin goes to raw mode; a reader thread decodes the keys (``sail_teleop.core.KeyDecoder``)
+while the main thread spins through ``sail_common.runtime.run``. Ctrl-C, Ctrl-D and end of input
+quit as SIGINT would, and every way out restores the saved terminal settings. Key names and the
+exit paths are described in the package README.
 """
 
 from __future__ import annotations
@@ -45,7 +38,7 @@ SPECS = [
 
 
 @dataclass(frozen=True)
-class KeyboardConfig:
+class KeyboardSettings:
     escape_timeout_s: float
 
 
@@ -96,7 +89,7 @@ class KeyboardNode(Node):
 
     def __init__(self, input_fd: int | None = None, on_quit=request_quit, **kwargs):
         super().__init__("sail_keyboard", **kwargs)
-        self.config = declare(self, SPECS, KeyboardConfig)
+        self.settings = declare(self, SPECS, KeyboardSettings)
         self.publisher = self.create_publisher(String, KEY_TOPIC, COMMAND)
         self.reader_error: BaseException | None = None
         self._on_quit = on_quit
