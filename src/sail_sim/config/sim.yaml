@@ -5,6 +5,7 @@ sail_sim:
     boats: [teacher, robot1, robot2]
     mode: realtime
     lockstep_boats: ['*']
+    twist_boats: []
     lockstep_timeout: 1.0
     lockstep_start_timeout: 30.0
     course_file: ''
@@ -18,4 +19,9 @@ sail_sim:
     stall_speed_mps: 1.0
     wind_shift_std_deg: 0.0
     wind_gust_std_fraction: 0.0
+    reward_target: 1000.0
+    reward_boundary: -10000.0
+    reward_stall: -2000.0
+    reward_step: -1.0
+    n_rays: 360
     markers_rate_hz: 5.0

@@ -1,11 +1,13 @@
-"""sim_node through a real rclpy executor: topics, types, stamps, both stepping modes, services, faults."""
+"""sim_node through a real rclpy executor: topics, types, stamps, answers, both stepping modes, services, faults."""
 
 import json
 import math
 from pathlib import Path
 import time
 
-from geometry_msgs.msg import Twist, Vector3Stamped
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
@@ -15,11 +17,14 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sail_common.clock import frame_stamp, stamp_ns
 from sail_common.qos import COMMAND, LATCHED, stream_qos
+from sail_common.records import REWARD
 from sail_common.testing import MessageCollector, spin_until, wait_for_count
-from sail_sim.core import WorldConfig
+from sail_common.world import TOPIC as WORLD_TOPIC
+from sail_common.world import WorldDescription
+from sail_sim.core import WorldConfig, world_of
 from sail_sim.nodes.sim_node import SPECS, SimNode
-from sensor_msgs.msg import LaserScan
-from std_msgs.msg import Float32, String
+from sensor_msgs.msg import LaserScan, PointCloud2
+from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 import yaml
@@ -34,17 +39,23 @@ def test_shipped_yaml_holds_the_declared_defaults():
     defaults = WorldConfig()
     for name in ("frame_rate_hz", "true_wind_speed_mps", "true_wind_from_deg", "max_turn_deg_per_frame",
                  "contact_resets_to_start", "dead_zone_half_angle_deg", "stall_speed_mps", "wind_shift_std_deg",
-                 "wind_gust_std_fraction", "seed"):
+                 "wind_gust_std_fraction", "reward_target", "reward_boundary", "reward_stall", "reward_step",
+                 "n_rays", "seed"):
         assert shipped[name] == getattr(defaults, name), name
+
+
+def reward(msg: PointCloud2) -> float:
+    assert REWARD.fault(msg) is None
+    return float(REWARD.values(msg)[0])
 
 
 class Harness:
     """The sim node plus a peer node that commands the boats and records every output."""
 
-    def __init__(self, ros_context, executor, boats=("a", "b"), mode="lockstep", **params):
+    def __init__(self, ros_context, executor, boats=("a", "b"), mode="lockstep", cli_args=None, **params):
         overrides = [Parameter("boats", value=list(boats)), Parameter("mode", value=mode)]
         overrides += [Parameter(k, value=v) for k, v in params.items()]
-        self.sim = SimNode(context=ros_context, parameter_overrides=overrides)
+        self.sim = SimNode(context=ros_context, parameter_overrides=overrides, cli_args=cli_args)
         self.peer = Node("peer", context=ros_context)
         self.executor = executor
         executor.add_node(self.sim)
@@ -54,18 +65,19 @@ class Harness:
         self.got = {}
         for b in boats:
             for leaf, kind in (("odom", Odometry), ("apparent_wind", Vector3Stamped), ("scan/target", LaserScan),
-                               ("scan/boundary", LaserScan), ("reward", Float32), ("event", String)):
+                               ("scan/boundary", LaserScan), ("reward", PointCloud2), ("event", String)):
                 self.got[f"{b}/{leaf}"] = MessageCollector(self.peer, kind, f"{b}/{leaf}", qos).messages
         self.got["clock"] = MessageCollector(self.peer, Clock, "/clock", qos).messages
         self.got["wind"] = MessageCollector(self.peer, Vector3Stamped, "wind", qos).messages
         for b in boats:
-            wait_for_count(executor, lambda b=b: self.sim.count_subscribers(f"/{b}/odom"), 1)
-            wait_for_count(executor, lambda b=b: self.sim.count_subscribers(f"/{b}/scan/boundary"), 1)
-            wait_for_count(executor, lambda b=b: self.sim.count_subscribers(f"/{b}/reward"), 1)
+            for pub in self.sim.outputs.boats[boats.index(b)].per_frame:
+                wait_for_count(executor, pub.get_subscription_count, 1)
         wait_for_count(executor, lambda: self.sim.count_subscribers("/clock"), 1)
         wait_for_count(executor, lambda: self.sim.count_subscribers("/wind"), 1)
         # Lockstep starts when every cmd_vel has a publisher: only now, with every output subscribed.
-        self.cmd = {b: self.peer.create_publisher(Twist, f"{b}/cmd_vel", COMMAND) for b in boats}
+        twist = self.sim.params.twist_boats
+        self.cmd = {b: self.peer.create_publisher(Twist if b in twist else TwistStamped, f"{b}/cmd_vel", COMMAND)
+                    for b in boats}
 
     def frames(self, boat):
         return len(self.got[f"{boat}/odom"])
@@ -77,9 +89,18 @@ class Harness:
                    and len(self.got["clock"]) >= n and len(self.got["wind"]) >= n,
                    timeout_s, f"{n} frames")
 
-    def send(self, boat, yaw_rate):
-        msg = Twist()
-        msg.angular.z = float(yaw_rate)
+    def newest_stamp(self, boat):
+        return self.got[f"{boat}/odom"][-1].header.stamp
+
+    def send(self, boat, yaw_rate, stamp=None):
+        """Boat's command; a TwistStamped answers ``stamp``, by default the newest frame the peer has seen."""
+        if boat in self.sim.params.twist_boats:
+            msg = Twist()
+            msg.angular.z = float(yaw_rate)
+        else:
+            msg = TwistStamped()
+            msg.header.stamp = self.newest_stamp(boat) if stamp is None else stamp
+            msg.twist.angular.z = float(yaw_rate)
         self.cmd[boat].publish(msg)
 
     def call(self, kind, name, request, timeout_s=10.0):
@@ -89,6 +110,15 @@ class Harness:
         spin_until(self.executor, future.done, timeout_s, f"response of {name}")
         self.peer.destroy_client(client)
         return future.result()
+
+    def diagnostics(self):
+        """A collector of /diagnostics; ``values()`` reads the latest report as {key: int}."""
+        reports = MessageCollector(self.peer, DiagnosticArray, "/diagnostics").messages
+
+        def values():
+            return {kv.key: int(kv.value) for kv in reports[-1].status[0].values} if reports else {}
+
+        return reports, values
 
 
 @pytest.fixture
@@ -119,7 +149,8 @@ def test_lockstep_frame_zero_has_every_topic_type_frame_and_stamp(lockstep):
             assert scan.range_min == 0.0 and math.isfinite(scan.range_max)
         assert np.isfinite(h.got[f"{b}/scan/boundary"][0].ranges).all()
         assert np.isinf(h.got[f"{b}/scan/target"][0].ranges).any()  # the target does not fill every direction
-        assert h.got[f"{b}/reward"][0].data == 0.0  # nothing sailed before frame 0
+        first_reward = h.got[f"{b}/reward"][0]
+        assert reward(first_reward) == 0.0 and first_reward.header.stamp == stamp  # nothing sailed before frame 0
     # The ranges are the world's own, in float32.
     obs = h.sim.world.observe()
     received = np.array(h.got["a/scan/boundary"][0].ranges)
@@ -131,20 +162,17 @@ def test_lockstep_steps_once_per_complete_answer_set(lockstep):
     h.wait_frames(1)
     turn = math.radians(1.0) * RATE
     for k in range(1, 16):
-        h.send("a", 10.0)  # more than the maximum: clamped
-        spin_until(h.executor, lambda: h.sim._pending == {1}, 5.0, "a's answer")
+        h.send("a", 10.0 + k)  # more than the maximum: clamped
+        spin_until(h.executor, lambda k=k: h.sim.answers.commands[0] == 10.0 + k, 5.0, "a's answer")
         assert h.sim.frames_published == k  # still waiting on b
         h.send("b", -0.5 * turn)
         h.wait_frames(k + 1)
     assert h.sim.frames_published == 16 and h.sim.world.frame == 15
     for b in h.boats:
         for leaf in ("odom", "apparent_wind", "scan/target", "scan/boundary", "reward"):
-            stamps = [stamp_ns(m.header.stamp) if hasattr(m, "header") else None for m in h.got[f"{b}/{leaf}"]]
-            assert len(stamps) == 16, (b, leaf)
-            if stamps[0] is not None:
-                assert stamps == [stamp_ns(frame_stamp(k, RATE)) for k in range(16)]
-        rewards = [m.data for m in h.got[f"{b}/reward"]]
-        assert rewards == [0.0] + [-1.0] * 15
+            stamps = [stamp_ns(m.header.stamp) for m in h.got[f"{b}/{leaf}"]]
+            assert stamps == [stamp_ns(frame_stamp(k, RATE)) for k in range(16)], (b, leaf)
+        assert [reward(m) for m in h.got[f"{b}/reward"]] == [0.0] + [-1.0] * 15
     assert [stamp_ns(m.clock) for m in h.got["clock"]] == [stamp_ns(frame_stamp(k, RATE)) for k in range(16)]
     odom_a = h.got["a/odom"]
     assert all(m.twist.twist.angular.z == pytest.approx(turn) for m in odom_a[1:])
@@ -172,11 +200,14 @@ def test_lockstep_waits_only_for_the_lockstep_boats(ros_context, executor):
         h.send("a", 0.0)
         h.wait_frames(k + 1)
     assert h.sim.frames_published == 6 and h.sim.lockstep_timeouts == 0
-    h.send("b", 10.0)  # b's command applies from the next step, without being waited for
-    spin_until(h.executor, lambda: h.sim._cmd[1] == 10.0, 5.0, "b's command")
+    h.send("b", 10.0)  # b's answer to frame 5 applies from the next step, without being waited for
+    spin_until(h.executor, lambda: h.sim.answers.commands[1] == 10.0, 5.0, "b's command")
     h.send("a", 0.0)
     h.wait_frames(7)
     assert h.got["b/odom"][-1].twist.twist.angular.z == pytest.approx(math.radians(1.0) * RATE)
+    h.send("a", 0.0)
+    h.wait_frames(8)
+    assert h.sim.answers.counts["unanswered"].tolist() == [0, 6]  # frames 0-4 and 6 stepped before b answered
 
 
 def test_lockstep_starts_without_a_controller_after_the_timeout(ros_context, executor):
@@ -227,7 +258,7 @@ def test_anchor_and_reset_services(lockstep):
     anchored = h.got["a/odom"][n:]
     assert len({(m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.orientation.z) for m in anchored}) == 1
     assert all(m.twist.twist.linear.x == 0.0 and m.twist.twist.angular.z == 0.0 for m in anchored)
-    assert [m.data for m in h.got["a/reward"][n:]] == [0.0] * 10
+    assert [reward(m) for m in h.got["a/reward"][n:]] == [0.0] * 10
     assert h.got["b/odom"][-1].pose.pose.position != h.got["b/odom"][-2].pose.pose.position
     assert h.got["a/odom"][-1].pose.pose.position != start
     result = h.call(Trigger, "/sail_sim/reset", Trigger.Request())
@@ -253,13 +284,13 @@ def test_events_are_published_with_their_reward(lockstep):
         h.wait_frames(k + 1)
         k += 1
     assert [m.data for m in h.got["a/event"]] == ["target_reached:east"]
-    assert h.got["a/reward"][-1].data == 1000.0 and not h.got["b/event"]
+    assert reward(h.got["a/reward"][-1]) == 1000.0 and not h.got["b/event"]
 
 
 def test_realtime_mode_publishes_frames_clock_and_latched_markers(ros_context, executor):
     h = Harness(ros_context, executor, mode="realtime")
     h.wait_frames(5)
-    h.send("a", 10.0)
+    h.peer.create_subscription(Odometry, "a/odom", lambda m: h.send("a", 10.0, m.header.stamp), stream_qos("realtime"))
     spin_until(h.executor, lambda: any(m.twist.twist.angular.z > 0 for m in h.got["a/odom"]), 10.0, "a turning")
     for b in h.boats:
         stamps = [stamp_ns(m.header.stamp) for m in h.got[f"{b}/odom"]]
@@ -272,25 +303,19 @@ def test_realtime_mode_publishes_frames_clock_and_latched_markers(ros_context, e
 
 
 def test_realtime_diagnostics_count_frames_a_boat_left_unanswered(ros_context, executor):
-    """Frames stepped before a boat's next cmd_vel are its missed deadlines, reported on /diagnostics."""
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-
+    """Frames stepped before a boat answered them are its missed deadlines, reported on /diagnostics."""
     h = Harness(ros_context, executor, mode="realtime")
     # b answers every frame it hears of (as the agent does); a never answers.
-    h.peer.create_subscription(Odometry, "b/odom", lambda _: h.send("b", 0.0), stream_qos("realtime"))
-    reports = MessageCollector(h.peer, DiagnosticArray, "/diagnostics").messages
-
-    def latest():
-        status = reports[-1].status[0] if reports else None
-        return status, {kv.key: int(kv.value) for kv in status.values} if status else {}
-
-    spin_until(executor, lambda: latest()[1].get("frames", 0) >= 80, 10.0, "a report after 80 frames")
-    status, values = latest()
+    h.peer.create_subscription(Odometry, "b/odom", lambda m: h.send("b", 0.0, m.header.stamp), stream_qos("realtime"))
+    reports, values = h.diagnostics()
+    spin_until(executor, lambda: values().get("frames", 0) >= 80, 10.0, "a report after 80 frames")
+    status, counts = reports[-1].status[0], values()
     assert status.name == "sail_sim: realtime stepping" and status.level == DiagnosticStatus.WARN
-    assert values["unanswered_frames:a"] == values["frames"]  # every frame stepped without a's answer
+    assert counts["unanswered_frames:a"] == counts["frames"]  # every frame stepped without a's answer
     # b misses a frame only when this process stalls (the sim then steps several frames at once).
-    assert values["unanswered_frames:b"] <= values["frames"] // 4, values
-    assert values["lockstep_timeouts"] == 0
+    assert counts["unanswered_frames:b"] <= counts["frames"] // 4, counts
+    assert counts["lockstep_timeouts"] == 0 and counts["unknown_answers:b"] == 0
+    assert counts["late_answers:a"] == counts["late_answers:b"] == counts["duplicate_answers:b"] == 0
 
 
 @pytest.mark.parametrize("name, value, reason", [
@@ -300,6 +325,9 @@ def test_realtime_diagnostics_count_frames_a_boat_left_unanswered(ros_context, e
     ("lockstep_boats", ["zed"], "not among boats"),
     ("boats", ["a", "a"], "unique"),
     ("course_file", "/nonexistent/course.yaml", "cannot read"),
+    ("twist_boats", ["zed"], "not among boats"),
+    ("n_rays", 90, "multiple of 4"),
+    ("reward_step", 1000.0, "below reward_target"),
 ])
 def test_refused_parameters_name_the_reason(ros_context, name, value, reason):
     with pytest.raises(InvalidParameterValueException, match=reason):
@@ -355,11 +383,112 @@ def test_realtime_keeps_to_wall_time_after_a_stall(ros_context, executor):
             earliest = time.monotonic()
             executor.spin_once(timeout_sec=0.05)
             latest = time.monotonic()
-        start = sim._realtime_start  # moves on by any frames given up
+        start = sim.schedule.start_s  # moves on by any frames given up
         assert int((earliest - start) * RATE) <= sim.world.frame <= int((latest - start) * RATE) + 1, (
             sim.world.frame, (earliest - start) * RATE, (latest - start) * RATE)
-        assert sim.realtime_late_frames >= 4
+        assert sim.schedule.late_frames >= 4
         assert sim.frames_published == sim.world.frame + 1  # every frame stepped was published
     finally:
         executor.remove_node(sim)
         sim.destroy_node()
+
+
+def test_an_answer_with_the_wrong_stamp_does_not_advance_lockstep(ros_context, executor):
+    h = Harness(ros_context, executor, lockstep_timeout=30.0)
+    faults = MessageCollector(h.peer, String, "/sail_sim/input_faults", LATCHED)
+    reports, values = h.diagnostics()
+    h.wait_frames(1)
+    for k in range(1, 3):
+        h.send("a", 0.0)
+        h.send("b", 0.0)
+        h.wait_frames(k + 1)
+    h.send("a", 1.0, frame_stamp(0, RATE))  # frame 0 was stepped: late
+    h.send("a", 1.0, frame_stamp(3, RATE))  # frame 3 is not published: unknown
+    h.send("a", 1.0, Time(sec=0, nanosec=stamp_ns(frame_stamp(2, RATE)) + 1))  # no frame's stamp: unknown
+    spin_until(executor, lambda: h.sim.faults.total == 3, 10.0, "three dropped answers")
+    assert h.sim.faults.counts == {"a/cmd_vel:late answer (its frame was stepped)": 1,
+                                   "a/cmd_vel:answer to a frame never published": 2}
+    h.send("a", 0.5)  # the answer to frame 2
+    h.send("a", 0.25)  # and a second one, while frame 2 waits for b
+    spin_until(executor, lambda: h.sim.faults.total == 4, 10.0, "the duplicate")
+    assert h.sim.frames_published == 3 and h.sim.answers.commands[0] == 0.5  # frame 2 still waits for b
+    h.send("b", 0.0)
+    h.wait_frames(4)
+    assert h.got["a/odom"][-1].twist.twist.angular.z == 0.5
+    spin_until(executor, lambda: values().get("duplicate_answers:a") == 1, 10.0, "the duplicate on /diagnostics")
+    assert values()["late_answers:a"] == 1 and values()["unknown_answers:a"] == 2
+    assert [values()[f"{kind}:b"] for kind in ("late_answers", "unknown_answers", "duplicate_answers")] == [0, 0, 0]
+    assert values()["unanswered_frames:a"] == values()["lockstep_timeouts"] == 0
+    assert reports[-1].status[0].level == DiagnosticStatus.WARN
+    spin_until(executor, lambda: faults.messages and json.loads(faults.messages[-1].data).get(
+        "a/cmd_vel:second answer to a frame") == 1, 5.0, "published fault counts")
+    assert h.sim.frames_published == 4
+
+
+def test_a_plain_twist_boat_answers_the_newest_frame(ros_context, executor):
+    h = Harness(ros_context, executor, twist_boats=["b"], lockstep_timeout=30.0)
+    assert h.cmd["b"].msg_type is Twist and h.cmd["a"].msg_type is TwistStamped
+    h.wait_frames(1)
+    for k in range(1, 6):
+        h.send("a", 0.0)
+        h.send("b", -0.1 * k)
+        h.wait_frames(k + 1)
+    assert h.sim.lockstep_timeouts == 0 and h.sim.faults.total == 0
+    assert [m.twist.twist.angular.z for m in h.got["b/odom"][1:]] == pytest.approx([-0.1, -0.2, -0.3, -0.4, -0.5])
+    assert h.sim.answers.counts["unanswered"].tolist() == [0, 0]
+
+
+def test_the_world_description_is_published_latched_and_names_the_world(ros_context, executor):
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter("mode", value="lockstep"), Parameter("boats", value=["x", "y"]),
+        Parameter("reward_target", value=500.0), Parameter("reward_stall", value=-30.0),
+        Parameter("n_rays", value=180), Parameter("contact_resets_to_start", value=True)])
+    executor.add_node(sim)
+    late = Node("late_listener", context=ros_context)
+    executor.add_node(late)
+    [msg] = MessageCollector(late, String, WORLD_TOPIC, LATCHED).wait(executor, 1)
+    world = WorldDescription.from_json(msg.data)
+    assert (world.reward_target, world.n_rays, world.contact_resets_to_start, world.boats) == (
+        500.0, 180, True, ("x", "y"))
+    assert world.frame_rate_hz == RATE and world.turn_rate_radps == pytest.approx(math.radians(1.0) * RATE)
+    assert world.targets_per_round == 2
+    config, course = world_of(world)
+    assert config == sim.world.config and config.reward_stall == -30.0 and course == sim.world.course
+
+
+def test_a_scan_has_the_worlds_ray_count(ros_context, executor):
+    h = Harness(ros_context, executor, boats=("a",), n_rays=8, lockstep_timeout=30.0)
+    h.wait_frames(1)
+    scan = h.got["a/scan/boundary"][0]
+    assert len(scan.ranges) == 8 and scan.angle_increment == pytest.approx(math.radians(45.0))
+    assert scan.angle_max == pytest.approx(math.radians(315.0))
+    np.testing.assert_array_equal(scan.ranges, h.sim.world.observe().boundary_ranges[0].astype(np.float32))
+
+
+def test_the_lockstep_start_watches_remapped_topics(ros_context, executor):
+    """Under a remap the start gate waits for the controller and listeners on the topics as remapped."""
+    remaps = ["--ros-args", "-r", "a/cmd_vel:=/elsewhere/cmd_vel", "-r", "a/odom:=/elsewhere/odom"]
+    sim = SimNode(context=ros_context, cli_args=remaps, parameter_overrides=[
+        Parameter("mode", value="lockstep"), Parameter("boats", value=["a"]),
+        Parameter("lockstep_timeout", value=30.0)])
+    peer = Node("peer", context=ros_context)
+    executor.add_node(sim)
+    executor.add_node(peer)
+    assert sim._cmd_subs[0].topic_name == "/elsewhere/cmd_vel"
+    qos = stream_qos("lockstep")
+    odom = MessageCollector(peer, Odometry, "/elsewhere/odom", qos).messages
+    for leaf, kind in (("apparent_wind", Vector3Stamped), ("scan/target", LaserScan), ("scan/boundary", LaserScan),
+                       ("reward", PointCloud2)):
+        MessageCollector(peer, kind, f"/a/{leaf}", qos)
+    for pub in sim.outputs.boats[0].per_frame:
+        wait_for_count(executor, pub.get_subscription_count, 1)
+    peer.create_publisher(TwistStamped, "/a/cmd_vel", COMMAND)  # the topic as named, not as remapped
+    wait_for_count(executor, lambda: sim.count_publishers("/a/cmd_vel"), 1)
+    assert sim._unready_boats() == ["a"] and sim.frames_published == 0
+    cmd = peer.create_publisher(TwistStamped, "/elsewhere/cmd_vel", COMMAND)
+    spin_until(executor, lambda: sim.frames_published == 1 and odom, 10.0, "frame 0 once the remapped controller is up")
+    msg = TwistStamped()
+    msg.header.stamp = odom[0].header.stamp
+    cmd.publish(msg)
+    spin_until(executor, lambda: len(odom) == 2, 10.0, "frame 1 on the remapped answer")
+    assert sim.lockstep_timeouts == 0 and sim.faults.total == 0

@@ -1,19 +1,24 @@
-"""The ROS-free core of the sailing world: config, course, world, referee, sensors.
+"""The ROS-free core of the sailing world: config, course, world, referee, sensors; the sim's answers and stepping.
 
 See ``World``'s docstring for the spec (state, units, frames, rewards, events).
 """
 
+from sail_sim.core.answers import Answers
 from sail_sim.core.config import WorldConfig
 from sail_sim.core.course import MIN_START_CLEARANCE_M, Course, CourseError, default_course
 from sail_sim.core.description import describe, world_of
+from sail_sim.core.stepping import Lockstep, RealtimeSchedule
 from sail_sim.core.world import EVENT_NAMES, Observation, StepResult, World, steady_state_polar
 
 __all__ = [
     "EVENT_NAMES",
+    "Answers",
     "MIN_START_CLEARANCE_M",
     "Course",
     "CourseError",
+    "Lockstep",
     "Observation",
+    "RealtimeSchedule",
     "StepResult",
     "World",
     "WorldConfig",

@@ -86,6 +86,11 @@ class WorldConfig:
         if not 0.0 <= self.dead_zone_half_angle_deg <= 180.0:
             raise ValueError(f"WorldConfig.dead_zone_half_angle_deg must be in [0, 180], got "
                              f"{self.dead_zone_half_angle_deg}")
+        too_high = [name for name in ("reward_boundary", "reward_stall", "reward_step")
+                 if getattr(self, name) >= self.reward_target]
+        if too_high:
+            raise ValueError(f"WorldConfig: {', '.join(too_high)} must be below reward_target ({self.reward_target}): "
+                             "a reward at or above it marks a target entry")
         if isinstance(self.n_rays, bool) or not isinstance(self.n_rays, int) or self.n_rays < 4 or self.n_rays % 4:
             raise ValueError(f"WorldConfig.n_rays must be a multiple of 4 and >= 4 (the state's harmonics need "
                              f"a quarter turn to be a whole number of rays), got {self.n_rays!r}")

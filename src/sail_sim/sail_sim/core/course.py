@@ -153,20 +153,7 @@ class Course:
                     if _segments_intersect(target[a], target[(a + 1) % k], self.boundary[b],
                                            self.boundary[(b + 1) % n]):
                         raise CourseError(f"{label}: edge {a} crosses or touches boundary edge {b}")
-        xy = self.starts[:, :2]
-        if not np.isfinite(self.starts).all():
-            raise CourseError("starts: poses must be finite")
-        inside = self.inside_area(xy)
-        clearance = self.distance_to_boundary(xy)
-        for s in range(len(xy)):
-            if not inside[s]:
-                raise CourseError(f"start {s} at {tuple(xy[s])} lies outside the navigable area")
-            if clearance[s] < MIN_START_CLEARANCE_M:
-                raise CourseError(f"start {s} at {tuple(xy[s])} is {clearance[s]:.2f} m from the boundary "
-                                  f"(needs {MIN_START_CLEARANCE_M} m clear)")
-            for i, name in enumerate(self.target_names):
-                if self.inside_target(i, xy[s:s + 1])[0]:
-                    raise CourseError(f"start {s} at {tuple(xy[s])} lies inside target {i} ({name})")
+        _check_starts(self)
         return self
 
     def inside_target(self, target_index, xy) -> np.ndarray:
@@ -244,6 +231,23 @@ class Course:
         except CourseError as exc:
             msg = str(exc)
             raise CourseError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
+
+
+def _check_starts(course: Course) -> None:
+    xy = course.starts[:, :2]
+    if not np.isfinite(course.starts).all():
+        raise CourseError("starts: poses must be finite")
+    inside = course.inside_area(xy)
+    clearance = course.distance_to_boundary(xy)
+    for s in range(len(xy)):
+        if not inside[s]:
+            raise CourseError(f"start {s} at {tuple(xy[s])} lies outside the navigable area")
+        if clearance[s] < MIN_START_CLEARANCE_M:
+            raise CourseError(f"start {s} at {tuple(xy[s])} is {clearance[s]:.2f} m from the boundary "
+                              f"(needs {MIN_START_CLEARANCE_M} m clear)")
+        for i, name in enumerate(course.target_names):
+            if course.inside_target(i, xy[s:s + 1])[0]:
+                raise CourseError(f"start {s} at {tuple(xy[s])} lies inside target {i} ({name})")
 
 
 def default_course() -> Course:

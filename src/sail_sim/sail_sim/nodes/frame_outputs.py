@@ -1,0 +1,134 @@
+"""One frame of the world on the graph: per boat odom, apparent wind, both scans, reward and events;
+``/clock`` and the true wind. Messages are built once and refilled every frame."""
+
+from __future__ import annotations
+
+import array
+import math
+
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sail_common.messages import set_yaw
+from sail_common.records import REWARD
+from sensor_msgs.msg import LaserScan, PointCloud2
+from std_msgs.msg import String
+
+from sail_sim.core import Observation, StepResult, World
+
+RANGE_MAX_M = 1.0e6  # LaserScan.range_max: finite and beyond any course
+
+
+def stream_publisher(node: Node, kind, topic: str, qos):
+    """A per-frame publisher without rclpy's default QoS-event handlers: each would add a waitable
+    to every executor wait, which costs the lockstep loop more than the warnings are worth
+    (a subscriber with an incompatible QoS still gets its own warning)."""
+    return node.create_publisher(kind, topic, qos,
+                                 event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
+
+def _scan(frame_id: str, n_rays: int) -> LaserScan:
+    msg = LaserScan()
+    msg.header.frame_id = frame_id
+    msg.angle_min = 0.0
+    msg.angle_increment = math.radians(360.0 / n_rays)
+    msg.angle_max = msg.angle_increment * (n_rays - 1)
+    msg.range_min = 0.0
+    msg.range_max = RANGE_MAX_M
+    return msg
+
+
+class BoatOutputs:
+    """One boat's per-frame publishers and their reusable messages."""
+
+    def __init__(self, node: Node, boat: str, qos, n_rays: int):
+        self.odom_pub = stream_publisher(node, Odometry, f"{boat}/odom", qos)
+        self.wind_pub = stream_publisher(node, Vector3Stamped, f"{boat}/apparent_wind", qos)
+        self.target_pub = stream_publisher(node, LaserScan, f"{boat}/scan/target", qos)
+        self.boundary_pub = stream_publisher(node, LaserScan, f"{boat}/scan/boundary", qos)
+        self.reward_pub = stream_publisher(node, PointCloud2, f"{boat}/reward", qos)
+        self.event_pub = stream_publisher(node, String, f"{boat}/event", qos)
+        base = f"{boat}/base_link"
+        self.odom = Odometry()
+        self.odom.header.frame_id = "map"
+        self.odom.child_frame_id = base
+        self.wind = Vector3Stamped()
+        self.wind.header.frame_id = base
+        self.target = _scan(base, n_rays)
+        self.boundary = _scan(base, n_rays)
+        self.reward = REWARD.message(np.zeros(REWARD.size), self.odom.header.stamp)
+
+    @property
+    def per_frame(self) -> tuple:
+        """The publishers of every frame (``event`` is only for events)."""
+        return self.odom_pub, self.wind_pub, self.target_pub, self.boundary_pub, self.reward_pub
+
+    def publish(self, obs: Observation, b: int, stamp, ranges: tuple[np.ndarray, np.ndarray]) -> None:
+        """Boat ``b``'s odom, apparent wind and scans of ``obs``, stamped ``stamp``."""
+        odom = self.odom
+        odom.header.stamp = stamp
+        odom.pose.pose.position.x = float(obs.pose[b, 0])
+        odom.pose.pose.position.y = float(obs.pose[b, 1])
+        set_yaw(odom.pose.pose.orientation, float(obs.pose[b, 2]))
+        odom.twist.twist.linear.x = float(obs.velocity_body[b, 0])
+        odom.twist.twist.linear.y = float(obs.velocity_body[b, 1])
+        odom.twist.twist.angular.z = float(obs.applied_yaw_rate_radps[b])
+        self.odom_pub.publish(odom)
+        self.wind.header.stamp = stamp
+        self.wind.vector.x = float(obs.apparent_wind_body[b, 0])
+        self.wind.vector.y = float(obs.apparent_wind_body[b, 1])
+        self.wind_pub.publish(self.wind)
+        for msg, pub, values in ((self.target, self.target_pub, ranges[0]), (self.boundary, self.boundary_pub,
+                                                                               ranges[1])):
+            msg.header.stamp = stamp
+            msg.ranges = array.array("f", values[b].tobytes())
+            pub.publish(msg)
+
+    def publish_reward(self, reward: float, events: list[str], stamp) -> None:
+        """The reward (a ``REWARD`` record) of the frame that ended at ``stamp``, and its events."""
+        for event in events:
+            self.event_pub.publish(String(data=event))
+        self.reward.header.stamp = stamp
+        self.reward.data = np.float32(reward).tobytes()
+        self.reward_pub.publish(self.reward)
+
+
+class FrameOutputs:
+    """Every per-frame output of the world, published for one frame at a time."""
+
+    def __init__(self, node: Node, world: World, qos):
+        self.world = world
+        self.boats = [BoatOutputs(node, b, qos, world.config.n_rays) for b in world.boat_names]
+        self._clock_pub = stream_publisher(node, ClockMsg, "/clock", qos)
+        self._true_wind_pub = stream_publisher(node, Vector3Stamped, "wind", qos)
+        self._clock = ClockMsg()
+        self._true_wind = Vector3Stamped()
+        self._true_wind.header.frame_id = "map"
+
+    def publish(self, stamp, result: StepResult | None) -> None:
+        """The world's current frame, stamped ``stamp``, with the rewards and events of ``result`` (the
+        step that led to it; None for frame 0: reward 0, no events)."""
+        obs = self.world.observe()
+        self._clock.clock = stamp
+        self._clock_pub.publish(self._clock)
+        self._true_wind.header.stamp = stamp
+        self._true_wind.vector.x, self._true_wind.vector.y = float(obs.true_wind_map[0]), float(obs.true_wind_map[1])
+        self._true_wind_pub.publish(self._true_wind)
+        ranges = (obs.target_ranges.astype(np.float32), obs.boundary_ranges.astype(np.float32))
+        for b, boat in enumerate(self.boats):
+            if result is None:
+                boat.publish_reward(0.0, [], stamp)
+            else:
+                boat.publish_reward(float(result.reward[b]), self._events(result, b), stamp)
+            boat.publish(obs, b, stamp, ranges)
+
+    def _events(self, result: StepResult, b: int) -> list[str]:
+        events = result.events(b)
+        if events and events[0] == "target_reached":
+            names = self.world.course.target_names
+            reached = (self.world.target_index[b] - 1) % len(names)  # the target before the current one
+            events[0] = f"target_reached:{names[reached]}"
+        return events

@@ -1,0 +1,114 @@
+"""sim_node's parameters: declared once (ranges, reasons), read into ``SimParams``; the world is set here."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sail_common.params import ParamSpec
+from sail_common.qos import STEPPING_MODES
+
+from sail_sim.core import WorldConfig
+
+_D = WorldConfig()
+ALL_BOATS = "*"
+MAX_REWARD = 1.0e9
+
+
+def _names_fault(value: list) -> str | None:
+    if any(not n or not n.replace("_", "a").isalnum() or n[0].isdigit() for n in value):
+        return f"boat names must be non-empty ROS name tokens, got {value}"
+    if len(set(value)) != len(value):
+        return f"boat names must be unique, got {value}"
+    return None
+
+
+def _n_rays_fault(value: int) -> str | None:
+    return None if value % 4 == 0 else f"n_rays must be a multiple of 4, got {value}"
+
+
+def _world(name: str, description: str, low: float, high: float) -> ParamSpec:
+    return ParamSpec(name, getattr(_D, name), description, low=low, high=high, read_only=True)
+
+
+SPECS = [
+    ParamSpec("boats", ["teacher", "robot1", "robot2"], "names of the boats, each under /<boat>/",
+              read_only=True, check=lambda v: _names_fault(v) or (None if v else "boats must not be empty")),
+    ParamSpec("mode", "realtime", "stepping mode", choices=STEPPING_MODES, read_only=True),
+    ParamSpec("lockstep_boats", [ALL_BOATS], f"boats the lockstep waits for; [{ALL_BOATS!r}] = all boats",
+              read_only=True, check=lambda v: None if v == [ALL_BOATS] else _names_fault(v)),
+    ParamSpec("twist_boats", [], "boats whose cmd_vel is a plain geometry_msgs/Twist (no stamp): each is taken "
+              "on arrival as the answer to the newest frame published", read_only=True, check=_names_fault),
+    ParamSpec("lockstep_timeout", 1.0, "wall time (s) lockstep waits for answers before it steps anyway",
+              low=0.001, high=3600.0, read_only=True),
+    ParamSpec("lockstep_start_timeout", 30.0, "wall time (s) lockstep waits for its listeners and controllers "
+              "before frame 0, and then for the answers to frame 0", low=0.001, high=3600.0, read_only=True),
+    ParamSpec("course_file", "", "YAML course file; '' = the default course", read_only=True),
+    ParamSpec("seed", 0, "seed of the wind variation", low=0, high=2**31 - 1, read_only=True),
+    _world("frame_rate_hz", "frames per second of sim time", 1.0, 1000.0),
+    _world("true_wind_speed_mps", "true wind speed (m/s)", 0.0, 50.0),
+    _world("true_wind_from_deg", "direction the true wind blows FROM, CCW from east (deg; 22.5 = ENE)",
+           -360.0, 360.0),
+    _world("max_turn_deg_per_frame", "largest heading change per frame (deg)", 0.01, 45.0),
+    ParamSpec("contact_resets_to_start", _D.contact_resets_to_start,
+              "on boundary contact put the boat back to its start (else it stays just inside)", read_only=True),
+    _world("dead_zone_half_angle_deg", "half-angle of the dead zone around the wind-from direction (deg)",
+           0.0, 180.0),
+    _world("stall_speed_mps", "below this speed in the dead zone a boat has stalled (m/s)", 0.0, 50.0),
+    _world("wind_shift_std_deg", "std of seeded wind shifts (deg); 0 = off", 0.0, 90.0),
+    _world("wind_gust_std_fraction", "std of seeded gusts as a fraction of the wind speed; 0 = off", 0.0, 1.0),
+    _world("reward_target", "reward for entering the current target; every other reward is below it",
+           1.0, MAX_REWARD),
+    _world("reward_boundary", "reward for a boundary contact", -MAX_REWARD, MAX_REWARD),
+    _world("reward_stall", "reward for a stall", -MAX_REWARD, MAX_REWARD),
+    _world("reward_step", "reward of any other frame", -MAX_REWARD, MAX_REWARD),
+    ParamSpec("n_rays", _D.n_rays, "rays per range scan, evenly over the circle from the bow (a multiple of 4)",
+              low=4, high=3600, read_only=True, check=_n_rays_fault),
+    ParamSpec("markers_rate_hz", 5.0, "wall-clock rate of /course/markers updates", low=0.1, high=100.0,
+              read_only=True),
+]
+
+# The parameters that are WorldConfig fields of the same name.
+WORLD_FIELDS = ("frame_rate_hz", "true_wind_speed_mps", "true_wind_from_deg", "max_turn_deg_per_frame",
+                "contact_resets_to_start", "dead_zone_half_angle_deg", "stall_speed_mps", "wind_shift_std_deg",
+                "wind_gust_std_fraction", "reward_target", "reward_boundary", "reward_stall", "reward_step",
+                "n_rays", "seed")
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """The node's parameters (see SPECS for descriptions and ranges)."""
+
+    boats: list
+    mode: str
+    lockstep_boats: list
+    twist_boats: list
+    lockstep_timeout: float
+    lockstep_start_timeout: float
+    course_file: str
+    seed: int
+    frame_rate_hz: float
+    true_wind_speed_mps: float
+    true_wind_from_deg: float
+    max_turn_deg_per_frame: float
+    contact_resets_to_start: bool
+    dead_zone_half_angle_deg: float
+    stall_speed_mps: float
+    wind_shift_std_deg: float
+    wind_gust_std_fraction: float
+    reward_target: float
+    reward_boundary: float
+    reward_stall: float
+    reward_step: float
+    n_rays: int
+    markers_rate_hz: float
+
+    @property
+    def lockstep(self) -> list:
+        """The boats lockstep waits for (none in realtime)."""
+        if self.mode != "lockstep":
+            return []
+        return list(self.boats) if self.lockstep_boats == [ALL_BOATS] else list(self.lockstep_boats)
+
+    def world_config(self) -> WorldConfig:
+        """The WorldConfig these parameters select (the rest at its defaults); ValueError names a conflict."""
+        return WorldConfig(**{name: getattr(self, name) for name in WORLD_FIELDS})
