@@ -182,7 +182,7 @@ def test_lockstep_steps_once_per_complete_answer_set(lockstep):
 
 
 def test_lockstep_survives_a_boat_that_never_answers(ros_context, executor):
-    # 0.5 s: a answers within it even when this VM stalls the process (up to about 0.25 s seen).
+    # 0.5 s: a answers within it even when the machine stalls the process for a quarter second.
     h = Harness(ros_context, executor, lockstep_timeout=0.5, lockstep_start_timeout=0.5)
     h.wait_frames(1)
     for k in range(1, 4):
@@ -326,6 +326,7 @@ def test_realtime_diagnostics_count_frames_a_boat_left_unanswered(ros_context, e
     ("boats", ["a", "a"], "unique"),
     ("course_file", "/nonexistent/course.yaml", "cannot read"),
     ("twist_boats", ["zed"], "not among boats"),
+    ("lockstep_boats", ["a", "a"], "unique"),
     ("n_rays", 90, "multiple of 4"),
     ("reward_step", 1000.0, "below reward_target"),
 ])
@@ -376,7 +377,7 @@ def test_realtime_keeps_to_wall_time_after_a_stall(ros_context, executor):
         before = sim.world.frame
         time.sleep(0.15)  # the executor stalls: six frames fall due without a tick
         # The tick falls inside one spin_once; due is bracketed by the times around it, so a stall of
-        # the machine (this VM pauses processes now and then) widens the bracket, not the error.
+        # the machine (a process may be paused now and then) widens the bracket, not the error.
         deadline = time.monotonic() + 1.0
         while sim.world.frame == before:
             assert time.monotonic() < deadline, "no tick after the stall"

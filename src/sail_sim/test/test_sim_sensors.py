@@ -160,7 +160,7 @@ def _star_polygon(radii, phase):
 @settings(max_examples=60, deadline=None)
 @given(radii=st.lists(st.floats(5.0, 60.0), min_size=3, max_size=14), phase=st.floats(0.0, 1.0),
        frac=st.floats(0.0, 0.9), bearing=st.floats(-math.pi, math.pi), yaw=st.floats(-math.pi, math.pi))
-# Ray 0 from the centre runs exactly through vertex 0: the reference once lost it to rounding.
+# Ray 0 from the centre runs exactly through vertex 0, where rounding can lose a hit on either edge.
 @example(radii=[23.463173558429098, 18.0, 5.0], phase=0.0, frac=0.0, bearing=0.0, yaw=0.0)
 def test_kernel_matches_the_reference_on_random_concave_polygons(radii, phase, frac, bearing, yaw):
     from sail_sim.core import kernels

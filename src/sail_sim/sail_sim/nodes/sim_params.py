@@ -35,7 +35,8 @@ SPECS = [
               read_only=True, check=lambda v: _names_fault(v) or (None if v else "boats must not be empty")),
     ParamSpec("mode", "realtime", "stepping mode", choices=STEPPING_MODES, read_only=True),
     ParamSpec("lockstep_boats", [ALL_BOATS], f"boats the lockstep waits for; [{ALL_BOATS!r}] = all boats",
-              read_only=True, check=lambda v: None if v == [ALL_BOATS] else _names_fault(v)),
+              read_only=True, check=lambda v: None if v == [ALL_BOATS] else _names_fault(v) or (
+                  None if v else f"lockstep_boats must name a boat ([{ALL_BOATS!r}] = all boats)")),
     ParamSpec("twist_boats", [], "boats whose cmd_vel is a plain geometry_msgs/Twist (no stamp): each is taken "
               "on arrival as the answer to the newest frame published", read_only=True, check=_names_fault),
     ParamSpec("lockstep_timeout", 1.0, "wall time (s) lockstep waits for answers before it steps anyway",
