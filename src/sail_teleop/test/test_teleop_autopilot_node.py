@@ -24,6 +24,7 @@ from sail_common.world import WorldMismatch
 from sail_sim.core import World, WorldConfig, default_course, describe
 from sail_teleop.core import Autopilot
 from sail_teleop.nodes.autopilot_node import AutopilotNode
+from sensor_msgs.msg import LaserScan, PointCloud2
 from std_msgs.msg import String
 
 MAX_RATE = math.radians(40.0)
@@ -169,6 +170,13 @@ def test_five_rounds_with_sim_node_in_lockstep(ros_context, executor, launch):
     probe = Node("rounds_probe", context=ros_context, namespace=NS)
     executor.add_node(probe)
     events = MessageCollector(probe, String, "teacher/event", LOCKSTEP)
+    # Listeners of the boat's other per-frame outputs, where perception and the agent would be: the sim
+    # starts lockstep once every per-frame output of the boat has one.
+    heard = {"scan/target": 0, "scan/boundary": 0, "apparent_wind": 0, "reward": 0}
+    for topic, msg_type in (("scan/target", LaserScan), ("scan/boundary", LaserScan),
+                            ("apparent_wind", Vector3Stamped), ("reward", PointCloud2)):
+        probe.create_subscription(msg_type, f"teacher/{topic}", lambda _m, t=topic: heard.__setitem__(t, heard[t] + 1),
+                                  LOCKSTEP)
 
     def rounds() -> int:
         return sum(m.data == "round_complete" for m in events.messages)
@@ -177,3 +185,4 @@ def test_five_rounds_with_sim_node_in_lockstep(ros_context, executor, launch):
     names = [m.data.split(":")[0] for m in events.messages]
     assert names.count("target_reached") >= 10  # east, west, five times
     assert "boundary_contact" not in names and "stall" not in names, names
+    assert min(heard.values()) > 0
