@@ -7,9 +7,10 @@ name, byte offset, FLOAT32, count = the block's size): a self-describing, stampe
 that every ROS tool can read. ``state`` (the 72-value state, blocks target_coefficients,
 boundary_coefficients, apparent_wind) and ``reward`` (one block ``reward``) use it.
 
-``RecordLayout(blocks)``: ``message(values, stamp, frame_id)`` builds one, ``fault(msg)`` says
-why a message does not have this layout (or None), ``values(msg)`` reads its float32 values
-without a copy.
+``RecordLayout(blocks)``: ``message(values, stamp, frame_id)`` builds one, ``fill(msg, values,
+stamp)`` refills one (a publisher reuses its message: publishing serialises it at once),
+``fault(msg)`` says why a message does not have this layout (or None), ``values(msg)`` reads its
+float32 values without a copy.
 """
 
 from __future__ import annotations
@@ -45,6 +46,15 @@ class RecordLayout:
                           row_step=self.point_step, is_dense=True)
         msg.header.stamp = stamp
         msg.header.frame_id = frame_id
+        msg.data = data.tobytes()
+        return msg
+
+    def fill(self, msg: PointCloud2, values: np.ndarray, stamp) -> PointCloud2:
+        """Put ``values`` and ``stamp`` into ``msg``, a record of this layout made by ``message``."""
+        data = np.ascontiguousarray(values, dtype=np.float32)
+        if data.shape != (self.size,):
+            raise ValueError(f"a record of this layout has {self.size} values, got shape {data.shape}")
+        msg.header.stamp = stamp
         msg.data = data.tobytes()
         return msg
 

@@ -45,3 +45,12 @@ def test_malformed_layouts_are_named(change, words):
     change(msg)
     fault = LAYOUT.fault(msg)
     assert fault is not None and words.replace("0 x 1 points", "0 x 1") in fault
+
+
+def test_fill_reuses_a_message():
+    msg = LAYOUT.message(np.zeros(5), Time(sec=1))
+    same = LAYOUT.fill(msg, np.arange(5.0), Time(sec=2))
+    assert same is msg and msg.header.stamp.sec == 2
+    np.testing.assert_array_equal(LAYOUT.values(msg), np.arange(5.0, dtype=np.float32))
+    with pytest.raises(ValueError, match="5 values"):
+        LAYOUT.fill(msg, np.zeros(6), Time())
