@@ -92,6 +92,7 @@ class PerceptionNode(Node):
         self.core: NearnessFourier | None = None
         self.pairing: FrameAssembler | None = None
         self.states_published = 0
+        self._state_msg = None  # the state record, refilled for every frame
         self.world = WorldListener(self, self._on_world, self.faults)
 
     def _on_world(self, world: WorldDescription) -> None:
@@ -168,7 +169,11 @@ class PerceptionNode(Node):
     def _publish(self, frame: Frame) -> None:
         target, header = frame.parts["target"]
         state = self.core.state(target, frame.parts["boundary"], frame.parts["wind"], dtype=np.float32)
-        self.publisher.publish(self.record.message(state, header.stamp, header.frame_id))
+        if self._state_msg is None:
+            self._state_msg = self.record.message(state, header.stamp, header.frame_id)
+        else:
+            self.record.fill(self._state_msg, state, header.stamp).header.frame_id = header.frame_id
+        self.publisher.publish(self._state_msg)
         self.states_published += 1
 
 
