@@ -108,8 +108,10 @@ class ExperimentConfig:
 
     @property
     def run_name(self) -> str:
-        """The run's folder name: discretiser, m and seed."""
-        return f"{self.agent.discretiser}_m{self.agent.m:03d}_seed{self.agent.seed}"
+        """The run's folder name: discretiser (or learner, when not the paper's), m and seed."""
+        a = self.agent
+        method = a.discretiser if a.learner == "paper" else a.learner
+        return f"{method}_m{a.m:03d}_seed{a.seed}"
 
     def make_course(self) -> Course:
         return Course.from_dict(self.course)

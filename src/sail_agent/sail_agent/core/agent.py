@@ -16,6 +16,7 @@ from sail_agent.core.discretiser import Discretiser
 from sail_agent.core.kernels import INPUT_FAULTS, prepare_frame
 from sail_agent.core.learner_step import LearnerStep
 from sail_agent.core.measurements import Measurements, SummedReward
+from sail_agent.core.network_step import NetworkStep
 from sail_agent.core.recording import Recording
 from sail_agent.core.schedule import PhaseChange, Schedule
 
@@ -52,7 +53,7 @@ def _check_setup(config: AgentConfig, boat_names: tuple, teacher_boats: tuple, s
     if discretiser is not None and (discretiser.m != config.m or discretiser.state_size != state_size):
         raise ValueError(f"partition is {discretiser.m} x {discretiser.state_size}, "
                          f"expected m = {config.m} x state_size = {state_size}")
-    if config.evaluate and discretiser is None:
+    if config.evaluate and discretiser is None and config.learner == "paper":
         raise ValueError("evaluate=True needs a partition: load a checkpoint that has one")
 
 
@@ -71,8 +72,11 @@ class SharedAgent:
         self._teacher_index = np.flatnonzero(self.is_teacher)
         self.rng = np.random.Generator(np.random.PCG64(config.seed))
         self.schedule = Schedule(config)
-        self.learner_step = LearnerStep(config, self.is_teacher, q)
-        self.learner_step.set_partition(discretiser)
+        if config.learner == "dqfd":
+            self.learner_step = NetworkStep(config, self.is_teacher, self.state_size)
+        else:
+            self.learner_step = LearnerStep(config, self.is_teacher, self.state_size, q)
+            self.learner_step.set_partition(discretiser)
         self.recording = Recording(self.state_size)
         self.summed_reward = SummedReward(config.measure_every_steps)
         self.step_count = 0
@@ -95,18 +99,23 @@ class SharedAgent:
 
     @property
     def learner(self):
-        """The QLearner: the shared Q-table and its entropy."""
-        return self.learner_step.learner
+        """The paper learner's QLearner: the shared Q-table and its entropy (None for the dqfd learner)."""
+        return getattr(self.learner_step, "learner", None)
 
     @property
     def q(self) -> np.ndarray:
-        """The shared Q-table (m, 3), live."""
-        return self.learner_step.learner.q
+        """The shared Q-table (m, 3), live; (0, 3) for the dqfd learner, whose Q is a network."""
+        return self.learner_step.q
+
+    @property
+    def network(self):
+        """The dqfd learner's QNetwork (None for the paper learner)."""
+        return getattr(self.learner_step, "net", None)
 
     @property
     def discretiser(self) -> Discretiser | None:
-        """The partition, None while recording."""
-        return self.learner_step.discretiser
+        """The partition, None while recording and for the dqfd learner."""
+        return getattr(self.learner_step, "discretiser", None)
 
     @property
     def actions(self) -> np.ndarray:
@@ -168,10 +177,13 @@ class SharedAgent:
         if self.schedule.phase is Phase.RECORD:
             self.recording.add(states, present, self._teacher_index)
         change = self.schedule.advance(step, teacher_targets, len(self.recording))
-        if change is not None and change.previous is Phase.RECORD and self.discretiser is None:
+        if change is not None and change.previous is Phase.RECORD and len(self.recording):
             c = self.config
-            self.learner_step.set_partition(Discretiser.from_recorded(
-                self.recording.states, c.m, c.discretiser, self.rng, c.kmeans_iterations))
+            if c.learner == "dqfd":
+                self.learner_step.start(self.recording.states)
+            else:
+                self.learner_step.set_partition(Discretiser.from_recorded(
+                    self.recording.states, c.m, c.discretiser, self.rng, c.kmeans_iterations))
             self.recording.clear()
         return change
 

@@ -29,18 +29,27 @@ def load_agent(cls, path: str | os.PathLike, config: AgentConfig | None = None, 
     check_expectations(path, header, saved, config, boat_names, teacher_boats, state_size)
     if config is not None:
         saved = AgentConfig(**{**saved.as_dict(), "evaluate": config.evaluate, "total_steps": config.total_steps})
-    generators = arrays["generators"]
-    discretiser = Discretiser(generators) if generators.shape[0] else None
-    if saved.evaluate and discretiser is None:
-        raise CheckpointMismatch(f"{path}: evaluate needs a partition, but the checkpoint is still recording")
-    agent = cls(saved, header["boat_names"], header["teacher_boats"], header["state_size"],
-                discretiser=discretiser, q=arrays["q"])
+    if saved.learner == "dqfd":
+        if saved.evaluate and not arrays["net_started_frames"][0]:
+            raise CheckpointMismatch(f"{path}: evaluate needs a trained network, but the checkpoint is still recording")
+        agent = cls(saved, header["boat_names"], header["teacher_boats"], header["state_size"])
+        agent.learner_step.restore(arrays, header["learner_rng"])
+    else:
+        generators = arrays["generators"]
+        discretiser = Discretiser(generators) if generators.shape[0] else None
+        if saved.evaluate and discretiser is None:
+            raise CheckpointMismatch(f"{path}: evaluate needs a partition, but the checkpoint is still recording")
+        agent = cls(saved, header["boat_names"], header["teacher_boats"], header["state_size"],
+                    discretiser=discretiser, q=arrays["q"])
+        agent.learner_step.restore(arrays)
     _restore(agent, header, arrays)
     return agent
 
 
 def _header(agent) -> dict:
+    learner_rng = getattr(agent.learner_step, "rng", None)
     return {
+        "learner_rng": learner_rng.bit_generator.state if learner_rng is not None else None,
         "config": agent.config.as_dict(),
         "boat_names": list(agent.boat_names),
         "teacher_boats": list(agent.teacher_boats),
@@ -53,16 +62,10 @@ def _header(agent) -> dict:
 
 
 def _arrays(agent) -> dict[str, np.ndarray]:
-    g = agent.discretiser.generators if agent.discretiser is not None else np.zeros((0, agent.state_size))
     return {
-        "q": agent.q,
-        "generators": g,
+        **agent.learner_step.state(),
         "recorded": agent.recorded_states,
         "targets": agent.targets,
-        "actions": agent.actions,
-        "prev_cell": agent.prev_cell,
-        "prev_action": agent.prev_action,
-        "has_prev": agent.has_prev,
         "summed_reward": agent.summed_reward.array,
         "window_sum": np.array([agent.summed_reward.window_sum]),
     }
@@ -72,8 +75,6 @@ def _restore(agent, header: dict, arrays: dict[str, np.ndarray]) -> None:
     agent.step_count = int(header["step"])
     agent.schedule.restore(header["schedule"])
     agent.rng.bit_generator.state = header["rng"]
-    for name in ("targets", "actions", "prev_cell", "prev_action"):
-        getattr(agent, name)[:] = arrays[name]
-    agent.learner_step.has_prev = arrays["has_prev"]
+    agent.targets[:] = arrays["targets"]
     agent.recording.restore(arrays["recorded"])
     agent.summed_reward.restore(arrays["summed_reward"], arrays["window_sum"][0])

@@ -9,6 +9,9 @@ import math
 from sail_common.world import WorldDescription, WorldMismatch
 
 DISCRETISERS = ("random", "kmeans")
+# "paper": tabular Q-learning on a Voronoi partition (the paper's method); "dqfd": a Q-network trained
+# from the teacher's demonstrations and the robots' own transitions (network_step.py).
+LEARNERS = ("paper", "dqfd")
 # AgentConfig fields that are the world's, and their names in the WorldDescription.
 WORLD_FIELDS = {"turn_rate_radps": "turn_rate_radps", "target_reward": "reward_target",
                 "targets_per_round": "targets_per_round"}
@@ -47,6 +50,19 @@ class AgentConfig:
     measure_every_steps: int = 10_000  # window of the summed-reward measurement, frames
     seed: int = 0                     # seed of the agent's one numpy Generator
     evaluate: bool = False            # greedy acting, no updates, no schedule
+    learner: str = "paper"            # one of LEARNERS
+    # The dqfd learner (unused by "paper"): network size, optimiser, replay and the DQfD loss weights.
+    hidden_units: int = 64            # ReLU units of the one hidden layer
+    learning_rate: float = 0.003      # Adam step size
+    batch_size: int = 64              # demonstrations (and as many robot transitions) per update
+    train_every_steps: int = 8        # frames between updates
+    pretrain_updates: int = 4000      # updates on the demonstrations alone when recording ends
+    target_update_updates: int = 1000  # updates between copies to the target network
+    replay_capacity: int = 200_000    # robot transitions kept (the newest)
+    td_weight: float = 1.0            # weight of the one-step TD loss (0: learn from the margin alone)
+    margin_weight: float = 1.0        # weight of the large-margin loss on the teacher's transitions
+    margin: float = 0.8               # l(a_E, a) of the large-margin loss, in scaled reward units
+    reward_scale: float = 0.001       # rewards enter the network's TD targets multiplied by this
     turn_rate_radps: float | None = None  # the world's: yaw rate of a turn action
     target_reward: float | None = None    # the world's: a reward >= this means the boat entered its target
     targets_per_round: int | None = None  # the world's: targets of the course, one round
@@ -63,6 +79,9 @@ class AgentConfig:
             problems.append(f"beta = {self.beta} must be finite and >= 0")
         if self.discretiser not in DISCRETISERS:
             problems.append(f"discretiser = {self.discretiser!r} must be one of {DISCRETISERS}")
+        if self.learner not in LEARNERS:
+            problems.append(f"learner = {self.learner!r} must be one of {LEARNERS}")
+        problems += self._network_problems()
         for name in ("kmeans_iterations", "record_rounds", "measure_every_steps"):
             if getattr(self, name) < 1:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 1")
@@ -72,6 +91,20 @@ class AgentConfig:
         problems += self._world_problems()
         if problems:
             raise ValueError("invalid AgentConfig: " + "; ".join(problems))
+
+    def _network_problems(self) -> list[str]:
+        problems = [f"{name} = {getattr(self, name)} must be >= 1" for name in
+                    ("hidden_units", "batch_size", "train_every_steps", "target_update_updates", "replay_capacity")
+                    if getattr(self, name) < 1]
+        if self.pretrain_updates < 0:
+            problems.append(f"pretrain_updates = {self.pretrain_updates} must be >= 0")
+        for name in ("learning_rate", "td_weight", "margin_weight", "margin", "reward_scale"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                problems.append(f"{name} = {value} must be finite and >= 0")
+        if self.reward_scale == 0.0 or self.learning_rate == 0.0:
+            problems.append("reward_scale and learning_rate must be > 0")
+        return problems
 
     def _world_problems(self) -> list[str]:
         problems = []

@@ -43,8 +43,9 @@ def roles_by_phase(is_teacher: np.ndarray) -> dict[Phase, tuple[np.ndarray, np.n
 class LearnerStep:
     """Updates Q for the transitions a frame finishes and picks the robots' next actions (steps 4 and 5)."""
 
-    def __init__(self, config: AgentConfig, is_teacher: np.ndarray, q: np.ndarray | None = None):
+    def __init__(self, config: AgentConfig, is_teacher: np.ndarray, state_size: int, q: np.ndarray | None = None):
         n = len(is_teacher)
+        self._state_size = state_size
         self.is_teacher = np.asarray(is_teacher, dtype=np.bool_)
         self.learner = QLearner(config.m, config.alpha, config.gamma, config.epsilon, config.beta, q)
         self._roles = roles_by_phase(self.is_teacher)
@@ -81,6 +82,22 @@ class LearnerStep:
         self._settings[HAS_PARTITION] = float(discretiser is not None)
         if discretiser is not None:
             self._dots = np.zeros((len(self.is_teacher), discretiser.m))
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.learner.q
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Every array of this learner, for a checkpoint."""
+        g = self.discretiser.generators if self.discretiser is not None else np.zeros((0, self._state_size))
+        return {"q": self.learner.q, "generators": g, "actions": self.actions, "prev_cell": self.prev_cell,
+                "prev_action": self.prev_action, "has_prev": self.has_prev}
+
+    def restore(self, arrays: dict[str, np.ndarray]) -> None:
+        """The pending transitions and choices of a checkpoint (Q and the partition come with the constructor)."""
+        for name in ("actions", "prev_cell", "prev_action"):
+            getattr(self, name)[:] = arrays[name]
+        self.has_prev = arrays["has_prev"]
 
     def step(self, states, rewards, applied, present, phases: tuple[Phase, Phase], rng: np.random.Generator):
         """The frame that moved from ``phases[0]`` to ``phases[1]``: draw 2 uniforms per boat, update, choose.
