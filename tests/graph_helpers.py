@@ -1,13 +1,20 @@
-"""Helpers of the graph fault tests and the graph benchmark: malformed-message injection and fault counts.
+"""Helpers of the graph fault tests: malformed-message injection and fault counts.
 
-- ``Malformed``: one kind of bad message for one input topic: the node that must drop it, the
-  ``topic:fault`` key it must count it under on its ``~/input_faults``, and how to build it.
+- ``Malformed``: one kind of bad message for one input topic: every node that must drop it, the
+  ``topic:fault`` key each counts it under on its ``~/input_faults``, and how to build it.
 - ``MALFORMED_KINDS``: every kind, per input topic of the standard graph, read off each node's
-  validation code (sim_node ``_on_cmd``, perception_node ``on_scan``/``on_wind``, agent_node
-  ``_on_state``/``_on_reward``/``_on_odom``).
+  validation (sim_node's answers, perception_node's scans and wind, agent_node's records and odom
+  and its pairing by stamp, autopilot_node's odom and wind).
 - ``Injector``: a node with a reliable publisher on every input topic of every boat; it sends
   malformed messages and keeps the ledger of what each node must have counted.
 - ``FaultWatch``: subscribes to every node's ``~/input_faults`` and keeps the latest JSON counts.
+
+The stamps decide what a kind costs. Scans and wind carry the current frame's stamp: validation
+must reject them before they reach perception's pairing. The agent's inputs carry frame 0's stamp,
+long stepped: each is counted for what is wrong with it and, as a part of a frame already stepped,
+``late`` (a malformed message with a valid stamp is still a part of its frame), so none costs a real
+frame. An answer on cmd_vel for frame 0 is late at the sim, one stamped between frames answers no
+frame the sim published: both are dropped without changing the boat's command.
 """
 
 from __future__ import annotations
@@ -19,19 +26,23 @@ import json
 import math
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Twist, Vector3Stamped
+from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
+import numpy as np
 from rclpy.node import Node
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP
+from sail_common.records import REWARD, RecordLayout
 from sail_perception.core import NAN_RANGE, NEGATIVE_RANGE, WRONG_RAY_COUNT
-from sensor_msgs.msg import LaserScan
-from std_msgs.msg import Float32, Float32MultiArray, String
+from sensor_msgs.msg import LaserScan, PointCloud2, PointField
+from std_msgs.msg import String
 
 N_RAYS = 360
-STATE_SIZE = 72
+STATE = RecordLayout([("target_coefficients", 35), ("boundary_coefficients", 35), ("apparent_wind", 2)])
 SIM = "/sail_sim"
 AGENT = "/sail_agent"
 AUTOPILOT = "/sail_autopilot"
+FRAME_0 = Time()  # the stamp of frame 0: stepped before any injection
+NO_FRAME = Time(sec=1_000_000, nanosec=1)  # a stamp of no frame at any frame rate the sim allows
 
 
 def perception_node(boat: str) -> str:
@@ -64,9 +75,10 @@ def _ranges_with(bad: float) -> list[float]:
     return ranges
 
 
-def _twist(rate: float) -> Twist:
-    msg = Twist()
-    msg.angular.z = rate
+def _command(stamp: Time, rate: float) -> TwistStamped:
+    msg = TwistStamped()
+    msg.header.stamp = stamp
+    msg.twist.angular.z = rate
     return msg
 
 
@@ -77,14 +89,33 @@ def _wind(stamp: Time, x: float, y: float) -> Vector3Stamped:
     return msg
 
 
-def _state(values: list[float]) -> Float32MultiArray:
-    return Float32MultiArray(data=values)
+def _record(blocks: list[tuple[str, int]], values: list[float]) -> PointCloud2:
+    """A record of frame 0 with the given blocks (not necessarily the state's)."""
+    return RecordLayout(blocks).message(np.array(values), FRAME_0)
 
 
-def _odom_nan(stamp: Time) -> Odometry:
+def _state_with(bad: float | None) -> PointCloud2:
+    """A state record of frame 0, with one value replaced by ``bad`` (None: a valid state)."""
+    values = np.full(STATE.size, 0.1)
+    if bad is not None:
+        values[40] = bad
+    return STATE.message(values, FRAME_0)
+
+
+def _float64_state() -> PointCloud2:
+    """The state's blocks as float64: a record, but not of float32 blocks."""
+    msg = _state_with(None)
+    msg.fields = [PointField(name=f.name, offset=2 * f.offset, datatype=PointField.FLOAT64, count=f.count)
+                  for f in msg.fields]
+    msg.point_step = msg.row_step = 2 * STATE.point_step
+    msg.data = np.full(STATE.size, 0.1).tobytes()
+    return msg
+
+
+def _odom_nan() -> Odometry:
     """NaN in what each odom consumer checks: the agent the yaw rate, the autopilot the pose and velocity."""
     msg = Odometry()
-    msg.header.stamp = stamp
+    msg.header.stamp = FRAME_0
     msg.header.frame_id = "map"
     msg.pose.pose.position.x = math.nan
     msg.pose.pose.orientation.w = 1.0
@@ -101,13 +132,13 @@ class Malformed:
 
     leaf: str  # the topic under /<boat>/, or the absolute name of a world topic
     name: str  # what is wrong, for messages
-    drops: Drops  # every node that must drop it (fully qualified name) and the key it counts it under
-    build: Callable[[Time], object]  # stamp -> the message
+    drops: Drops  # every node that must drop it (fully qualified name) and the keys it counts it under
+    build: Callable[[Time], object]  # the current frame's stamp -> the message
 
 
-def _by(node: str | Callable[[str], str], key: Callable[[str], str]) -> Drops:
-    """One node drops it, under a key that may name the boat."""
-    return lambda boat, _teacher: [(node(boat) if callable(node) else node, key(boat))]
+def _by(node: str | Callable[[str], str], *faults: Callable[[str], str]) -> Drops:
+    """One node drops it, counting it under each key (a key may name the boat)."""
+    return lambda boat, _teacher: [(node(boat) if callable(node) else node, key(boat)) for key in faults]
 
 
 def _scan_kinds(leaf: str) -> list[Malformed]:
@@ -126,20 +157,31 @@ def _scan_kinds(leaf: str) -> list[Malformed]:
     ]
 
 
+def _agent(leaf: str, fault: str | None) -> Drops:
+    """The agent counts a part of frame 0 for its fault (if any) and as late."""
+    keys = [lambda b: f"{b}/{leaf}:{fault}"] if fault is not None else []
+    return _by(AGENT, *keys, lambda b: f"{b}/{leaf}:late")
+
+
 def _odom_drops(boat: str, teacher: str) -> list[tuple[str, str]]:
-    drops = [(AGENT, f"{boat}/odom:non-finite yaw rate")]
+    drops = _agent("odom", "non-finite yaw rate")(boat, teacher)
     if boat == teacher:  # the autopilot drives the teacher boat from its odom
         drops.append((AUTOPILOT, f"{boat}/odom:non-finite pose or velocity"))
     return drops
 
 
-# Every kind, by input topic (the leaf under /<boat>/). The stamps the injector gives scans and wind are the
-# current frame's: validation must reject them before they can reach perception's pairing buffer.
+def _sim(fault: str) -> Drops:
+    return _by(SIM, lambda b: f"{b}/cmd_vel:{fault}")
+
+
 MALFORMED_KINDS: dict[str, list[Malformed]] = {
     "cmd_vel": [
-        Malformed("cmd_vel", f"angular.z {v}", _by(SIM, lambda b: f"{b}/cmd_vel:non-finite angular.z"),
-                  lambda _s, v=v: _twist(v))
-        for v in (math.nan, math.inf, -math.inf)
+        *(Malformed("cmd_vel", f"angular.z {v}", _sim("non-finite angular.z"), lambda s, v=v: _command(s, v))
+          for v in (math.nan, math.inf, -math.inf)),
+        Malformed("cmd_vel", "an answer to frame 0", _sim("late answer (its frame was stepped)"),
+                  lambda _s: _command(FRAME_0, 0.0)),
+        Malformed("cmd_vel", "an answer to no frame", _sim("answer to a frame never published"),
+                  lambda _s: _command(NO_FRAME, 0.0)),
     ],
     "scan/target": _scan_kinds("scan/target"),
     "scan/boundary": _scan_kinds("scan/boundary"),
@@ -149,23 +191,27 @@ MALFORMED_KINDS: dict[str, list[Malformed]] = {
         for name, xy in (("NaN x", (math.nan, 1.0)), ("inf y", (2.0, math.inf)), ("-inf x", (-math.inf, 0.0)))
     ],
     "state": [
-        Malformed("state", "71 values", _by(AGENT, lambda b: f"{b}/state:length 71, expected {STATE_SIZE}"),
-                  lambda _s: _state([0.1] * 71)),
-        Malformed("state", "73 values", _by(AGENT, lambda b: f"{b}/state:length 73, expected {STATE_SIZE}"),
-                  lambda _s: _state([0.1] * 73)),
-        Malformed("state", "a NaN", _by(AGENT, lambda b: f"{b}/state:non-finite value"),
-                  lambda _s: _state([0.1] * 40 + [math.nan] + [0.1] * 31)),
-        Malformed("state", "an inf", _by(AGENT, lambda b: f"{b}/state:non-finite value"),
-                  lambda _s: _state([0.1] * 71 + [math.inf])),
+        Malformed("state", "71 values", _agent("state", f"71 values, expected {STATE.size}"),
+                  lambda _s: _record(STATE.blocks[:2] + (("apparent_wind", 1),), [0.1] * 71)),
+        Malformed("state", "73 values", _agent("state", f"73 values, expected {STATE.size}"),
+                  lambda _s: _record(STATE.blocks[:2] + (("apparent_wind", 3),), [0.1] * 73)),
+        Malformed("state", "a NaN", _agent("state", "non-finite value"), lambda _s: _state_with(math.nan)),
+        Malformed("state", "an inf", _agent("state", "non-finite value"), lambda _s: _state_with(math.inf)),
+        Malformed("state", "float64 blocks",
+                  _agent("state", f"fields {[(n, c) for n, c in STATE.blocks]} are not float32 blocks"),
+                  lambda _s: _float64_state()),
+        Malformed("state", "a valid state of frame 0", _agent("state", None), lambda _s: _state_with(None)),
     ],
     "reward": [
-        Malformed("reward", f"reward {v}", _by(AGENT, lambda b: f"{b}/reward:non-finite reward"),
-                  lambda _s, v=v: Float32(data=v))
-        for v in (math.nan, math.inf)
+        *(Malformed("reward", f"reward {v}", _agent("reward", "non-finite reward"),
+                    lambda _s, v=v: REWARD.message(np.array([v]), FRAME_0))
+          for v in (math.nan, math.inf)),
+        Malformed("reward", "two values", _agent("reward", f"8 bytes (point_step 8), expected {REWARD.point_step}"),
+                  lambda _s: _record([("reward", 2)], [1.0, 2.0])),
+        Malformed("reward", "a valid reward of frame 0", _agent("reward", None),
+                  lambda _s: REWARD.message(np.array([-1.0]), FRAME_0)),
     ],
-    # Stamp 0 (frame 0, long gone): the agent pairs state, reward and odom by order, and a triple whose odom
-    # stamp is older than the last frame it stepped is discarded without costing any real frame.
-    "odom": [Malformed("odom", "NaN pose and yaw rate", _odom_drops, lambda _s: _odom_nan(Time()))],
+    "odom": [Malformed("odom", "NaN pose and yaw rate", _odom_drops, lambda _s: _odom_nan())],
     # The true wind, which the autopilot reads.
     "/wind": [
         Malformed("/wind", name, _by(AUTOPILOT, lambda _b: "wind:non-finite wind"), lambda s, xy=xy: _wind(s, *xy))
@@ -175,8 +221,8 @@ MALFORMED_KINDS: dict[str, list[Malformed]] = {
 WORLD_TOPICS = ("/wind",)
 
 MSG_TYPES = {
-    "cmd_vel": Twist, "scan/target": LaserScan, "scan/boundary": LaserScan, "apparent_wind": Vector3Stamped,
-    "state": Float32MultiArray, "reward": Float32, "odom": Odometry, "/wind": Vector3Stamped,
+    "cmd_vel": TwistStamped, "scan/target": LaserScan, "scan/boundary": LaserScan, "apparent_wind": Vector3Stamped,
+    "state": PointCloud2, "reward": PointCloud2, "odom": Odometry, "/wind": Vector3Stamped,
 }
 
 
@@ -194,7 +240,7 @@ class Injector(Node):
         self.teacher_boat = teacher_boat
         self.expected: dict[str, Counter] = {}  # node -> Counter of 'topic:fault'
         self.sent = 0
-        self.sent_by_topic: Counter[str] = Counter()
+        self.sent_by_kind: Counter[tuple[str, str]] = Counter()  # (leaf, kind name) -> messages sent
         self._cursor: Counter[str] = Counter()
         self._injectors = {}
         for topic in self.topics():
@@ -221,7 +267,7 @@ class Injector(Node):
         for node, key in kind.drops(boat, self.teacher_boat):
             self.expected.setdefault(node, Counter())[key] += 1
         self.sent += 1
-        self.sent_by_topic[topic] += 1
+        self.sent_by_kind[(leaf, kind.name)] += 1
         return kind
 
     def expected_counts(self, node: str) -> dict[str, int]:
@@ -233,65 +279,11 @@ class FaultWatch:
 
     def __init__(self, node: Node, nodes: Iterable[str]):
         self.latest: dict[str, dict[str, int]] = {}
-        self.messages = Counter()
         for name in nodes:
             node.create_subscription(String, faults_topic(name), lambda m, n=name: self._on(n, m), LATCHED)
 
     def _on(self, name: str, msg: String) -> None:
         self.latest[name] = json.loads(msg.data)
-        self.messages[name] += 1
 
     def counts(self, name: str) -> dict[str, int]:
         return dict(self.latest.get(name, {}))
-
-
-def consumers(boats: Iterable[str], teacher_boat: str) -> dict[str, set[str]]:
-    """The nodes (fully qualified names) that subscribe each topic the sim and the perceptions publish."""
-    wanted: dict[str, set[str]] = {"/wind": {AUTOPILOT}}
-    for b in boats:
-        for leaf in ("scan/target", "scan/boundary", "apparent_wind"):
-            wanted[f"/{b}/{leaf}"] = {perception_node(b)}
-        wanted[f"/{b}/reward"] = {AGENT}
-        wanted[f"/{b}/state"] = {AGENT}
-        wanted[f"/{b}/odom"] = {AGENT, AUTOPILOT} if b == teacher_boat else {AGENT}
-    return wanted
-
-
-def missing_consumers(node: Node, wanted: dict[str, set[str]]) -> dict[str, set[str]]:
-    """Of ``wanted``, the subscriptions that ``node`` does not see in the graph yet."""
-    missing = {}
-    for topic, names in wanted.items():
-        seen = {(info.node_namespace.rstrip("/") + "/" + info.node_name)
-                for info in node.get_subscriptions_info_by_topic(topic)}
-        if names - seen:
-            missing[topic] = names - seen
-    return missing
-
-
-def start_sim_last(specs, log_dir, probe: Node, executor, boats, teacher_boat, timeout_s: float = 120.0, **kwargs):
-    """A ProcessGraph of ``specs`` whose sim starts only once every other node subscribes what it needs.
-
-    Works around a start-up race of the standard graph: ProcessGraph starts the sim first, and the sim
-    publishes frame 0 as soon as the robots' and the teacher's cmd_vel have publishers. A perception
-    node that is still starting then misses frame 0's scans, publishes no state for it, and agent_node,
-    which pairs state, reward and odom by order, stays one frame out of step for good (every frame then
-    waits out missing_boat_timeout_s: about 2 frames/s).
-    """
-    import time
-
-    from sail_bringup.graph import ProcessGraph
-
-    sim_spec = next(s for s in specs if s.executable == "sim_node")
-    graph = ProcessGraph([s for s in specs if s is not sim_spec], log_dir, **kwargs)
-    try:
-        wanted = consumers(boats, teacher_boat)
-        deadline = time.monotonic() + timeout_s
-        while missing_consumers(probe, wanted):
-            if graph.dead() or time.monotonic() > deadline:
-                raise RuntimeError(f"nodes not up: missing {missing_consumers(probe, wanted)}, dead {graph.dead()}")
-            executor.spin_once(timeout_sec=0.05)
-        graph.start(sim_spec)
-    except BaseException:
-        graph.stop()
-        raise
-    return graph

@@ -63,7 +63,11 @@ def graph_log(context) -> tuple[StepLog, SharedAgent]:
     cfg = replace(GraphConfig(), m=M, seed=SEED, lockstep_timeout_s=10.0)
     graph = InProcessGraph(graph_specs(cfg), context)
     try:
-        agent = graph.nodes["agent_node"].agent
+        node = graph.nodes["agent_node"]
+        # The agent is made once the world description came, in the callback that subscribes its inputs: no
+        # frame can reach it before the next callback.
+        spin_until(graph.executor, lambda: node.agent is not None, 30.0, "the agent's world")
+        agent = node.agent
         log = StepLog(agent, FRAMES)
         spin_until(graph.executor, lambda: len(log.rows) >= FRAMES, 300.0, f"{FRAMES} frames of the graph")
         return log, agent

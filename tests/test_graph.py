@@ -9,7 +9,7 @@ commands reach the sim (no lockstep timeout), the robots move and Q changes.
 from dataclasses import replace
 import json
 
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import TwistStamped
 import numpy as np
 import pytest
 from rclpy.node import Node
@@ -17,6 +17,7 @@ from sail_agent.core import SharedAgent
 from sail_bringup.graph import InProcessGraph, ProcessGraph
 from sail_bringup.monitor import Monitor
 from sail_bringup.scenario import GraphConfig, graph_specs
+from sail_common.clock import frame_stamp, stamp_ns
 from sail_common.qos import COMMAND, LATCHED
 from sail_common.testing import MessageCollector, spin_until
 from std_msgs.msg import String
@@ -39,13 +40,14 @@ class Watch:
         self.phases = MessageCollector(node, String, "/sail_agent/phase", LATCHED)
         self.agent_faults = MessageCollector(node, String, "/sail_agent/input_faults", LATCHED)
         self.sim_faults = MessageCollector(node, String, "/sail_sim/input_faults", LATCHED)
-        self.commands = {r: MessageCollector(node, Twist, f"/{r}/cmd_vel", COMMAND) for r in ROBOTS}
+        self.commands = {r: MessageCollector(node, TwistStamped, f"/{r}/cmd_vel", COMMAND) for r in ROBOTS}
 
     def latest_counts(self, collector) -> dict:
         return json.loads(collector.messages[-1].data) if collector.messages else {}
 
     def check(self) -> None:
         m = self.monitor
+        rate_hz = m.world.description.frame_rate_hz
         assert m.frame >= FRAMES
         assert m.rounds["teacher"] >= 2, m.rounds
         phases = [msg.data for msg in self.phases.messages]
@@ -60,9 +62,15 @@ class Watch:
         assert self.latest_counts(self.agent_faults) == {}
         assert self.latest_counts(self.sim_faults) == {}
         for r in ROBOTS:
-            rates = {round(c.angular.z, 6) for c in self.commands[r].messages}
-            assert rates <= {0.0, round(np.deg2rad(40.0), 6), round(-np.deg2rad(40.0), 6)}
+            turn = round(m.world.description.turn_rate_radps, 6)
+            rates = {round(c.twist.angular.z, 6) for c in self.commands[r].messages}
+            assert rates <= {0.0, turn, -turn}
             assert len(rates) == 3, f"{r} never used all three actions"
+            # Each command answers one frame, once: its stamp is that frame's, and frames only go forward.
+            stamps = [stamp_ns(c.header.stamp) for c in self.commands[r].messages]
+            frames = [round(s * rate_hz / 1e9) for s in stamps]
+            assert [stamp_ns(frame_stamp(k, rate_hz)) for k in frames] == stamps, f"{r}: a stamp of no frame"
+            assert np.all(np.diff(frames) > 0), f"{r}: a frame answered twice or out of order"
             start = np.array(m.tracks[r][0])
             assert max(np.hypot(*(np.array(p) - start)) for p in m.tracks[r]) > 10.0, f"{r} did not move"
 

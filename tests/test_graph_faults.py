@@ -1,10 +1,10 @@
-"""Faults of the whole graph (issue 8): malformed input on every topic, and an agent killed mid-run.
+"""Faults of the whole graph: malformed input on every topic, and an agent killed mid-run.
 
 - Malformed messages (in process, lockstep, the standard graph of ``sail_bringup.scenario``): at least
   10,000 of them on every input topic of every node while the graph runs; no node raises, every node
   goes on answering, and every node's ``~/input_faults`` JSON holds exactly what was sent of each kind.
-- A malformed cmd_vel must not shift a boat's later commands by a frame (sim_node does not take it for
-  the boat's lockstep answer).
+- An answer the sim drops (non-finite, for a frame already stepped, for no frame) changes no boat's
+  command: every robot's command is applied during the frame after the one it answers.
 - SIGKILL (one process per node, from the colcon install): the agent process is killed in lockstep;
   the sim logs the timeout and goes on; the agent restarted with ``resume`` continues from its
   checkpoint and the robots move again.
@@ -16,37 +16,40 @@ from dataclasses import replace
 import math
 import signal
 
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import pytest
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sail_agent.core import Phase, SharedAgent
-from sail_bringup.graph import InProcessGraph, NodeSpec
+from sail_bringup.graph import InProcessGraph, NodeSpec, ProcessGraph
 from sail_bringup.scenario import GraphConfig, graph_specs
 from sail_common.clock import frame_stamp, stamp_ns
+from sail_common.description import WorldListener
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP, SENSOR
 from sail_common.testing import spin_until
+from sail_sim.core.answers import LATE, UNKNOWN
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from tests.graph_helpers import (
     AGENT,
     AUTOPILOT,
+    MALFORMED_KINDS,
     SIM,
     FaultWatch,
     Injector,
     perception_node,
-    start_sim_last,
     topic_leaf,
 )
 
 MALFORMED_TOTAL = 10_000
-# Per boat and frame: scans of both kinds twice, the wind once, and one state-reward-odom triple for the agent
-# (the agent pairs its three streams by order, so they are sent together, in a frame's quiet moment, below).
+# Per boat and frame: scans of both kinds twice, the wind once, and one each of the agent's inputs.
 PER_BOAT_LEAVES = ("scan/target", "scan/target", "scan/boundary", "scan/boundary", "apparent_wind",
                    "state", "reward", "odom")
-FRAME_RATE_HZ = 40.0
+# The sim's ~/input_faults key (after "<boat>/") of each kind of answer it drops, by its Answers count.
+DROPPED_ANSWERS = {LATE: "cmd_vel:late answer (its frame was stepped)",
+                   UNKNOWN: "cmd_vel:answer to a frame never published"}
 
 
 def with_parameters(specs: list[NodeSpec], executable: str, **parameters) -> list[NodeSpec]:
@@ -55,40 +58,40 @@ def with_parameters(specs: list[NodeSpec], executable: str, **parameters) -> lis
             for s in specs]
 
 
-def yaw_of(msg: Odometry) -> float:
-    q = msg.pose.pose.orientation
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
 class CommandLedger:
-    """A robot's commands and the yaw rates the sim applied, to check that lockstep kept them in step."""
+    """A robot's commands by the frame they answer, and the yaw rate the sim applied during each frame."""
 
-    def __init__(self, node: Node, boat: str):
-        self.commands: list[float] = []
-        self.applied: list[float] = []  # odom twist.angular.z of frames 1, 2, ... (the rate applied before it)
-        node.create_subscription(Twist, f"/{boat}/cmd_vel", self._on_cmd, COMMAND)
+    def __init__(self, node: Node, boat: str, rate_hz: float):
+        self.rate_hz = rate_hz
+        self.commands: dict[int, float] = {}  # frame answered -> yaw rate (its first answer)
+        self.applied: dict[int, float] = {}  # frame k -> yaw rate applied during k - 1 -> k (odom of frame k)
+        node.create_subscription(TwistStamped, f"/{boat}/cmd_vel", self._on_cmd, COMMAND)
         node.create_subscription(Odometry, f"/{boat}/odom", self._on_odom, LOCKSTEP)
 
-    def _on_cmd(self, msg: Twist) -> None:
-        if math.isfinite(msg.angular.z):  # not the injector's own
-            self.commands.append(msg.angular.z)
+    def _frame(self, stamp) -> int | None:
+        """The frame of ``stamp``; None for frame 0 (the injector's) and for a stamp of no frame."""
+        ns = stamp_ns(stamp)
+        k = round(ns * self.rate_hz / 1e9)
+        return k if k > 0 and stamp_ns(frame_stamp(k, self.rate_hz)) == ns else None
+
+    def _on_cmd(self, msg: TwistStamped) -> None:
+        k = self._frame(msg.header.stamp)
+        if k is not None and math.isfinite(msg.twist.angular.z):  # not the injector's own
+            self.commands.setdefault(k, msg.twist.angular.z)
 
     def _on_odom(self, msg: Odometry) -> None:
-        if stamp_ns(msg.header.stamp) > 0:  # not the injector's own (stamp 0) nor frame 0
-            self.applied.append(msg.twist.twist.angular.z)
+        k = self._frame(msg.header.stamp)
+        if k is not None:
+            self.applied[k] = msg.twist.twist.angular.z
 
-    def mismatches(self, offset: int, first: int, last: int | None = None) -> list[int]:
-        """Commands k in [first, last) that differ from the rate applied ``offset`` frames later than paired."""
-        last = len(self.commands) if last is None else last
-        ks = [k for k in range(first, last) if 0 <= k + offset < len(self.applied)]
-        return [k for k in ks if not math.isclose(self.commands[k], self.applied[k + offset], abs_tol=1e-9)]
+    def paired(self, first: int) -> list[int]:
+        """Frames k >= ``first`` whose command and the rate applied after it (frame k + 1) both arrived here."""
+        return [k for k in sorted(self.commands) if k >= first and k + 1 in self.applied]
 
-    def offset(self, first: int, last: int) -> int:
-        """The one pairing of commands with applied rates that holds for every command in [first, last): the
-        subscriptions may have started a frame or two apart."""
-        fits = [d for d in range(-3, 4) if not self.mismatches(d, first, last)]
-        assert len(fits) == 1, f"no unique pairing of commands with applied rates: {fits}"
-        return fits[0]
+    def mismatches(self, first: int) -> list[int]:
+        """Frames k >= ``first`` whose command is not the yaw rate applied during k -> k + 1."""
+        return [k for k in self.paired(first)
+                if not math.isclose(self.commands[k], self.applied[k + 1], rel_tol=0.0, abs_tol=1e-12)]
 
 
 @pytest.fixture
@@ -103,52 +106,58 @@ def inprocess_graph(ros_context):
         graph.destroy()
 
 
+def wait_for_injector_subscribers(executor, injector: Injector, cfg: GraphConfig, robots: list[str]) -> None:
+    """Every injector publisher reaches its nodes (the test's own ledgers subscribe cmd_vel and odom too)."""
+    own = {"cmd_vel": 1, "odom": 1}
+    for topic in injector.topics():
+        boat, leaf = topic.split("/")[1], topic_leaf(topic)
+        wanted = 1 + (leaf == "odom" and boat == cfg.teacher_boat) + (own.get(leaf, 0) if boat in robots else 0)
+        spin_until(executor, lambda t=topic, n=wanted: injector.subscriber_count(t) >= n, 20.0,
+                   f"{wanted} subscribers of {topic}")
+
+
+def sail_after_release(executor, agent, ledgers: dict[str, CommandLedger]) -> int:
+    """Wait for the robots' release and 400 frames of their sailing; the frame checks start from then."""
+    spin_until(executor, lambda: agent.agent is not None and agent.agent.phase is Phase.TEACH, 60.0,
+               "the teacher's first round")  # the agent is made once the world description came
+    released = max(max(ledger.commands, default=0) for ledger in ledgers.values())
+    spin_until(executor, lambda: all(max(ledger.commands, default=0) >= released + 400 for ledger in ledgers.values()),
+               30.0, "400 frames of the robots sailing")
+    return released
+
+
 def test_malformed_messages_on_every_input_topic_are_dropped_and_counted_exactly(ros_context, inprocess_graph):
     cfg, graph = inprocess_graph
     executor = graph.executor
     sim, agent, autopilot = graph.nodes["sim_node"], graph.nodes["agent_node"], graph.nodes["autopilot_node"]
+    rate_hz = sim.world.config.frame_rate_hz
     perceptions = {b: graph.nodes[f"perception_node_{b}"] for b in cfg.boats}
     robots = [b for b in cfg.boats if b != cfg.teacher_boat]
     injector = Injector(cfg.boats, cfg.teacher_boat, context=ros_context)
     counted = {SIM: sim, AGENT: agent, AUTOPILOT: autopilot, **{perception_node(b): perceptions[b] for b in cfg.boats}}
     watch = FaultWatch(injector, counted)
-    ledgers = {b: CommandLedger(injector, b) for b in robots}
+    ledgers = {b: CommandLedger(injector, b, rate_hz) for b in robots}
     executor.add_node(injector)
     try:
-        # Every injector publisher reaches its node (the injector's own ledgers subscribe cmd_vel and odom too).
-        own = {"cmd_vel": 1, "odom": 1}
-        for topic in injector.topics():
-            boat, leaf = topic.split("/")[1], topic_leaf(topic)
-            wanted = 1 + (leaf == "odom" and boat == cfg.teacher_boat) + (own.get(leaf, 0) if boat in robots else 0)
-            spin_until(executor, lambda t=topic, n=wanted: injector.subscriber_count(t) >= n, 20.0,
-                       f"{wanted} subscribers of {topic}")
-        spin_until(executor, lambda: agent.agent.phase is Phase.TEACH, 60.0, "the teacher's first round")
-        released = {b: len(ledger.commands) for b, ledger in ledgers.items()}
-        spin_until(executor, lambda: all(len(ledgers[b].commands) >= released[b] + 400 for b in robots), 30.0,
-                   "400 frames of the robots sailing")
-        # The robots' commands are applied in the frame they answer (a reference before the injection).
-        pairing = {b: ledgers[b].offset(released[b] + 50, len(ledgers[b].commands)) for b in robots}
+        wait_for_injector_subscribers(executor, injector, cfg, robots)
+        released = sail_after_release(executor, agent, ledgers)
         frames_before = sim.world.frame
         states_before = {b: p.states_published for b, p in perceptions.items()}
-        first_checked = {b: len(ledger.commands) for b, ledger in ledgers.items()}
+        first_injected = sim.world.frame
 
-        # Inject in the quiet moment right after the agent has stepped a frame: the sim has not yet published
-        # the next one, so the malformed state-reward-odom triples reach the agent's per-topic queues ahead of
-        # any real message and pair with each other (their stamp 0 gets them discarded whole).
-        # A malformed cmd_vel is no lockstep answer, so it may go to every boat at any time.
-        cmd_rounds = 0
+        # Pace on the agent's steps, so that the injection spreads over frames, and on the nodes' own counts,
+        # so that nothing waits in a subscription queue that could overflow.
+        rounds = 0
         while injector.sent < MALFORMED_TOTAL:
             step = agent.agent.step_count
             spin_until(executor, lambda s=step: agent.agent.step_count != s, 20.0, "the agent's next step")
-            stamp = frame_stamp(sim.world.frame, FRAME_RATE_HZ)  # valid-looking: the current frame's
+            stamp = frame_stamp(sim.world.frame, rate_hz)  # valid-looking: the current frame's
             for boat in cfg.boats:
                 for leaf in PER_BOAT_LEAVES:
                     injector.send(f"/{boat}/{leaf}", stamp)
-            injector.send("/wind", stamp)
-            for boat in cfg.boats:
                 injector.send(f"/{boat}/cmd_vel", stamp)
-            cmd_rounds += 1
-            # Pace on the nodes' own counts: nothing waits in a subscription queue that could overflow.
+            injector.send("/wind", stamp)
+            rounds += 1
             spin_until(executor, lambda: all(counted[n].faults.counts == injector.expected_counts(n)
                                              for n in counted), 20.0, "the nodes to count the last batch")
         sent_at = sim.world.frame
@@ -160,58 +169,63 @@ def test_malformed_messages_on_every_input_topic_are_dropped_and_counted_exactly
         assert sim.lockstep_timeouts == 0
         assert abs(sim.world.frame - agent.agent.step_count) <= 1, "the sim ran ahead of the agent"
         # Exactly what was sent, of each kind, on every node's ~/input_faults (and nothing else: no frame went on
-        # without a boat, no lockstep timeout, no incomplete triple).
+        # without a boat, no frame mispaired, no lockstep timeout).
         spin_until(executor, lambda: all(watch.counts(n) == injector.expected_counts(n) for n in counted), 10.0,
                    "every ~/input_faults to report the counts")
         for name in counted:
             assert watch.counts(name) == injector.expected_counts(name), name
         assert injector.sent >= MALFORMED_TOTAL
-        assert set(injector.sent_by_topic) == set(injector.topics())
-        assert sum(sum(c.values()) for c in injector.expected.values()) == injector.sent + injector.sent_by_topic[
-            f"/{cfg.teacher_boat}/odom"]  # a teacher odom is dropped twice: by the agent and by the autopilot
-        # The robots' commands were applied in the frame they answered, before, during and after the injection.
+        assert set(injector.sent_by_kind) == {(leaf, k.name) for leaf, kinds in MALFORMED_KINDS.items() for k in kinds}
+        # The sim's answer counts (its /diagnostics) agree with its ~/input_faults.
+        for kind, key in DROPPED_ANSWERS.items():
+            assert list(sim.answers.counts[kind]) == [injector.expected_counts(SIM).get(f"{b}/{key}", 0)
+                                                      for b in cfg.boats], kind
+        # The robots' commands were applied in the frame after the one they answer, before, during and after the
+        # injection.
         for robot in robots:
             ledger = ledgers[robot]
-            assert len(ledger.commands) > first_checked[robot] + cmd_rounds
-            assert ledger.mismatches(pairing[robot], released[robot] + 50) == [], robot
+            assert len(ledger.paired(first_injected)) >= rounds, robot
+            assert ledger.mismatches(released + 50) == [], robot
     finally:
         executor.remove_node(injector)
         injector.destroy_node()
 
 
-def test_a_malformed_command_leaves_the_boats_later_commands_in_their_frames(ros_context, inprocess_graph):
+def test_dropped_answers_leave_the_boats_commands_in_their_frames(ros_context, inprocess_graph):
     cfg, graph = inprocess_graph
     executor = graph.executor
     sim, agent = graph.nodes["sim_node"], graph.nodes["agent_node"]
+    rate_hz = sim.world.config.frame_rate_hz
     robots = [b for b in cfg.boats if b != cfg.teacher_boat]
     injector = Injector(cfg.boats, cfg.teacher_boat, context=ros_context)
-    ledgers = {b: CommandLedger(injector, b) for b in robots}
+    ledgers = {b: CommandLedger(injector, b, rate_hz) for b in robots}
     executor.add_node(injector)
     try:
         for b in robots:
             spin_until(executor, lambda b=b: injector.subscriber_count(f"/{b}/cmd_vel") >= 2, 20.0, "the sim")
-        spin_until(executor, lambda: agent.agent.phase is Phase.TEACH, 60.0, "the teacher's first round")
-        released = {b: len(ledgers[b].commands) for b in robots}
-        spin_until(executor, lambda: all(len(ledgers[b].commands) >= released[b] + 400 for b in robots), 30.0,
-                   "400 frames of the robots sailing")
-        pairing = {b: ledgers[b].offset(released[b] + 50, len(ledgers[b].commands)) for b in robots}
-        for boat in robots:  # one malformed command each, 200 frames apart
-            step = agent.agent.step_count
-            spin_until(executor, lambda s=step: agent.agent.step_count != s, 20.0, "the agent's next step")
-            injector.send(f"/{boat}/cmd_vel", frame_stamp(sim.world.frame, FRAME_RATE_HZ))
-            frame = sim.world.frame
-            spin_until(executor, lambda f=frame: sim.world.frame >= f + 200, 30.0, "200 frames")
+        released = sail_after_release(executor, agent, ledgers)
+        for _ in MALFORMED_KINDS["cmd_vel"]:  # each kind once per robot, 50 frames apart
+            for boat in robots:
+                step = agent.agent.step_count
+                spin_until(executor, lambda s=step: agent.agent.step_count != s, 20.0, "the agent's next step")
+                injector.send(f"/{boat}/cmd_vel", frame_stamp(sim.world.frame, rate_hz))
+                frame = sim.world.frame
+                spin_until(executor, lambda f=frame: sim.world.frame >= f + 50, 30.0, "50 frames")
         assert sim.faults.counts == injector.expected_counts(SIM)
-        late = {b: len(ledgers[b].mismatches(pairing[b], released[b] + 50)) for b in robots}
-        assert late == dict.fromkeys(robots, 0), f"commands applied a frame late: {late}"
+        assert len(injector.expected_counts(SIM)) == 3 * len(robots)  # non-finite, late, no frame: per robot
+        late = {b: ledgers[b].mismatches(released + 50) for b in robots}
+        assert late == {b: [] for b in robots}, f"commands not applied in the frame after theirs: {late}"
+        assert all(len(ledgers[b].paired(released + 50)) >= 50 * len(MALFORMED_KINDS["cmd_vel"]) for b in robots)
     finally:
         executor.remove_node(injector)
         injector.destroy_node()
+
 
 class GraphProbe:
     """What the test watches of a running graph: the sim clock's frame, the agent's phase, the boats' poses."""
 
     def __init__(self, node: Node, boats: list[str]):
+        self.world = WorldListener(node, lambda _description: None)
         self.frame = -1
         self.phases: list[str] = []
         self.poses: dict[str, tuple[float, float] | None] = dict.fromkeys(boats)
@@ -221,7 +235,9 @@ class GraphProbe:
             node.create_subscription(Odometry, f"/{b}/odom", lambda m, b=b: self._on_odom(b, m), SENSOR)
 
     def _on_clock(self, msg: Clock) -> None:
-        self.frame = max(self.frame, round(stamp_ns(msg.clock) * FRAME_RATE_HZ / 1e9))
+        if self.world.description is not None:
+            rate_hz = self.world.description.frame_rate_hz
+            self.frame = max(self.frame, round(stamp_ns(msg.clock) * rate_hz / 1e9))
 
     def _on_odom(self, boat: str, msg: Odometry) -> None:
         self.poses[boat] = (msg.pose.pose.position.x, msg.pose.pose.position.y)
@@ -240,8 +256,7 @@ def checkpoint_step(path) -> tuple[int, Phase]:
 def test_agent_killed_in_lockstep_the_sim_goes_on_and_the_restarted_agent_resumes(
         colcon_install, ros_context, executor, tmp_path):
     checkpoint = tmp_path / "agent_checkpoint.npz"
-    # lockstep_timeout also bounds how long the sim waits for its listeners before frame 0: 3 s is enough on a
-    # busy machine, and still short enough to see the sim go on without the agent in a few frames.
+    # A lockstep_timeout short enough to see the sim go on without the agent in a few frames.
     cfg = GraphConfig(m=30, checkpoint_path=str(checkpoint), checkpoint_interval_steps=200, lockstep_timeout_s=3.0)
     specs = graph_specs(cfg)
     robots = [b for b in cfg.boats if b != cfg.teacher_boat]
@@ -251,8 +266,8 @@ def test_agent_killed_in_lockstep_the_sim_goes_on_and_the_restarted_agent_resume
     probe = GraphProbe(probe_node, list(cfg.boats))
     faults = FaultWatch(probe_node, [SIM, AGENT])
     timeout_key = f"{robots[0]}/cmd_vel:no answer within lockstep_timeout"
-    graph = start_sim_last(specs, tmp_path / "logs", probe_node, executor, cfg.boats, cfg.teacher_boat,
-                           env=colcon_install.env, prefix_of=prefix_of)
+    # The sim first (ProcessGraph starts the specs in order): every other node waits for its world description.
+    graph = ProcessGraph(specs, tmp_path / "logs", env=colcon_install.env, prefix_of=prefix_of)
     try:
         def alive():
             assert not graph.dead(), f"node processes ended: {graph.dead()}"
@@ -280,7 +295,7 @@ def test_agent_killed_in_lockstep_the_sim_goes_on_and_the_restarted_agent_resume
         restart = next(s for s in graph_specs(replace(cfg, resume=True)) if s.executable == "agent_node")
         graph.start(restart)
         faults.latest.pop(AGENT, None)  # the new agent's counts start from zero
-        spin_until(executor, lambda: alive() and f"resumed from {checkpoint} at step {saved_step}"
+        spin_until(executor, lambda: alive() and f"at step {saved_step}, resumed from {checkpoint}"
                    in graph.log_text("agent_node"), 60.0, "the agent to resume from its checkpoint")
         timeouts_at_restart = faults.counts(SIM).get(timeout_key, 0)
         frame_at_restart = probe.frame
