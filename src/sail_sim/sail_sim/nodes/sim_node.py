@@ -79,6 +79,7 @@ class SimNode(Node):
         self.frames_published = 0
         self._stamp_ns = 0  # the newest published frame's stamp
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # Both exist in either mode (the other mode's counts stay 0); the schedule starts before its timer.
         self.lockstep = Lockstep(self.answers, p.lockstep_start_timeout, time.monotonic)
         self.schedule = RealtimeSchedule(p.frame_rate_hz, time.monotonic)
         if p.mode == "realtime":
