@@ -60,7 +60,9 @@ def headless_log() -> tuple[StepLog, SharedAgent]:
 
 
 def graph_log(context) -> tuple[StepLog, SharedAgent]:
-    cfg = replace(GraphConfig(), m=M, seed=SEED, lockstep_timeout_s=10.0)
+    # Timeouts above this machine's process stalls: a frame stepped without a boat would change the trajectory.
+    cfg = replace(GraphConfig(), m=M, seed=SEED, lockstep_timeout_s=10.0,
+                  agent_parameters=(("missing_boat_timeout_s", 10.0),))
     graph = InProcessGraph(graph_specs(cfg), context)
     try:
         node = graph.nodes["agent_node"]

@@ -28,8 +28,10 @@ ROBOTS = BOATS[1:]
 
 
 def graph_config(tmp_path) -> GraphConfig:
+    # Timeouts above this machine's process stalls: a frame that goes on without a boat would fail the test.
     return replace(GraphConfig(), m=50, seed=3, checkpoint_path=str(tmp_path / "agent.npz"),
-                   checkpoint_interval_steps=0, measure_every_steps=1_000, lockstep_timeout_s=5.0)
+                   checkpoint_interval_steps=0, measure_every_steps=1_000, lockstep_timeout_s=5.0,
+                   agent_parameters=(("missing_boat_timeout_s", 5.0),))
 
 
 class Watch:
@@ -86,7 +88,8 @@ def test_full_graph_in_one_process(ros_context, tmp_path):
     watch = Watch(probe, monitor)
     try:
         agent = graph.nodes["agent_node"]
-        spin_until(graph.executor, lambda: agent.agent.step_count >= FRAMES, 300.0, f"{FRAMES} frames")
+        spin_until(graph.executor, lambda: agent.agent is not None and agent.agent.step_count >= FRAMES, 300.0,
+                   f"{FRAMES} frames")  # the agent is made once the world description came
         spin_until(graph.executor, lambda: monitor.frame >= FRAMES and watch.agent_faults.messages
                    and watch.sim_faults.messages, 10.0, "the monitor and the fault topics")
         watch.check()
