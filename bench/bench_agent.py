@@ -18,6 +18,7 @@ import sys
 
 import numpy as np
 from sail_agent.core import AgentConfig, Discretiser, Phase, SharedAgent
+from sail_sim.core import WorldConfig, default_course, describe
 from timing import per_call_us
 
 BOATS = ["teacher", "robot1", "robot2"]
@@ -26,7 +27,8 @@ TARGET_US_PER_BOAT_STEP = 10.0
 
 def make_agent(m: int, state_size: int) -> tuple[SharedAgent, np.random.Generator]:
     rng = np.random.default_rng(0)
-    config = AgentConfig(m=m, teach_rounds=10**9, total_steps=10**12, seed=1)
+    world = describe(WorldConfig(), default_course(), BOATS)
+    config = AgentConfig(m=m, teach_rounds=10**9, total_steps=10**12, seed=1).in_world(world)
     partition = Discretiser(rng.normal(size=(m, state_size)))
     agent = SharedAgent(config, BOATS, ["teacher"], state_size, discretiser=partition)
     agent.schedule.phase = Phase.TEACH  # skip recording: measure the steady state

@@ -164,6 +164,7 @@ def bench_node(frames: int, warmup: int, blocks_n: int) -> dict[str, float]:
     from sail_common.clock import frame_stamp
     from sail_common.description import publish_world
     from sail_common.qos import stream_qos
+    from sail_common.testing import spin_until
     from sail_perception.nodes.perception_node import PerceptionNode
     from sail_sim.core import WorldConfig, default_course, describe
     from sensor_msgs.msg import LaserScan, PointCloud2
@@ -186,13 +187,9 @@ def bench_node(frames: int, warmup: int, blocks_n: int) -> dict[str, float]:
     arrivals: list[float] = []
     driver.create_subscription(PointCloud2, f"/{namespace}/state",
                                lambda _msg: arrivals.append(time.perf_counter()), qos)
-    deadline = time.monotonic() + 30.0
-    while not (node.pairing is not None and pub_target.get_subscription_count()
+    spin_until(executor, lambda: node.pairing is not None and pub_target.get_subscription_count()
                and pub_boundary.get_subscription_count() and pub_wind.get_subscription_count()
-               and node.publisher.get_subscription_count()):
-        if time.monotonic() > deadline:
-            raise RuntimeError("discovery did not complete within 30 s")
-        executor.spin_once(timeout_sec=0.05)
+               and node.publisher.get_subscription_count(), 30.0, "the node's world and discovery")
 
     rng = np.random.default_rng(1)
     pool = 64
@@ -223,8 +220,7 @@ def bench_node(frames: int, warmup: int, blocks_n: int) -> dict[str, float]:
             expected = len(arrivals) + 1
             start = time.perf_counter()
             pub_boundary.publish(scans_b[k])
-            while len(arrivals) < expected:
-                executor.spin_once(timeout_sec=1.0)
+            spin_until(executor, lambda n=expected: len(arrivals) >= n, 10.0, "the state")
             latencies.append((arrivals[-1] - start) * 1e3)
         return sorted(latencies)
 

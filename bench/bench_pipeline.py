@@ -112,11 +112,12 @@ def unmemoised_conversions_us(loop: FrameLoop, frames: int) -> tuple[float, floa
     rates = loop.world.observe().applied_yaw_rate_radps
     actions = np.array([0, 1, 2])
     start = time.perf_counter()
+    turn = loop.turn_rate_radps
     for _ in range(frames):
-        action_of_yaw_rate(rates)
+        action_of_yaw_rate(rates, turn)
     middle = time.perf_counter()
     for _ in range(frames):
-        yaw_rate_of_action(actions)
+        yaw_rate_of_action(actions, turn)
     end = time.perf_counter()
     return (middle - start) / frames * 1e6, (end - middle) / frames * 1e6
 
@@ -136,7 +137,7 @@ class NumpyReferencePipeline:
         self.prev = np.zeros(len(BOATS), dtype=int)
         self.prev_action = np.ones(len(BOATS), dtype=int)
         self.reward = np.full(len(BOATS), -1.0)
-        self.turn = math.radians(1.0) * config.world.frame_rate_hz
+        self.turn = config.world.max_yaw_rate_radps
 
     def frame(self) -> None:
         a = self.agent

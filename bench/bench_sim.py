@@ -16,8 +16,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-from pathlib import Path
-import sys
 import time
 
 os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.path.dirname(__file__), "..", "build", "numba_cache"))
@@ -81,39 +79,49 @@ def rate_of(step_and_observe, seconds: float) -> float:
 
 
 def node_lockstep_rate(seconds: float, boats=("teacher", "robot1", "robot2")) -> tuple[float, int]:
-    """Frames/s of sim_node in lockstep, in-process with an echo peer; and its lockstep timeouts."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from geometry_msgs.msg import Twist
+    """Frames/s of sim_node in lockstep, in-process with an echo peer; and its lockstep timeouts.
+
+    The peer listens to every per-frame output of each boat (the sim's start gate waits for a listener of
+    each) and answers each odom at once with a TwistStamped stamped with that odom's frame.
+    """
+    from sail_common.domain import claim_domain
+
+    domain = claim_domain()  # a free domain of this process's own, on localhost; before the imports that read it
+    from geometry_msgs.msg import TwistStamped, Vector3Stamped
     from nav_msgs.msg import Odometry
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from sail_common.domain import claim_domain
     from sail_common.qos import COMMAND, stream_qos
+    from sail_common.testing import spin_until
     from sail_sim.nodes.sim_node import SimNode
+    from sensor_msgs.msg import LaserScan, PointCloud2
 
     context = Context()
-    rclpy.init(context=context, domain_id=claim_domain())  # a free domain of this process's own, on localhost
+    rclpy.init(context=context, domain_id=domain)
     executor = SingleThreadedExecutor(context=context)
+    qos = stream_qos("lockstep")
     try:
         sim = SimNode(context=context, parameter_overrides=[Parameter("mode", value="lockstep"),
                                                              Parameter("boats", value=list(boats))])
         peer = Node("bench_echo", context=context)
         executor.add_node(sim)
         executor.add_node(peer)
-        publishers = {}
+        publishers = {b: peer.create_publisher(TwistStamped, f"{b}/cmd_vel", COMMAND) for b in boats}
+
+        def answer(boat: str, odom: Odometry) -> None:
+            msg = TwistStamped()
+            msg.header.stamp = odom.header.stamp
+            publishers[boat].publish(msg)
+
         for b in boats:
-            peer.create_subscription(Odometry, f"{b}/odom", lambda _msg, b=b: publishers[b].publish(Twist()),
-                                     stream_qos("lockstep"))
-        deadline = time.monotonic() + 20.0
-        while any(sim.count_subscribers(f"/{b}/odom") < 1 for b in boats) and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        for b in boats:
-            publishers[b] = peer.create_publisher(Twist, f"{b}/cmd_vel", COMMAND)
-        while sim.frames_published < 20 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+            peer.create_subscription(Odometry, f"{b}/odom", lambda m, b=b: answer(b, m), qos)
+            for kind, leaf in ((Vector3Stamped, "apparent_wind"), (LaserScan, "scan/target"),
+                               (LaserScan, "scan/boundary"), (PointCloud2, "reward")):
+                peer.create_subscription(kind, f"{b}/{leaf}", lambda _m: None, qos)
+        spin_until(executor, lambda: sim.frames_published >= 20, 30.0, "20 frames answered by the echo peer")
         first, t0 = sim.frames_published, time.perf_counter()
         while time.perf_counter() - t0 < seconds:
             executor.spin_once(timeout_sec=0.05)
