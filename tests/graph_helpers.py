@@ -32,12 +32,12 @@ import numpy as np
 from rclpy.node import Node
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP
 from sail_common.records import REWARD, RecordLayout
-from sail_perception.core import NAN_RANGE, NEGATIVE_RANGE, WRONG_RAY_COUNT
+from sail_perception.core import NAN_RANGE, NEGATIVE_RANGE, WRONG_RAY_COUNT, NearnessFourier
 from sensor_msgs.msg import LaserScan, PointCloud2, PointField
 from std_msgs.msg import String
 
 N_RAYS = 360
-STATE = RecordLayout([("target_coefficients", 35), ("boundary_coefficients", 35), ("apparent_wind", 2)])
+STATE = RecordLayout(NearnessFourier().layout)  # the state record perception publishes with its defaults
 SIM = "/sail_sim"
 AGENT = "/sail_agent"
 AUTOPILOT = "/sail_autopilot"
