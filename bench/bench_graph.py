@@ -169,11 +169,10 @@ def realtime(cfg: GraphConfig, seconds: float, log_dir: Path | None) -> dict:
         before = run.snapshot()
         reference = subprocess.Popen([sys.executable, str(REPO / "bench" / "realtime_reference.py"),
                                       "--seconds", str(seconds)], stdout=subprocess.PIPE, text=True)
-        obs.frames.clear()
-        obs.recording = True
+        obs.record()
         end = time.monotonic() + seconds
         run.wait(lambda: time.monotonic() >= end, seconds + 60.0, f"{seconds} s of realtime")
-        obs.recording = False
+        obs.stop()
         after = run.snapshot()
         reference_result = json.loads(reference.communicate(timeout=60.0)[0])
     finally:

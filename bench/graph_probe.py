@@ -60,8 +60,9 @@ class FrameTimes(Node):
     def __init__(self, robot: str = "robot1", **kwargs):
         super().__init__("bench_graph_frames", **kwargs)
         self.world = WorldListener(self, lambda _description: None)
-        self.frames: list[tuple[int, float]] = []  # (frame, arrival): only the newest, unless recording
+        self.frames: list[tuple[int, float]] = []  # (frame, arrival): the newest only, all while recording
         self.recording = False
+        self._stopped = False  # after a recording: its window stays as it was
         self.commands = 0
         self.latencies_s: list[float] = []  # recorded commands, paired with their frame's odom
         self.unpaired = 0  # recorded commands whose frame's odom did not arrive here (best effort)
@@ -70,13 +71,23 @@ class FrameTimes(Node):
         self.create_subscription(Odometry, f"/{robot}/odom", self._on_odom, SENSOR)
         self.create_subscription(TwistStamped, f"/{robot}/cmd_vel", self._on_cmd, COMMAND)
 
+    def record(self) -> None:
+        """Keep every frame and every command's latency from now on."""
+        self.frames.clear()
+        self.recording = True
+
+    def stop(self) -> None:
+        """End the recording: what arrives from now on changes nothing."""
+        self.recording = False
+        self._stopped = True
+
     @property
     def frame(self) -> int:
         """The newest frame published, -1 before the first."""
         return self.frames[-1][0] if self.frames else -1
 
     def _on_clock(self, msg: Clock) -> None:
-        if self.world.description is None:
+        if self.world.description is None or self._stopped:
             return
         now = time.monotonic()
         frame = round(stamp_ns(msg.clock) * self.world.description.frame_rate_hz / 1e9)
