@@ -210,84 +210,40 @@ def observe_kernel(state, istate, polygons, offsets, wind, rays, ranges, apparen
 
 
 @numba.njit(cache=True)
-def _move(state, istate, b, cmd, start, boundary, physics, wind):
-    """Boat b's heading, velocity and position after one frame, stopped at the boundary.
-    Returns the fraction of the move at which it met the boundary (> 1: none) and whether
-    that contact counts."""
-    p = physics[0]
-    rate = min(p.max_yaw_rate_radps, max(-p.max_yaw_rate_radps, cmd))
-    dt = p.dt_s
-    yaw = wrap_angle(state[b, S_YAW] + rate * dt)
-    state[b, S_YAW] = yaw
-    state[b, S_YAW_RATE] = rate
-    u, v = advance_velocity(state[b, S_U], state[b, S_V], yaw, wind[0], wind[1], physics)
-    x0 = state[b, S_X]
-    y0 = state[b, S_Y]
-    c = math.cos(yaw)
-    s = math.sin(yaw)
-    x1 = x0 + dt * (c * u - s * v)
-    y1 = y0 + dt * (s * u + c * v)
-    hit = first_crossing(x0, y0, x1, y1, boundary)
-    counted = False
-    if hit <= 1.0:
-        u = 0.0
-        v = 0.0
-        if p.contact_resets_to_start:
-            x1 = start[0]
-            y1 = start[1]
-            state[b, S_YAW] = start[2]
-            counted = True
-            istate[b, I_CONTACT_LATCHED] = 0
-        else:
-            length = math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2)
-            back = max(0.0, hit - p.contact_margin_m / length)
-            x1 = x0 + back * (x1 - x0)
-            y1 = y0 + back * (y1 - y0)
-            counted = istate[b, I_CONTACT_LATCHED] == 0
-            istate[b, I_CONTACT_LATCHED] = 1
-    elif istate[b, I_CONTACT_LATCHED]:
-        if distance_to_edges(x1, y1, boundary, 0, boundary.shape[0]) > p.contact_rearm_distance_m:
-            istate[b, I_CONTACT_LATCHED] = 0
-    state[b, S_X] = x1
-    state[b, S_Y] = y1
-    state[b, S_U] = u
-    state[b, S_V] = v
-    return hit, counted
+def _put_back(x0, y0, x1, y1, hit, margin_m):
+    """The point margin_m back along the move (x0, y0) -> (x1, y1) from where it met the boundary
+    (at the fraction ``hit`` of it), but not behind its start."""
+    length = math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2)
+    back = max(0.0, hit - margin_m / length)
+    return x0 + back * (x1 - x0), y0 + back * (y1 - y0)
 
 
 @numba.njit(cache=True)
-def _stall_counts(state, istate, b, p, wind_from):
-    """Whether boat b has just stalled; the latch follows the stall state every frame, even when
-    a contact outranks it."""
-    u = state[b, S_U]
-    v = state[b, S_V]
-    off_wind = abs(wrap_angle(state[b, S_YAW] - wind_from))
-    stalled = off_wind <= p.dead_zone_half_angle_rad and math.sqrt(u * u + v * v) < p.stall_speed_mps
-    counted = stalled and istate[b, I_STALL_LATCHED] == 0
-    istate[b, I_STALL_LATCHED] = 1 if stalled else 0
-    return counted
+def _stalled(yaw, u, v, wind_from, p):
+    """Heading within the dead zone (of the direction the wind blows from) below the stall speed."""
+    in_dead_zone = abs(wrap_angle(yaw - wind_from)) <= p.dead_zone_half_angle_rad
+    return in_dead_zone and math.sqrt(u * u + v * v) < p.stall_speed_mps
 
 
 @numba.njit(cache=True)
-def _enter_target(state, istate, b, polygons, offsets, events):
-    """Whether boat b is inside its current target; if so that target is reached (and a round
-    complete after the last one) and the next one is current."""
+def _next_target(istate, b, n_targets, events):
+    """Boat b has entered its current target: the next one is current (a round after the last one)."""
     k = istate[b, I_TARGET]
-    if not point_in_polygon(state[b, S_X], state[b, S_Y], polygons, offsets[k + 1], offsets[k + 2]):
-        return False
-    n_targets = offsets.shape[0] - 2
     events[E_TARGET, b] = True
     if k == n_targets - 1:
         events[E_ROUND, b] = True
         istate[b, I_ROUNDS] += 1
     istate[b, I_TARGET] = (k + 1) % n_targets
-    return True
 
 
 @numba.njit(cache=True)
 def step_kernel(state, istate, cmd, starts, polygons, offsets, physics, wind):
     """Advance every boat one frame. Returns (bad, reward (B,), events (4, B)): bad is -1, or the
-    index of the first boat whose command is not finite (then nothing has changed)."""
+    index of the first boat whose command is not finite (then nothing has changed).
+
+    The per-boat work stays in this loop and in helpers of scalars: a helper taking arrays would
+    cost every boat their reference counting.
+    """
     n_b = state.shape[0]
     reward = np.empty(n_b)
     events = np.zeros((N_EVENTS, n_b), dtype=np.bool_)
@@ -304,16 +260,43 @@ def step_kernel(state, istate, cmd, starts, polygons, offsets, physics, wind):
             state[b, S_YAW_RATE] = 0.0
             reward[b] = 0.0
             continue
-        hit, contact_counted = _move(state, istate, b, cmd[b], starts[b], boundary, physics, wind)
-        stall_counted = _stall_counts(state, istate, b, p, wind_from)
+        rate = min(p.max_yaw_rate_radps, max(-p.max_yaw_rate_radps, cmd[b]))
+        yaw = wrap_angle(state[b, S_YAW] + rate * p.dt_s)
+        u, v = advance_velocity(state[b, S_U], state[b, S_V], yaw, wind[0], wind[1], physics)
+        x0 = state[b, S_X]
+        y0 = state[b, S_Y]
+        x1 = x0 + p.dt_s * (math.cos(yaw) * u - math.sin(yaw) * v)
+        y1 = y0 + p.dt_s * (math.sin(yaw) * u + math.cos(yaw) * v)
+        hit = first_crossing(x0, y0, x1, y1, boundary)
+        contact_counted = False
+        if hit <= 1.0:  # contact: stopped, put back just inside (or at the start)
+            u = 0.0
+            v = 0.0
+            contact_counted = p.contact_resets_to_start or istate[b, I_CONTACT_LATCHED] == 0
+            if p.contact_resets_to_start:
+                x1, y1, yaw = starts[b, 0], starts[b, 1], starts[b, 2]
+            else:
+                x1, y1 = _put_back(x0, y0, x1, y1, hit, p.contact_margin_m)
+            istate[b, I_CONTACT_LATCHED] = 0 if p.contact_resets_to_start else 1
+        elif istate[b, I_CONTACT_LATCHED] and distance_to_edges(x1, y1, boundary, 0, boundary.shape[0]) > \
+                p.contact_rearm_distance_m:
+            istate[b, I_CONTACT_LATCHED] = 0
+        state[b, S_X], state[b, S_Y], state[b, S_YAW] = x1, y1, yaw
+        state[b, S_U], state[b, S_V], state[b, S_YAW_RATE] = u, v, rate
+        # The stall latch follows the stall state every frame, even when a contact outranks it.
+        stalled = _stalled(yaw, u, v, wind_from, p)
+        stall_counted = stalled and istate[b, I_STALL_LATCHED] == 0
+        istate[b, I_STALL_LATCHED] = 1 if stalled else 0
+        k = istate[b, I_TARGET] + 1  # its polygon
         if contact_counted:
             reward[b] = p.reward_boundary
             events[E_BOUNDARY, b] = True
         elif stall_counted:
             reward[b] = p.reward_stall
             events[E_STALL, b] = True
-        elif hit > 1.0 and _enter_target(state, istate, b, polygons, offsets, events):
+        elif hit > 1.0 and point_in_polygon(x1, y1, polygons, offsets[k], offsets[k + 1]):
             reward[b] = p.reward_target
+            _next_target(istate, b, offsets.shape[0] - 2, events)
         else:
             reward[b] = p.reward_step
     return -1, reward, events
