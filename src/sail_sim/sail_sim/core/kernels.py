@@ -5,7 +5,8 @@ so that the Python overhead per frame stays a few microseconds. Polygons are (K,
 arrays, implicitly closed; several polygons are packed as one vertex array plus offsets (the
 course's: 0 the boundary, 1 + k target k). The world's constants come as ``physics``, a (1,)
 array of one ``config.PHYSICS_DTYPE`` record read by field name (an array dispatches much
-faster than a tuple of the same values).
+faster than a tuple of the same values). The per-boat loops call helpers of scalars and records
+only: every array argument of a call costs its reference counting, per boat.
 """
 
 from __future__ import annotations
@@ -239,11 +240,7 @@ def _next_target(istate, b, n_targets, events):
 @numba.njit(cache=True)
 def step_kernel(state, istate, cmd, starts, polygons, offsets, physics, wind):
     """Advance every boat one frame. Returns (bad, reward (B,), events (4, B)): bad is -1, or the
-    index of the first boat whose command is not finite (then nothing has changed).
-
-    The per-boat work stays in this loop and in helpers of scalars: a helper taking arrays would
-    cost every boat their reference counting.
-    """
+    index of the first boat whose command is not finite (then nothing has changed)."""
     n_b = state.shape[0]
     reward = np.empty(n_b)
     events = np.zeros((N_EVENTS, n_b), dtype=np.bool_)
@@ -254,11 +251,8 @@ def step_kernel(state, istate, cmd, starts, polygons, offsets, physics, wind):
     boundary = polygons[offsets[0]:offsets[1]]
     wind_from = math.atan2(-wind[1], -wind[0])
     for b in range(n_b):
-        if istate[b, I_ANCHORED]:
-            state[b, S_U] = 0.0
-            state[b, S_V] = 0.0
-            state[b, S_YAW_RATE] = 0.0
-            reward[b] = 0.0
+        if istate[b, I_ANCHORED]:  # held: no motion, no reward, no events
+            state[b, S_U] = state[b, S_V] = state[b, S_YAW_RATE] = reward[b] = 0.0
             continue
         rate = min(p.max_yaw_rate_radps, max(-p.max_yaw_rate_radps, cmd[b]))
         yaw = wrap_angle(state[b, S_YAW] + rate * p.dt_s)
