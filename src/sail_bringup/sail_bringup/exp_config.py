@@ -62,6 +62,8 @@ class TrainerConfig:
     evaluate_max_steps: int = 20_000  # frames an evaluation round may last before it counts as failed
     evaluate_start_jitter_m: float = 5.0  # evaluation starts: uniform in a disc of this radius about a start
     evaluate_heading_jitter_deg: float = 45.0  # and a heading uniform within +- this of the start's
+    evaluate_held_out: bool = False  # evaluate also under wind shifts and gusts, and on a held-out course
+    evaluate_held_out_course: str = ""  # that course's file ('' = sail_sim's config/course_lake.yaml)
 
     def __post_init__(self):
         problems = []

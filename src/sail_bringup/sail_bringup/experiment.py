@@ -28,7 +28,7 @@ from sail_bringup.exp_config import (
     add_flags,
     config_from_args,
 )
-from sail_bringup.exp_evaluate import evaluate_run
+from sail_bringup.exp_evaluate import SETTINGS, evaluate_run
 from sail_bringup.exp_files import SUMMARY_NAME, RunStateError, attach_evaluation
 from sail_bringup.exp_trainer import Trainer
 
@@ -65,10 +65,9 @@ def _evaluation_wanted(config: ExperimentConfig, summary: dict) -> bool:
     if not done:
         return True
     t = config.trainer
-    wanted = {"evaluate_rounds": k, "evaluate_max_steps": t.evaluate_max_steps,
-              "evaluate_start_jitter_m": t.evaluate_start_jitter_m,
-              "evaluate_heading_jitter_deg": t.evaluate_heading_jitter_deg}
+    wanted = {name: getattr(t, name) for name in SETTINGS}
     return done.get("settings") != wanted
+
 
 
 def run_one(config: ExperimentConfig, out: str | os.PathLike, progress=None, should_stop=None) -> dict:
@@ -111,8 +110,12 @@ def summary_line(result: dict) -> str:
             f"intercept {reg.get('intercept', float('nan')):,.0f}, robots {rounds} rounds / {contacts} contacts")
     ev = s.get("evaluation")
     if ev:
-        line += (f"; eval robots success {ev['robots']['success_rate']:.0%} "
-                 f"(teacher {ev['teacher']['success_rate']:.0%}) over {ev['rounds']} rounds")
+        robots = ev["robots"]
+        line += (f"; eval robots clean {robots['success_rate']:.0%} (teacher {ev['teacher']['success_rate']:.0%}) "
+                 f"over {ev['rounds']} rounds, frames x{robots.get('steps_ratio_to_teacher') or float('nan'):.2f} "
+                 "the teacher's")
+        for name, held in (ev.get("held_out") or {}).items():
+            line += f", {name} {held['robots']['success_rate']:.0%}"
     return line
 
 

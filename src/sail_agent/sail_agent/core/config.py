@@ -12,6 +12,7 @@ DISCRETISERS = ("random", "kmeans")
 # "paper": tabular Q-learning on a Voronoi partition (the paper's method); "dqfd": a Q-network trained
 # from the teacher's demonstrations and the robots' own transitions (network_step.py).
 LEARNERS = ("paper", "dqfd")
+DEMO_LOSSES = ("margin", "cross_entropy")
 # AgentConfig fields that are the world's, and their names in the WorldDescription.
 WORLD_FIELDS = {"turn_rate_radps": "turn_rate_radps", "target_reward": "reward_target",
                 "targets_per_round": "targets_per_round"}
@@ -62,6 +63,7 @@ class AgentConfig:
     td_weight: float = 1.0            # weight of the one-step TD loss (0: learn from the margin alone)
     margin_weight: float = 1.0        # weight of the large-margin loss on the teacher's transitions
     margin: float = 0.8               # l(a_E, a) of the large-margin loss, in scaled reward units
+    demo_loss: str = "margin"         # the demonstrations' term: "margin" (DQfD) or "cross_entropy"
     reward_scale: float = 0.001       # rewards enter the network's TD targets multiplied by this
     turn_rate_radps: float | None = None  # the world's: yaw rate of a turn action
     target_reward: float | None = None    # the world's: a reward >= this means the boat entered its target
@@ -79,8 +81,6 @@ class AgentConfig:
             problems.append(f"beta = {self.beta} must be finite and >= 0")
         if self.discretiser not in DISCRETISERS:
             problems.append(f"discretiser = {self.discretiser!r} must be one of {DISCRETISERS}")
-        if self.learner not in LEARNERS:
-            problems.append(f"learner = {self.learner!r} must be one of {LEARNERS}")
         problems += self._network_problems()
         for name in ("kmeans_iterations", "record_rounds", "measure_every_steps"):
             if getattr(self, name) < 1:
@@ -93,7 +93,9 @@ class AgentConfig:
             raise ValueError("invalid AgentConfig: " + "; ".join(problems))
 
     def _network_problems(self) -> list[str]:
-        problems = [f"{name} = {getattr(self, name)} must be >= 1" for name in
+        problems = [f"{name} = {getattr(self, name)!r} must be one of {choices}" for name, choices in
+                    (("learner", LEARNERS), ("demo_loss", DEMO_LOSSES)) if getattr(self, name) not in choices]
+        problems += [f"{name} = {getattr(self, name)} must be >= 1" for name in
                     ("hidden_units", "batch_size", "train_every_steps", "target_update_updates", "replay_capacity")
                     if getattr(self, name) < 1]
         if self.pretrain_updates < 0:

@@ -10,7 +10,8 @@ Demonstrations", with one-step returns:
 
 with Q' the target network, l(a_E, a) = ``margin`` for a != a_E and 0 for the teacher's own
 action a_E: the large-margin term makes the teacher's action the greedy one by at least the margin
-wherever the teacher was, the TD term fits Q to the rewards everywhere. Losses are means over the
+wherever the teacher was, the TD term fits Q to the rewards everywhere. With ``cross_entropy`` the
+demonstrations' term is instead -log softmax(Q(s, .))[a_E] (behaviour cloning on Q as logits). Losses are means over the
 batch. Parameters, Adam moments and step count are plain arrays (``state()`` / ``restore()``),
 so a checkpoint resumes training bit for bit.
 """
@@ -44,6 +45,7 @@ class LossWeights(NamedTuple):
     margin_weight: float
     margin: float
     gamma: float
+    cross_entropy: bool  # the demonstrations' term is softmax cross-entropy on Q instead of the margin
 
 
 class QNetwork:
@@ -125,7 +127,14 @@ def output_gradient(q: np.ndarray, next_q_target: np.ndarray, batch: Batch, w: L
     if w.td_weight:
         y = batch.rewards + w.gamma * next_q_target.max(axis=1)
         grad[rows, batch.actions] += w.td_weight * (q[rows, batch.actions] - y) / n
-    if w.margin_weight and batch.demo.any():
+    if w.margin_weight and batch.demo.any() and w.cross_entropy:
+        d = np.flatnonzero(batch.demo)
+        z = q[d] - q[d].max(axis=1, keepdims=True)
+        p = np.exp(z)
+        p /= p.sum(axis=1, keepdims=True)
+        p[np.arange(len(d)), batch.actions[d]] -= 1.0
+        grad[d] += w.margin_weight * p / n
+    elif w.margin_weight and batch.demo.any():
         d = np.flatnonzero(batch.demo)
         a_e = batch.actions[d]
         margins = q[d] + w.margin

@@ -43,7 +43,8 @@ class NetworkStep:
         self.target.copy_params_from(self.net)
         self.demos = Replay(DEMO_CAPACITY, state_size)
         self.robots = Replay(config.replay_capacity, state_size)
-        self.weights = LossWeights(config.td_weight, config.margin_weight, config.margin, config.gamma)
+        self.weights = LossWeights(config.td_weight, config.margin_weight, config.margin, config.gamma,
+                                   config.demo_loss == "cross_entropy")
         self.started = False
         self.frames = 0
         self.actions = np.full(n, STRAIGHT, dtype=np.int64)

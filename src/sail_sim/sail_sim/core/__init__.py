@@ -5,7 +5,7 @@ See ``World``'s docstring for the spec (state, units, frames, rewards, events).
 
 from sail_sim.core.answers import Answers
 from sail_sim.core.config import WorldConfig
-from sail_sim.core.course import MIN_START_CLEARANCE_M, Course, CourseError, default_course
+from sail_sim.core.course import MIN_START_CLEARANCE_M, Course, CourseError, default_course, shipped_course
 from sail_sim.core.description import describe, world_of
 from sail_sim.core.stepping import Lockstep, RealtimeSchedule
 from sail_sim.core.world import EVENT_NAMES, Observation, StepResult, World, steady_state_polar
@@ -24,6 +24,7 @@ __all__ = [
     "WorldConfig",
     "default_course",
     "describe",
+    "shipped_course",
     "steady_state_polar",
     "world_of",
 ]

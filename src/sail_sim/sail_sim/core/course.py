@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
+import sys
 from typing import Any
 
 import numpy as np
@@ -261,3 +262,14 @@ def default_course() -> Course:
     yaw = math.radians(-67.5)
     starts = [(0.0, 10.0, yaw), (-25.0, 10.0, yaw), (25.0, 10.0, yaw)]
     return Course(boundary=boundary, targets=(east, west), starts=starts, target_names=("east", "west"))
+
+
+def shipped_course(name: str) -> Path:
+    """The path of a course file shipped in sail_sim's ``config/`` (``name`` without ``.yaml``): the source
+    tree's when run from it, else the installed ``share/sail_sim/config/``."""
+    candidates = [Path(__file__).resolve().parents[2] / "config" / f"{name}.yaml",
+                  Path(sys.prefix) / "share" / "sail_sim" / "config" / f"{name}.yaml"]
+    for path in candidates:
+        if path.is_file():
+            return path
+    raise CourseError(f"no shipped course {name!r} (looked in {', '.join(str(p.parent) for p in candidates)})")
