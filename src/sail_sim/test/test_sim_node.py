@@ -410,19 +410,20 @@ def test_an_answer_with_the_wrong_stamp_does_not_advance_lockstep(ros_context, e
     assert h.sim.faults.counts == {"a/cmd_vel:late answer (its frame was stepped)": 1,
                                    "a/cmd_vel:answer to a frame never published": 2}
     h.send("a", 0.5)  # the answer to frame 2
-    h.send("a", 0.25)  # and a second one, while frame 2 waits for b
-    spin_until(executor, lambda: h.sim.faults.total == 4, 10.0, "the duplicate")
-    assert h.sim.frames_published == 3 and h.sim.answers.commands[0] == 0.5  # frame 2 still waits for b
+    h.send("a", 0.25)  # and a second one, while frame 2 waits for b: it replaces the first
+    spin_until(executor, lambda: h.sim.answers.counts["duplicate"][0] == 1, 10.0, "the duplicate")
+    assert h.sim.frames_published == 3 and h.sim.answers.commands[0] == 0.25  # frame 2 still waits for b
     h.send("b", 0.0)
     h.wait_frames(4)
-    assert h.got["a/odom"][-1].twist.twist.angular.z == 0.5
+    assert h.got["a/odom"][-1].twist.twist.angular.z == 0.25 and h.sim.faults.total == 3
     spin_until(executor, lambda: values().get("duplicate_answers:a") == 1, 10.0, "the duplicate on /diagnostics")
     assert values()["late_answers:a"] == 1 and values()["unknown_answers:a"] == 2
     assert [values()[f"{kind}:b"] for kind in ("late_answers", "unknown_answers", "duplicate_answers")] == [0, 0, 0]
     assert values()["unanswered_frames:a"] == values()["lockstep_timeouts"] == 0
     assert reports[-1].status[0].level == DiagnosticStatus.WARN
-    spin_until(executor, lambda: faults.messages and json.loads(faults.messages[-1].data).get(
-        "a/cmd_vel:second answer to a frame") == 1, 5.0, "published fault counts")
+    spin_until(executor, lambda: faults.messages and sum(json.loads(faults.messages[-1].data).values()) == 3,
+               5.0, "published fault counts")
+    assert "a/cmd_vel:second answer to a frame" not in json.loads(faults.messages[-1].data)
     assert h.sim.frames_published == 4
 
 

@@ -71,11 +71,11 @@ def test_before_the_first_frame_every_answer_is_unknown(lockstep):
     assert counts(lockstep, UNKNOWN) == [1, 0, 0]
 
 
-def test_a_second_answer_to_one_frame_is_a_duplicate_and_the_first_holds(lockstep):
+def test_a_second_answer_to_one_frame_is_a_duplicate_and_replaces_the_first(lockstep):
     lockstep.open(stamp(0))
     lockstep.offer(0, stamp(0), 0.25)
     assert lockstep.offer(0, stamp(0), -1.0) == (DUPLICATE, [])
-    assert counts(lockstep, DUPLICATE) == [1, 0, 0] and lockstep.commands[0] == 0.25
+    assert counts(lockstep, DUPLICATE) == [1, 0, 0] and lockstep.commands[0] == -1.0
     lockstep.offer(1, stamp(0), 0.0)
     lockstep.close(stamp(0))
     lockstep.open(stamp(1))

@@ -10,15 +10,18 @@ Each answer has one outcome:
 
 - ``ANSWER``: on time (its frame is published and not yet stepped); its command applies from
   the next step.
-- ``LATE``: for a frame already stepped; ``UNKNOWN``: for a frame never published;
-  ``DUPLICATE``: a second answer of the boat to the newest frame. Dropped, counted per boat.
+- ``LATE``: for a frame already stepped; ``UNKNOWN``: for a frame never published. Dropped,
+  counted per boat.
+- ``DUPLICATE``: a second answer of the boat to the newest frame before it is stepped: it
+  replaces the first (a controller on a timer, as teleop_node, may answer one frame twice, and
+  its newest word is the one that counts, its zero on shutdown too), counted per boat.
 - ``COMMAND``: a plain Twist of a boat that has already answered the newest frame, or sent
   before the first frame: applied, but no answer (a Twist says nothing of the frame it
   answers, so it is taken for the newest frame's answer, once).
 
-A frame stepped without a boat's answer counts as ``UNANSWERED`` for that boat. Only an on-time
-answer (or a Twist) changes a boat's command, so the command in force is each boat's newest by
-stamp. Pure Python and numpy; the clock is injected.
+A frame stepped without a boat's answer counts as ``UNANSWERED`` for that boat. Only an answer to
+a frame not yet stepped (or a Twist) changes a boat's command, so the command in force is each
+boat's newest by stamp. Pure Python and numpy; the clock is injected.
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ LATE = "late"
 UNKNOWN = "unknown"
 DUPLICATE = "duplicate"
 UNANSWERED = "unanswered"
-DROPPED = (LATE, UNKNOWN, DUPLICATE)
+DROPPED = (LATE, UNKNOWN)
 
 
 class Answers:
@@ -55,7 +58,7 @@ class Answers:
         self.commands = np.zeros(n_boats)  # yaw rate (rad/s) each boat sails with from the next step
         self.newest: int | None = None  # stamp (ns) of the newest frame published
         self._answered: list[int | None] = [None] * n_boats  # stamp of each boat's last answer
-        self.counts = {kind: np.zeros(n_boats, dtype=np.int64) for kind in (*DROPPED, UNANSWERED)}
+        self.counts = {kind: np.zeros(n_boats, dtype=np.int64) for kind in (*DROPPED, DUPLICATE, UNANSWERED)}
 
     @staticmethod
     def _assembler(boats, clock, timeout_s) -> FrameAssembler | None:
@@ -73,6 +76,7 @@ class Answers:
     def offer(self, boat: int, stamp: int, yaw_rate: float) -> tuple[str, list[Frame]]:
         """Boat ``boat``'s answer to frame ``stamp``: its outcome, and the awaited frames it completes."""
         if stamp == self._answered[boat] == self.newest:
+            self.commands[boat] = yaw_rate
             self.counts[DUPLICATE][boat] += 1
             return DUPLICATE, []
         assembler = self._awaited if boat in self._awaited_set else self._others

@@ -26,15 +26,14 @@ from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 from sail_sim.core import Answers, Course, CourseError, Lockstep, RealtimeSchedule, World, default_course, describe
-from sail_sim.core.answers import DUPLICATE, LATE, UNKNOWN
+from sail_sim.core.answers import LATE, UNKNOWN
 from sail_sim.nodes.diagnostics import SteppingDiagnostics, stepping_counts
 from sail_sim.nodes.frame_outputs import FrameOutputs
 from sail_sim.nodes.markers import course_markers
 from sail_sim.nodes.sim_params import SPECS, WORLD_FIELDS, SimParams
 
 # ~/input_faults key (after "<boat>/cmd_vel:") of each dropped answer
-FAULTS = {LATE: "late answer (its frame was stepped)", UNKNOWN: "answer to a frame never published",
-          DUPLICATE: "second answer to a frame"}
+FAULTS = {LATE: "late answer (its frame was stepped)", UNKNOWN: "answer to a frame never published"}
 TIMEOUT_FAULT = "no answer within lockstep_timeout"
 
 
