@@ -20,7 +20,20 @@ sail_agent:
     measure_every_steps: 10000  # window of the summed-reward measurement
     seed: 0  # seed of the agent's random generator
     evaluate: false  # greedy acting without updates or schedule (needs resume from a checkpoint)
+    learner: "paper"  # 'paper': tabular Q on a Voronoi partition; 'dqfd': a Q-network from the teacher's demonstrations (sail_agent README)
+    hidden_units: 64  # dqfd: ReLU units of the hidden layer
+    learning_rate: 0.003  # dqfd: Adam step size
+    batch_size: 64  # dqfd: demonstrations (and robot transitions) per update
+    train_every_steps: 8  # dqfd: frames between updates
+    pretrain_updates: 4000  # dqfd: updates on the demonstrations when recording ends
+    target_update_updates: 1000  # dqfd: updates between target-network copies
+    replay_capacity: 200000  # dqfd: robot transitions kept
+    td_weight: 1.0  # dqfd: weight of the one-step TD loss
+    margin_weight: 1.0  # dqfd: weight of the demonstrations' loss
+    margin: 0.8  # dqfd: large margin of the teacher's action (scaled reward units)
+    demo_loss: "margin"  # dqfd: the demonstrations' loss
+    reward_scale: 0.001  # dqfd: factor of the rewards in the TD targets
     checkpoint_path: ""  # checkpoint file ('' = no checkpoints)
     checkpoint_interval_steps: 100000  # frames between periodic checkpoints (0 = only on shutdown and on request)
     resume: false  # load checkpoint_path at start if it exists (it must match these parameters and the world)
-    missing_boat_timeout_s: 0.5  # steady-clock time after a frame's first message before it goes on without a silent boat
+    missing_boat_timeout_s: 0.5  # steady-clock time after a frame's first message after which it goes on without the boats still missing

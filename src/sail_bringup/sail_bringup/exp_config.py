@@ -33,6 +33,15 @@ from sail_sim.core import Course, WorldConfig, default_course, describe
 PAPER_GRID_M = (10, 20, 50, 100, 200, 500)
 PAPER_GRID_SEEDS = (0, 1)
 PAPER_STEPS = 3_000_000
+LEARNER_SEEDS = (0, 1, 2)
+# The learner comparison (--grid learners): each variant's AgentConfig values over the flags' own.
+LEARNER_VARIANTS = {
+    "paper": {"learner": "paper"},  # the paper's tabular Q-learning on a random Voronoi partition
+    "dqfd": {"learner": "dqfd"},  # DQfD: one-step TD on every transition + large margin on the teacher's
+    "margin": {"learner": "dqfd", "td_weight": 0.0},  # the teacher's large margin alone
+    "bc": {"learner": "dqfd", "td_weight": 0.0, "demo_loss": "cross_entropy", "learning_rate": 0.001},
+    "bc_td": {"learner": "dqfd", "td_weight": 0.1, "demo_loss": "cross_entropy", "learning_rate": 0.001},
+}
 # Agent fields that get their own flags (or none): m, seed, total_steps and evaluate are set per run;
 # turn_rate_radps, target_reward and targets_per_round are the world's.
 _AGENT_OWN_FLAGS = ("m", "seed", "total_steps", "evaluate", "discretiser", "turn_rate_radps", "target_reward",
@@ -64,6 +73,9 @@ class TrainerConfig:
     evaluate_heading_jitter_deg: float = 45.0  # and a heading uniform within +- this of the start's
     evaluate_held_out: bool = False  # evaluate also under wind shifts and gusts, and on a held-out course
     evaluate_held_out_course: str = ""  # that course's file ('' = sail_sim's config/course_lake.yaml)
+    curve_every_steps: int = 250_000  # frames between the learning curve's points
+    curve_rounds: int = 0  # greedy rounds per point, on a copy of the agent that does not learn (0 = no curve)
+    label: str = ""  # a name for the run's configuration (a learner variant), the start of its folder name
 
     def __post_init__(self):
         problems = []
@@ -71,10 +83,10 @@ class TrainerConfig:
             problems.append(f"boats must be non-empty and distinct, got {list(self.boats)}")
         if not set(self.teacher_boats) <= set(self.boats) or len(self.teacher_boats) != 1:
             problems.append(f"teacher_boats must be one of the boats, got {list(self.teacher_boats)}")
-        for name in ("checkpoint_every_steps", "track_every_steps", "evaluate_max_steps"):
+        for name in ("checkpoint_every_steps", "track_every_steps", "evaluate_max_steps", "curve_every_steps"):
             if getattr(self, name) < 1:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 1")
-        for name in ("track_last_steps", "evaluate_rounds"):
+        for name in ("track_last_steps", "evaluate_rounds", "curve_rounds"):
             if getattr(self, name) < 0:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 0")
         for name in ("evaluate_start_jitter_m", "evaluate_heading_jitter_deg"):
@@ -110,8 +122,10 @@ class ExperimentConfig:
 
     @property
     def run_name(self) -> str:
-        """The run's folder name: discretiser (or learner, when not the paper's), m and seed."""
+        """The run's folder name: the label and seed, or discretiser (learner, when not the paper's), m, seed."""
         a = self.agent
+        if self.trainer.label:
+            return f"{self.trainer.label}_seed{a.seed}"
         method = a.discretiser if a.learner == "paper" else a.learner
         return f"{method}_m{a.m:03d}_seed{a.seed}"
 

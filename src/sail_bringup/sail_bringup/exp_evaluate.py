@@ -111,9 +111,9 @@ def _one_round(config: ExperimentConfig, loop: FrameLoop, course, starts: np.nda
 
 
 def evaluate_condition(config: ExperimentConfig, checkpoint: Path, rounds: int, course, world_config,
-                       track: np.ndarray | None = None) -> dict:
-    """K greedy rounds of the checkpoint's robots (and the teacher) on ``course`` in ``world_config``; each
-    robot round also sailed by the teacher alone from the same start."""
+                       track: np.ndarray | None = None, with_teacher: bool = True) -> dict:
+    """K greedy rounds of the checkpoint's robots (and the teacher) on ``course`` in ``world_config``; with
+    ``with_teacher`` each robot round is also sailed by the teacher alone from the same start."""
     t = config.trainer
     loop = _evaluation_loop(config, checkpoint, course, world_config)
     rng = np.random.default_rng([config.agent.seed, 0x5A11E7A1])
@@ -121,7 +121,7 @@ def evaluate_condition(config: ExperimentConfig, checkpoint: Path, rounds: int, 
     for k in range(rounds):
         records += _one_round(config, loop, course, varied_starts(config, course, rng), k,
                               track if k == 0 else None)
-    for r in records:
+    for r in records if with_teacher else ():
         if r["boat"] not in t.teacher_boats:
             r["teacher_steps"] = teacher_steps(config, course, world_config, r["start"])
     return {
@@ -131,6 +131,14 @@ def evaluate_condition(config: ExperimentConfig, checkpoint: Path, rounds: int, 
         "teacher": _rates([r for r in records if r["boat"] in t.teacher_boats]),
         "records": records,
     }
+
+
+def curve_point(config: ExperimentConfig, checkpoint: Path, step: int) -> dict:
+    """A point of the learning curve: the greedy clean-round rate of a training checkpoint's robots."""
+    robots = evaluate_condition(config, checkpoint, config.trainer.curve_rounds, config.make_course(),
+                                config.world, with_teacher=False)["robots"]
+    return {"step": step, "rounds": robots["rounds"], "success_rate": robots["success_rate"],
+            "success_interval": robots["success_interval"], "mean_steps_per_round": robots["mean_steps_per_round"]}
 
 
 def held_out_conditions(config: ExperimentConfig) -> dict:

@@ -33,6 +33,7 @@ RUN_STATE_NAME = "run_state.pkl"
 CSV_NAME = "summed_reward.csv"
 SUMMARY_NAME = "summary.json"
 TRACKS_NAME = "tracks.npz"
+CURVE_CHECKPOINT_NAME = ".curve_checkpoint.npz"  # the agent copy a learning-curve point evaluates
 
 
 class RunStateError(RuntimeError):
@@ -86,14 +87,14 @@ def attach_evaluation(folder: str | os.PathLike, evaluation: dict) -> dict:
 
 
 def save_run_state(folder: Path, config: ExperimentConfig, loop: FrameLoop, track: np.ndarray,
-                   wall_time_s: float) -> None:
+                   wall_time_s: float, curve: list[dict]) -> None:
     """Write run_state.pkl (world, teacher, agent, counters) atomically, with a SHA-256."""
     payload = pickle.dumps({
         "format": RUN_STATE_FORMAT, "version": RUN_STATE_VERSION, "config": config.as_dict(),
         "step": loop.agent.step_count, "world": loop.world, "autopilot": loop.autopilot,
         "agent_checkpoint": _agent_checkpoint_bytes(loop.agent, folder), "rewards": loop.rewards,
         "counts": loop.counts, "round_log": loop.round_log, "frame": loop.frame,
-        "anchoring_known": loop.anchoring_known, "track": track, "wall_time_s": wall_time_s,
+        "anchoring_known": loop.anchoring_known, "track": track, "wall_time_s": wall_time_s, "curve": curve,
     }, protocol=pickle.HIGHEST_PROTOCOL)
     digest = hashlib.sha256(payload).hexdigest().encode()
     write_atomic(folder / RUN_STATE_NAME, RUN_STATE_MAGIC + digest + b"\n" + payload)
@@ -118,8 +119,9 @@ def _read_run_state(path: Path) -> dict:
     return state
 
 
-def load_run_state(path: Path, config: ExperimentConfig, state_size: int, track: np.ndarray) -> tuple[FrameLoop, float]:
-    """The FrameLoop a resume file holds (``track`` filled in place) and the run's wall time so far."""
+def load_run_state(path: Path, config: ExperimentConfig, state_size: int,
+                   track: np.ndarray) -> tuple[FrameLoop, float, list[dict]]:
+    """The FrameLoop a resume file holds (``track`` filled in place), the run's wall time and learning curve."""
     state = _read_run_state(path)
     differences = config.training_differences(ExperimentConfig.from_dict(state["config"]))
     if differences:
@@ -135,4 +137,4 @@ def load_run_state(path: Path, config: ExperimentConfig, state_size: int, track:
     loop.anchoring_known = state["anchoring_known"]
     if state["track"].shape == track.shape:
         track[:] = state["track"]
-    return loop, float(state["wall_time_s"])
+    return loop, float(state["wall_time_s"]), list(state["curve"])

@@ -3,7 +3,9 @@
 ``Trainer(config, folder)`` trains up to ``total_steps`` frames with a ``FrameLoop``
 (``exp_loop``), writing a resume file every ``checkpoint_every_steps`` frames and on request
 (``exp_files``), and resumes from one bit for bit; ``write_results`` writes the run folder
-(checkpoint, summed-reward CSV, tracks, summary.json last, since it marks the run trained).
+(checkpoint, summed-reward CSV, tracks, summary.json last, since it marks the run trained). With
+``curve_rounds``, every ``curve_every_steps`` frames a copy of the agent that does not learn sails
+that many greedy rounds: the learning curve in summary.json.
 """
 
 from __future__ import annotations
@@ -15,15 +17,17 @@ from pathlib import Path
 import time
 
 import numpy as np
-from sail_agent.core import SharedAgent
+from sail_agent.core import Phase, SharedAgent
 from sail_agent.core.checkpoint import write_atomic
 from sail_perception.core import NearnessFourier
 from sail_sim.core import World
 
 from sail_bringup.exp_config import ExperimentConfig
+from sail_bringup.exp_evaluate import curve_point
 from sail_bringup.exp_files import (
     CHECKPOINT_NAME,
     CSV_NAME,
+    CURVE_CHECKPOINT_NAME,
     RUN_STATE_NAME,
     SUMMARY_NAME,
     TRACKS_NAME,
@@ -57,9 +61,10 @@ class Trainer:
         self.track = np.full((n_track, len(t.boats), 3), np.nan)
         self.wall_time_s = 0.0
         self.resumed_from_step: int | None = None
+        self.curve: list[dict] = []  # the learning curve's points so far
         state_path = self.folder / RUN_STATE_NAME
         if state_path.exists():
-            self.loop, self.wall_time_s = load_run_state(state_path, config, state_size, self.track)
+            self.loop, self.wall_time_s, self.curve = load_run_state(state_path, config, state_size, self.track)
             self.resumed_from_step = self.step
         else:
             world = World(config.world, course, t.boats)
@@ -72,7 +77,7 @@ class Trainer:
 
     def save_state(self) -> None:
         """Write the resume file now."""
-        save_run_state(self.folder, self.config, self.loop, self.track, self.wall_time_s)
+        save_run_state(self.folder, self.config, self.loop, self.track, self.wall_time_s, self.curve)
 
     def _chunk(self, step: int, total: int, track_start: int) -> int:
         """Frames to the next progress report, resume file, track start or the end."""
@@ -81,7 +86,20 @@ class Trainer:
                   (step // t.checkpoint_every_steps + 1) * t.checkpoint_every_steps]
         if step < track_start:
             bounds.append(track_start)
+        if t.curve_rounds:
+            bounds.append((step // t.curve_every_steps + 1) * t.curve_every_steps)
         return min(bounds) - step
+
+    def _curve_point(self) -> None:
+        """Evaluate a copy of the agent as it is now (it does not learn), for the learning curve."""
+        if self.loop.agent.phase is Phase.RECORD:
+            return
+        path = self.folder / CURVE_CHECKPOINT_NAME
+        self.loop.agent.save(path)
+        try:
+            self.curve.append(curve_point(self.config, path, self.step))
+        finally:
+            path.unlink(missing_ok=True)
 
     def _run(self, n: int, track_start: int) -> None:
         step, every = self.step, self.config.trainer.track_every_steps
@@ -108,6 +126,8 @@ class Trainer:
         wall_before = self.wall_time_s
         while self.step < total:
             self._run(self._chunk(self.step, total, track_start), track_start)
+            if t.curve_rounds and self.step % t.curve_every_steps == 0:
+                self._curve_point()
             self.wall_time_s = wall_before + time.perf_counter() - started
             if progress is not None:
                 progress(self.step, total)
@@ -132,6 +152,7 @@ class Trainer:
                   training_every_steps=t.track_every_steps,
                   training_first_step=max(0, self.config.agent.total_steps - t.track_last_steps))
         summary = run_summary(self.config, self.loop, self.wall_time_s, self.resumed_from_step)
+        summary["learning_curve"] = self.curve
         write_atomic(self.folder / SUMMARY_NAME, json.dumps(summary, indent=2).encode())
         (self.folder / RUN_STATE_NAME).unlink(missing_ok=True)
         return summary

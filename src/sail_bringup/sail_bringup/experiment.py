@@ -13,6 +13,7 @@ an interrupted run (Ctrl-C, SIGTERM, or a crash after a periodic checkpoint) res
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 import json
 import multiprocessing
 import os
@@ -22,6 +23,8 @@ import sys
 import time
 
 from sail_bringup.exp_config import (
+    LEARNER_SEEDS,
+    LEARNER_VARIANTS,
     PAPER_GRID_M,
     PAPER_GRID_SEEDS,
     ExperimentConfig,
@@ -33,6 +36,7 @@ from sail_bringup.exp_files import SUMMARY_NAME, RunStateError, attach_evaluatio
 from sail_bringup.exp_trainer import Trainer
 
 LOG_EVERY_S = 30.0
+LEARNER_EVALUATE_ROUNDS = 25  # evaluation rounds of the learners grid unless --evaluate says otherwise
 
 
 class RunMismatch(RuntimeError):
@@ -249,8 +253,12 @@ def build_parser() -> argparse.ArgumentParser:
         prog="sail-experiment", description=__doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--out", required=True, help="output folder; each run gets a subfolder")
-    parser.add_argument("--grid", choices=("paper",), default=None,
-                        help="run the paper's grid: m in {10, 20, 50, 100, 200, 500} x seeds {0, 1}")
+    parser.add_argument("--grid", choices=("paper", "learners"), default=None,
+                        help="the paper's grid (m in {10, 20, 50, 100, 200, 500} x seeds {0, 1}), or the "
+                             f"learner comparison ({', '.join(LEARNER_VARIANTS)} x seeds {{0, 1, 2}}, "
+                             "evaluated with the held-out conditions)")
+    parser.add_argument("--grid-learners", default=None,
+                        help=f"comma-separated variants of the learners grid (of {', '.join(LEARNER_VARIANTS)})")
     parser.add_argument("--grid-m", default=None, help="comma-separated m values of the grid (overrides paper's)")
     parser.add_argument("--grid-seeds", default=None, help="comma-separated seeds of the grid (overrides paper's)")
     parser.add_argument("--jobs", type=int, default=1, help="runs at a time, each in its own process (grid)")
@@ -260,7 +268,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def learner_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
+    """The learner comparison: each variant of LEARNER_VARIANTS x seeds, on the flags' other values."""
+    names = args.grid_learners.split(",") if args.grid_learners else list(LEARNER_VARIANTS)
+    unknown = [n for n in names if n not in LEARNER_VARIANTS]
+    if unknown:
+        raise ValueError(f"--grid-learners: {unknown} not among {list(LEARNER_VARIANTS)}")
+    seeds = [int(v) for v in args.grid_seeds.split(",")] if args.grid_seeds else list(LEARNER_SEEDS)
+    configs = []
+    for name in names:
+        for seed in seeds:
+            c = config_from_args(args, args.m, seed, "random")
+            trainer = replace(c.trainer, label=name, evaluate_held_out=True,
+                              evaluate_rounds=c.trainer.evaluate_rounds or LEARNER_EVALUATE_ROUNDS)
+            configs.append(replace(c, agent=replace(c.agent, **LEARNER_VARIANTS[name]), trainer=trainer))
+    return configs
+
+
 def grid_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
+    if args.grid == "learners":
+        return learner_configs(args)
     ms = [int(v) for v in args.grid_m.split(",")] if args.grid_m else list(PAPER_GRID_M)
     seeds = [int(v) for v in args.grid_seeds.split(",")] if args.grid_seeds else list(PAPER_GRID_SEEDS)
     discretisers = ("random", "kmeans") if args.discretiser == "both" else (args.discretiser,)

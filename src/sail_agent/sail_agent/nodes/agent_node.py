@@ -60,7 +60,7 @@ class AgentNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("sail_agent", **kwargs)
-        p = self.params = declare(self, SPECS, AgentNodeParams)
+        p = self.params = declare(self, SPECS, AgentNodeParams.of)
         unknown = [t for t in p.teacher_boats if t not in p.boats]
         if unknown:
             raise InvalidParameterValueException("teacher_boats", p.teacher_boats, f"{unknown} not among boats")
@@ -108,8 +108,9 @@ class AgentNode(Node):
         self._phase_pub.publish(String(data=self.agent.phase.value))
         resumed = f", resumed from {p.checkpoint_path}" if self.checkpoints.resumes else ""
         self.get_logger().info(
-            f"serving boats {self.boats} (teachers {list(p.teacher_boats)}), mode {p.mode}, m = {p.m}, "
-            f"{p.discretiser} partition, turn rate {world.turn_rate_radps:.4f} rad/s, target reward "
+            f"serving boats {self.boats} (teachers {list(p.teacher_boats)}), mode {p.mode}, "
+            f"{self.agent.config.learner} learner, m = {self.agent.config.m}, "
+            f"turn rate {world.turn_rate_radps:.4f} rad/s, target reward "
             f"{world.reward_target}, {world.targets_per_round} targets a round, phase {self.agent.phase.value} "
             f"at step {self.agent.step_count}{resumed}")
 

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from sail_common.params import ParamSpec
 from sail_common.qos import STEPPING_MODES
 
 from sail_agent.core import DISCRETISERS, WORLD_FIELDS, AgentConfig
+from sail_agent.core.config import DEMO_LOSSES, LEARNERS
 
 _DEFAULTS = AgentConfig()
 
@@ -20,7 +21,38 @@ def _boats_check(value):
     return None
 
 
-SPECS = [
+# Every AgentConfig field but the world's, with its description and bounds; defaults are AgentConfig's.
+LEARNER_SPECS = {
+    "m": ("number of Voronoi generators (discrete states)", {"low": 1, "high": 100000}),
+    "alpha": ("learning rate", {"low": 0.0, "high": 1.0}),
+    "gamma": ("discount per frame", {"low": 0.0, "high": 1.0}),
+    "epsilon": ("probability of a softmax instead of a greedy choice", {"low": 0.0, "high": 1.0}),
+    "beta": ("softmax inverse temperature (1/reward unit)", {"low": 0.0, "high": 1000.0}),
+    "discretiser": ("how generators are chosen from the recorded states", {"choices": DISCRETISERS}),
+    "kmeans_iterations": ("Lloyd iterations of k-means", {"low": 1, "high": 10000}),
+    "record_rounds": ("teacher rounds recorded before partitioning", {"low": 1, "high": 1000}),
+    "teach_rounds": ("teacher rounds per teaching phase", {"low": 0, "high": 100000}),
+    "anchor_steps": ("frames per anchor phase", {"low": 0, "high": 10**12}),
+    "total_steps": ("frames until the schedule is done", {"low": 0, "high": 10**12}),
+    "measure_every_steps": ("window of the summed-reward measurement", {"low": 1, "high": 10**12}),
+    "seed": ("seed of the agent's random generator", {"low": 0, "high": 2**62}),
+    "evaluate": ("greedy acting without updates or schedule (needs resume from a checkpoint)", {}),
+    "learner": ("'paper': tabular Q on a Voronoi partition; 'dqfd': a Q-network from the teacher's "
+                "demonstrations (sail_agent README)", {"choices": LEARNERS}),
+    "hidden_units": ("dqfd: ReLU units of the hidden layer", {"low": 1, "high": 100000}),
+    "learning_rate": ("dqfd: Adam step size", {"low": 1e-9, "high": 10.0}),
+    "batch_size": ("dqfd: demonstrations (and robot transitions) per update", {"low": 1, "high": 100000}),
+    "train_every_steps": ("dqfd: frames between updates", {"low": 1, "high": 10**9}),
+    "pretrain_updates": ("dqfd: updates on the demonstrations when recording ends", {"low": 0, "high": 10**9}),
+    "target_update_updates": ("dqfd: updates between target-network copies", {"low": 1, "high": 10**9}),
+    "replay_capacity": ("dqfd: robot transitions kept", {"low": 1, "high": 10**8}),
+    "td_weight": ("dqfd: weight of the one-step TD loss", {"low": 0.0, "high": 1e6}),
+    "margin_weight": ("dqfd: weight of the demonstrations' loss", {"low": 0.0, "high": 1e6}),
+    "margin": ("dqfd: large margin of the teacher's action (scaled reward units)", {"low": 0.0, "high": 1e6}),
+    "demo_loss": ("dqfd: the demonstrations' loss", {"choices": DEMO_LOSSES}),
+    "reward_scale": ("dqfd: factor of the rewards in the TD targets", {"low": 1e-12, "high": 1e6}),
+}
+NODE_SPECS = [
     ParamSpec("boats", ["teacher", "robot1", "robot2"], "every boat the agent serves, in update order",
               read_only=True, check=_boats_check),
     ParamSpec("teacher_boats", ["teacher"], "boats driven by the teacher (their applied actions teach Q)",
@@ -28,31 +60,6 @@ SPECS = [
     ParamSpec("mode", "realtime", "stepping mode of the sim (QoS of the per-frame streams)",
               choices=STEPPING_MODES, read_only=True),
     ParamSpec("state_size", 72, "length of every state vector; other lengths are dropped", low=1, high=100000,
-              read_only=True),
-    ParamSpec("m", _DEFAULTS.m, "number of Voronoi generators (discrete states)", low=1, high=100000,
-              read_only=True),
-    ParamSpec("alpha", _DEFAULTS.alpha, "learning rate", low=0.0, high=1.0, read_only=True),
-    ParamSpec("gamma", _DEFAULTS.gamma, "discount per frame", low=0.0, high=1.0, read_only=True),
-    ParamSpec("epsilon", _DEFAULTS.epsilon, "probability of a softmax instead of a greedy choice", low=0.0,
-              high=1.0, read_only=True),
-    ParamSpec("beta", _DEFAULTS.beta, "softmax inverse temperature (1/reward unit)", low=0.0, high=1000.0,
-              read_only=True),
-    ParamSpec("discretiser", _DEFAULTS.discretiser, "how generators are chosen from the recorded states",
-              choices=DISCRETISERS, read_only=True),
-    ParamSpec("kmeans_iterations", _DEFAULTS.kmeans_iterations, "Lloyd iterations of k-means", low=1, high=10000,
-              read_only=True),
-    ParamSpec("record_rounds", _DEFAULTS.record_rounds, "teacher rounds recorded before partitioning", low=1,
-              high=1000, read_only=True),
-    ParamSpec("teach_rounds", _DEFAULTS.teach_rounds, "teacher rounds per teaching phase", low=0, high=100000,
-              read_only=True),
-    ParamSpec("anchor_steps", _DEFAULTS.anchor_steps, "frames per anchor phase", low=0, high=10**12,
-              read_only=True),
-    ParamSpec("total_steps", _DEFAULTS.total_steps, "frames until the schedule is done", low=0, high=10**12,
-              read_only=True),
-    ParamSpec("measure_every_steps", _DEFAULTS.measure_every_steps, "window of the summed-reward measurement",
-              low=1, high=10**12, read_only=True),
-    ParamSpec("seed", _DEFAULTS.seed, "seed of the agent's random generator", low=0, high=2**62, read_only=True),
-    ParamSpec("evaluate", False, "greedy acting without updates or schedule (needs resume from a checkpoint)",
               read_only=True),
     ParamSpec("checkpoint_path", "", "checkpoint file ('' = no checkpoints)", read_only=True),
     ParamSpec("checkpoint_interval_steps", 100_000, "frames between periodic checkpoints (0 = only on shutdown "
@@ -62,6 +69,10 @@ SPECS = [
     ParamSpec("missing_boat_timeout_s", 0.5, "steady-clock time after a frame's first message after which it "
               "goes on without the boats still missing", low=0.001, high=60.0, read_only=True),
 ]
+if set(LEARNER_SPECS) != {f.name for f in fields(AgentConfig)} - set(WORLD_FIELDS):
+    raise ImportError("agent_params.LEARNER_SPECS must list every AgentConfig field but the world's")
+SPECS = NODE_SPECS[:4] + [ParamSpec(name, getattr(_DEFAULTS, name), text, read_only=True, **bounds)
+                          for name, (text, bounds) in LEARNER_SPECS.items()] + NODE_SPECS[4:]
 
 
 @dataclass(frozen=True)
@@ -70,26 +81,22 @@ class AgentNodeParams:
     teacher_boats: list
     mode: str
     state_size: int
-    m: int
-    alpha: float
-    gamma: float
-    epsilon: float
-    beta: float
-    discretiser: str
-    kmeans_iterations: int
-    record_rounds: int
-    teach_rounds: int
-    anchor_steps: int
-    total_steps: int
-    measure_every_steps: int
-    seed: int
-    evaluate: bool
     checkpoint_path: str
     checkpoint_interval_steps: int
     resume: bool
     missing_boat_timeout_s: float
+    learner: dict  # every LEARNER_SPECS value, by name
+
+    @classmethod
+    def of(cls, **values) -> AgentNodeParams:
+        """From every parameter's value (what ``sail_common.params.declare`` hands over)."""
+        return cls(**{s.name: values[s.name] for s in NODE_SPECS},
+                   learner={name: values[name] for name in LEARNER_SPECS})
+
+    @property
+    def evaluate(self) -> bool:
+        return self.learner["evaluate"]
 
     def agent_config(self) -> AgentConfig:
         """The AgentConfig of these parameters; its world values are unset (``in_world`` sets them)."""
-        names = [n for n in AgentConfig.__dataclass_fields__ if n not in WORLD_FIELDS]
-        return AgentConfig(**{n: getattr(self, n) for n in names})
+        return AgentConfig(**self.learner)
