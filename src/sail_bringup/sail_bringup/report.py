@@ -16,7 +16,9 @@ Figures, in the manner of the paper:
   frames and the first evaluation round (Fig. 1).
 
 ``report.md`` holds the slope and intercept table beside the paper's, the evaluation table,
-the S* entropies and the per-run details.
+the S* entropies and the per-run details. Runs of the learners grid (a ``label``) get their own
+section instead: the learner table (clean rounds with 95 % Wilson intervals, frames against the
+teacher's, the held-out conditions) and ``learning_curve.png``.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from sail_agent.core import SharedAgent, s_star_construction  # noqa: E402
 from sail_perception.core import NearnessFourier, PerceptionConfig  # noqa: E402
 from sail_sim.core import Course  # noqa: E402
 
+from sail_bringup.exp_config import LEARNER_VARIANTS as LEARNER_ORDER  # noqa: E402
 from sail_bringup.exp_files import CHECKPOINT_NAME, CSV_NAME, SUMMARY_NAME, TRACKS_NAME  # noqa: E402
 
 # The paper's results (NOTES.md): m -> (slope mean, sd, intercept mean, sd) over its two runs.
@@ -74,6 +77,11 @@ class Run:
     @property
     def name(self) -> str:
         return self.summary["run"]
+
+    @property
+    def label(self) -> str:
+        """The learner variant of the learners grid ('' for a run of the paper's grid)."""
+        return self.summary["config"]["trainer"].get("label", "")
 
     def agent(self) -> SharedAgent:
         return SharedAgent.load(self.folder / CHECKPOINT_NAME)
@@ -375,6 +383,82 @@ def run_table(runs: list[Run]) -> list[str]:
     return lines
 
 
+def _rate(robots: dict | None) -> str:
+    if not robots or robots.get("success_rate") is None:
+        return "-"
+    lo, hi = robots["success_interval"]
+    return f"{robots['success_rate']:.0%} [{lo:.0%}, {hi:.0%}] ({robots['successes']}/{robots['rounds']})"
+
+
+def _pooled(records: list[dict], teachers: set) -> dict:
+    from sail_bringup.exp_evaluate import wilson_interval
+
+    robots = [x for x in records if x["boat"] not in teachers]
+    wins = sum(x["success"] for x in robots)
+    return {"success_rate": wins / len(robots) if robots else None, "successes": wins, "rounds": len(robots),
+            "success_interval": wilson_interval(wins, len(robots))}
+
+
+def learner_table(runs: list[Run]) -> list[str]:
+    """Per learner variant and seed: clean rounds (95 % Wilson interval), frames vs the teacher, held-out
+    rates, wall time; then each variant's rounds pooled over its seeds."""
+    lines = ["| learner | seed | clean rounds, training course | frames per round / teacher's | "
+             "contacts per 10,000 frames | wind shifts and gusts | held-out course | wall time (s) |",
+             "|" + " --- |" * 8]
+    pooled: dict[str, dict[str, list]] = {}
+    for r in sorted(runs, key=lambda r: (list(LEARNER_ORDER).index(r.label) if r.label in LEARNER_ORDER else 99,
+                                         r.label, r.seed)):
+        ev = r.summary.get("evaluation") or {}
+        held = ev.get("held_out") or {}
+        robots = ev.get("robots")
+        ratio = robots.get("steps_ratio_to_teacher") if robots else None
+        contacts = robots.get("contacts_per_10k_frames") if robots else None
+        lines.append(f"| {r.label} | {r.seed} | {_rate(robots)} | {_fmt(ratio, '.2f')} | {_fmt(contacts, '.1f')} | "
+                     f"{_rate((held.get('wind') or {}).get('robots'))} | "
+                     f"{_rate((held.get('course') or {}).get('robots'))} | {r.summary['wall_time_s']:,.0f} |")
+        teachers = set(r.summary["config"]["trainer"]["teacher_boats"])
+        mine = pooled.setdefault(r.label, {"training": [], "wind": [], "course": [], "teachers": teachers})
+        mine["training"] += ev.get("records", [])
+        for name in ("wind", "course"):
+            mine[name] += (held.get(name) or {}).get("records", [])
+    for label, p in pooled.items():
+        t = p["teachers"]
+        lines.append(f"| **{label}, all seeds** | | {_rate(_pooled(p['training'], t))} | | | "
+                     f"{_rate(_pooled(p['wind'], t))} | {_rate(_pooled(p['course'], t))} | |")
+    return lines
+
+
+def fig_learning_curve(runs: list[Run], out: Path) -> Path:
+    """Greedy clean-round rate of each learner variant during training (mean over seeds, seeds as dots)."""
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    for label, group in _by(runs, lambda r: r.label).items():
+        curves = [r.summary.get("learning_curve") or [] for r in group]
+        steps = sorted({p["step"] for c in curves for p in c})
+        if not steps:
+            continue
+        means = [np.mean([p["success_rate"] for c in curves for p in c if p["step"] == s]) for s in steps]
+        line, = ax.plot(steps, means, marker="o", label=label)
+        for c in curves:
+            ax.scatter([p["step"] for p in c], [p["success_rate"] for p in c], s=8, color=line.get_color(),
+                       alpha=0.4)
+    ax.set_xlabel("training frames")
+    ax.set_ylabel("greedy clean-round rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.axhline(0.9, color="grey", lw=0.8, ls="--")
+    ax.legend(fontsize=8)
+    ax.set_title("Learning curves (greedy evaluation of a copy that does not learn)")
+    return _save(fig, out / "learning_curve.png")
+
+
+def write_learner_report(runs: list[Run], root: Path, out: Path) -> list[str]:
+    """The learners section of report.md (and its figure)."""
+    path = fig_learning_curve(runs, out)
+    return ["## Learners (sail-experiment --grid learners)", "",
+            "Clean round: a round completed without touching the boundary, greedy, from varied starts; "
+            "95 % Wilson intervals; frames per round against the scripted teacher's from the same starts.", "",
+            *learner_table(runs), "", "### Learning curves", "", f"![learning curves]({path.name})", ""]
+
+
 def write_report(root: str | Path, out: str | Path | None = None) -> Path:
     """Every figure and report.md for the runs under ``root`` (into ``out``, default ``root``)."""
     root = Path(root)
@@ -383,7 +467,16 @@ def write_report(root: str | Path, out: str | Path | None = None) -> Path:
     runs = load_runs(root)
     if not runs:
         raise FileNotFoundError(f"no finished runs (summary.json) under {root}")
-    lines = [f"# Headless experiment report: {len(runs)} runs under `{root}`", ""]
+    learner_runs = [r for r in runs if r.label]
+    runs = [r for r in runs if not r.label]
+    head = [f"# Headless experiment report: {len(runs) + len(learner_runs)} runs under `{root}`", ""]
+    if learner_runs:
+        head += write_learner_report(learner_runs, root, out)
+    if not runs:
+        report = out / "report.md"
+        report.write_text("\n".join(head) + "\n")
+        return report
+    lines = head
     figures = []
     for d, group in sorted(_by(runs, lambda r: r.discretiser).items()):
         figures.append((f"Fig. 5 ({d})", fig_summed_reward(group, d, out)))
