@@ -53,8 +53,7 @@ class NetworkStep:
         self._has_prev = np.zeros(n, dtype=np.bool_)
         self._uniforms = np.zeros((n, 2))
         self._rule = np.array([config.epsilon, config.beta / config.reward_scale, float(config.evaluate)])
-        self._teacher_rows = np.flatnonzero(self.is_teacher)
-        self._robot_rows = np.flatnonzero(~self.is_teacher)
+        self._phase_masks: dict[tuple[Phase, Phase], tuple[np.ndarray, np.ndarray, bool]] = {}
 
     @property
     def has_prev(self) -> np.ndarray:
@@ -72,38 +71,50 @@ class NetworkStep:
             self._update(with_robots=False)
         self.started = True
 
+    def _masks(self, phases: tuple[Phase, Phase]) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(which boats' transitions are kept, which robots act, whether anybody learns) of a phase pair."""
+        masks = self._phase_masks.get(phases)
+        if masks is None:
+            old, new = self._roles[phases[0]], self._roles[phases[1]]
+            keep = (old[0] & ~self.is_teacher) if self.config.td_weight else np.zeros_like(old[0])
+            keep = keep | (self.is_teacher & ~old[2])  # the teacher's transitions whenever it sails
+            masks = self._phase_masks[phases] = (keep, new[1] & ~self.is_teacher, bool(old[0].any()))
+        return masks
+
     def step(self, states, rewards, applied, present, phases: tuple[Phase, Phase], rng: np.random.Generator):
         """The frame that moved from ``phases[0]`` to ``phases[1]``; returns the live (B,) actions."""
-        old, new = self._roles[phases[0]], self._roles[phases[1]]
+        keep, acting, learns = self._masks(phases)
         rng.random(out=self._uniforms)
-        self._remember(states, rewards, applied, present & (old[0] | (self.is_teacher & ~old[2])))
+        self._remember(states, rewards, applied, keep & present & self._has_prev)
         self.frames += 1
-        if self.started and old[0].any() and self.frames % self.config.train_every_steps == 0:
+        if learns and self.started and self.frames % self.config.train_every_steps == 0:
             self._update(with_robots=len(self.robots) > 0)
-        self._act(states, applied, present, new[1])
-        self._has_prev = present.copy()
-        self.prev_state[present] = states[present]
-        self.prev_action[present] = self.actions[present]
+        self._act(states, applied, present, acting & present)
+        self._has_prev[:] = present
+        if present.all():
+            self.prev_state[:] = states
+            self.prev_action[:] = self.actions
+        else:
+            self.prev_state[present] = states[present]
+            self.prev_action[present] = self.actions[present]
         return self.actions
 
     def _remember(self, states, rewards, applied, keep) -> None:
-        """Store the finished transition of every boat in ``keep`` (robots that learn, a teacher that sails)."""
-        keep = keep & self._has_prev
-        if not keep.any():
-            return
+        """Store the finished transition of every boat in ``keep``: the teacher's with its applied action
+        among the demonstrations, a robot's with its own choice among the robots' (only the TD loss uses them)."""
         scale = self.config.reward_scale
-        for rows, memory, actions in ((self._teacher_rows, self.demos, applied),
-                                      (self._robot_rows, self.robots, self.prev_action)):
-            rows = rows[keep[rows]]
-            if len(rows):
-                memory.add(self.prev_state[rows], actions[rows], rewards[rows] * scale, states[rows])
+        for b in np.flatnonzero(keep):
+            if self.is_teacher[b]:
+                self.demos.add_one(self.prev_state[b], applied[b], rewards[b] * scale, states[b])
+            else:
+                self.robots.add_one(self.prev_state[b], self.prev_action[b], rewards[b] * scale, states[b])
 
-    def _act(self, states, applied, present, acts) -> None:
-        teachers = present & self.is_teacher
-        self.actions[teachers] = applied[teachers]
-        robots = present & ~self.is_teacher
-        acting = robots & acts if self.started else np.zeros_like(robots)
-        self.actions[robots & ~acting] = STRAIGHT
+    def _act(self, states, applied, present, acting) -> None:
+        """Teachers keep their applied action; acting robots choose on Q; other robots go straight."""
+        np.copyto(self.actions, applied, where=present & self.is_teacher)
+        if not self.started:
+            acting = np.zeros_like(acting)
+        np.copyto(self.actions, STRAIGHT, where=present & ~self.is_teacher & ~acting)
         if acting.any():
             choose_actions(states, acting, self.net.layers, self._uniforms, self._rule, self.actions)
 

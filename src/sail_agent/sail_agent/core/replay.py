@@ -31,17 +31,16 @@ class Replay:
             new[: len(old)] = old
             setattr(self, name, new)
 
-    def add(self, states: np.ndarray, actions: np.ndarray, rewards: np.ndarray, next_states: np.ndarray) -> None:
-        """Add k transitions: (k, D) states, (k,) actions and rewards, (k, D) next states."""
-        for j in range(len(actions)):
-            i = self.added % self.capacity
-            if i >= len(self._actions):
-                self._grow()
-            self._states[i] = states[j]
-            self._actions[i] = actions[j]
-            self._rewards[i] = rewards[j]
-            self._next[i] = next_states[j]
-            self.added += 1
+    def add_one(self, state: np.ndarray, action: int, reward: float, next_state: np.ndarray) -> None:
+        """Add one transition (s, a, r, s'); the oldest goes once ``capacity`` are held."""
+        i = self.added % self.capacity
+        if i >= len(self._actions):
+            self._grow()
+        self._states[i] = state
+        self._actions[i] = action
+        self._rewards[i] = reward
+        self._next[i] = next_state
+        self.added += 1
 
     def sample(self, rng: np.random.Generator, n: int, demo: bool):
         """n transitions drawn uniformly with replacement: (states, actions, rewards, next states, demo flags)."""
