@@ -3,6 +3,7 @@
 import csv
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -63,7 +64,7 @@ def check_run_folder(out: Path, frames: int) -> None:
 @pytest.mark.parametrize("composition", [[], ["--processes"]], ids=["one-executor", "one-process-per-node"])
 def test_demo_runs_its_frames_and_writes_the_run_folder(tmp_path, composition):
     frames = 3000
-    proc = demo(tmp_path / "run", "--frames", str(frames), *composition)
+    proc = demo(tmp_path / "run", "--frames", str(frames), "--learner", "paper", *composition)
     out = finish(proc, 300)
     assert proc.returncode == 0, out[-3000:]
     assert "[demo] frame" in out and "frames/s" in out and "phase" in out
@@ -74,7 +75,7 @@ def test_demo_runs_its_frames_and_writes_the_run_folder(tmp_path, composition):
 
 @pytest.mark.slow
 def test_ctrl_c_ends_the_demo_cleanly_and_leaves_no_process(tmp_path):
-    proc = demo(tmp_path / "run", "--frames", "10000000", "--processes")
+    proc = demo(tmp_path / "run", "--frames", "10000000", "--processes", "--learner", "paper")
     lines = []
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -97,6 +98,23 @@ def test_ctrl_c_ends_the_demo_cleanly_and_leaves_no_process(tmp_path):
         assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split()[2]
     saved = SharedAgent.load(tmp_path / "run" / "agent_checkpoint.npz")
     assert np.isfinite(saved.q).all()
+
+
+@pytest.mark.slow
+def test_the_default_demo_trains_headless_then_its_robots_sail_clean_rounds_in_the_graph(tmp_path):
+    """Without a checkpoint the demo first trains its default learner headless (with a progress bar), then
+    runs the graph with the robots greedy from that checkpoint: both complete rounds without a contact."""
+    proc = demo(tmp_path / "run", "--frames", "3000", "--train-steps", "40000")
+    out = finish(proc, 600)
+    assert proc.returncode == 0, out[-3000:]
+    assert "[demo] the robots learn headless first: learner bc, 40,000 frames" in out, out[-3000:]
+    assert (tmp_path / "run" / "training" / "bc_seed0" / "checkpoint.npz").is_file()
+    last = [line for line in out.splitlines() if line.startswith("[demo] frame")][-1]
+    assert "phase evaluate" in last, last
+    for robot in ("robot1", "robot2"):
+        rounds, clean = re.search(rf"{robot}: (\d+) rounds \((\d+) clean\)", last).groups()
+        assert int(clean) >= 1 and clean == rounds, last
+    assert "Traceback" not in out, out[-3000:]
 
 
 @pytest.mark.slow
@@ -123,7 +141,7 @@ def test_demo_shows_a_policy_from_a_sail_experiment_checkpoint(tmp_path):
 @pytest.mark.slow
 def test_a_killed_runner_leaves_no_node_process(tmp_path):
     """SIGKILL gives the runner no chance to stop its nodes: they end with it (parent-death signal)."""
-    proc = demo(tmp_path / "run", "--frames", "10000000", "--processes")
+    proc = demo(tmp_path / "run", "--frames", "10000000", "--processes", "--learner", "paper")
     deadline = time.monotonic() + 120
     while not proc.stdout.readline().startswith("[demo] frame"):
         if time.monotonic() > deadline or proc.poll() is not None:

@@ -2,7 +2,8 @@
 
 Same seed and configuration: for 5,000 frames, every frame's state vectors (as the agent
 received them), rewards, applied teacher actions, chosen actions and phase are equal, and so
-are the partition's generators, the discrete states and the Q-table at the end, to the bit.
+are the partition's generators, the discrete states and the Q-table at the end, to the bit;
+for the best learner (``bc``, a Q-network), its weights at the end.
 """
 
 from dataclasses import replace
@@ -10,7 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from sail_agent.core import AgentConfig, SharedAgent
-from sail_bringup.exp_config import ExperimentConfig, TrainerConfig
+from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
 from sail_bringup.exp_loop import FrameLoop, make_autopilot
 from sail_bringup.graph import InProcessGraph
 from sail_bringup.scenario import GraphConfig, graph_specs
@@ -29,6 +30,7 @@ class StepLog:
         self.frames = frames
         self.rows = []
         self.q_at_end = None
+        self.network_at_end = None
         self._step = agent.step
         self._agent = agent
         agent.step = self  # the instance attribute shadows the method for this object only
@@ -40,17 +42,21 @@ class StepLog:
                               np.array(applied), decision.actions.copy(), decision.phase))
             if len(self.rows) == self.frames:
                 self.q_at_end = self._agent.q.copy()
+                network = self._agent.network
+                self.network_at_end = None if network is None else {k: v.copy() for k, v in network.params.items()}
         return decision
 
 
-def agent_config() -> AgentConfig:
+def agent_config(learner: str) -> AgentConfig:
     g = GraphConfig()
     return replace(AgentConfig(), m=M, seed=SEED, discretiser=g.discretiser, teach_rounds=g.teach_rounds,
-                   anchor_steps=g.anchor_steps, total_steps=g.total_steps, measure_every_steps=g.measure_every_steps)
+                   anchor_steps=g.anchor_steps, total_steps=g.total_steps, measure_every_steps=g.measure_every_steps,
+                   **LEARNER_VARIANTS[learner])
 
 
-def headless_log() -> tuple[StepLog, SharedAgent]:
-    config = replace(ExperimentConfig(), agent=agent_config(), trainer=replace(TrainerConfig(), wire_exact=True))
+def headless_log(learner: str) -> tuple[StepLog, SharedAgent]:
+    config = replace(ExperimentConfig(), agent=agent_config(learner),
+                     trainer=replace(TrainerConfig(), wire_exact=True))
     course = config.make_course()
     t = config.trainer
     agent = SharedAgent(config.agent, t.boats, t.teacher_boats, 72)
@@ -59,10 +65,10 @@ def headless_log() -> tuple[StepLog, SharedAgent]:
     return log, agent
 
 
-def graph_log(context) -> tuple[StepLog, SharedAgent]:
-    # Timeouts above this machine's process stalls: a frame stepped without a boat would change the trajectory.
+def graph_log(context, learner: str) -> tuple[StepLog, SharedAgent]:
+    # Timeouts above any process stall: a frame stepped without a boat would change the trajectory.
     cfg = replace(GraphConfig(), m=M, seed=SEED, lockstep_timeout_s=10.0,
-                  agent_parameters=(("missing_boat_timeout_s", 10.0),))
+                  agent_parameters=(("missing_boat_timeout_s", 10.0), *LEARNER_VARIANTS[learner].items()))
     graph = InProcessGraph(graph_specs(cfg), context)
     try:
         node = graph.nodes["agent_node"]
@@ -78,15 +84,22 @@ def graph_log(context) -> tuple[StepLog, SharedAgent]:
 
 
 @pytest.mark.slow
-def test_graph_in_lockstep_and_the_wire_exact_trainer_agree(ros_context):
-    graph, graph_agent = graph_log(ros_context)
-    headless, headless_agent = headless_log()
+@pytest.mark.parametrize("learner", ["paper", "bc"])
+def test_graph_in_lockstep_and_the_wire_exact_trainer_agree(ros_context, learner):
+    graph, graph_agent = graph_log(ros_context, learner)
+    headless, headless_agent = headless_log(learner)
     phases = [row[4] for row in headless.rows]
     assert phases[0].value == "record" and "teach" in [p.value for p in phases], "the run must reach teaching"
     for k, (g, h) in enumerate(zip(graph.rows, headless.rows, strict=True)):
         for name, a, b in zip(("states", "rewards", "applied", "actions", "phase"), g, h, strict=True):
             same = a == b if name == "phase" else np.array_equal(a, b)
             assert same, f"frame {k}: {name} differ:\ngraph    {a}\nheadless {b}"
+    if learner != "paper":
+        assert graph_agent.config.learner == headless_agent.config.learner == "dqfd"
+        for name, value in headless.network_at_end.items():
+            np.testing.assert_array_equal(graph.network_at_end[name], value, err_msg=name)
+        assert headless_agent.network.updates > headless_agent.config.pretrain_updates
+        return
     np.testing.assert_array_equal(graph_agent.discretiser.generators, headless_agent.discretiser.generators)
     states = np.concatenate([row[0] for row in headless.rows[-500:]])
     np.testing.assert_array_equal(graph_agent.discretiser.nearest(states), headless_agent.discretiser.nearest(states))

@@ -9,8 +9,12 @@ the last summed reward. At the end (the frame budget, the schedule's end, or Ctr
 the run folder: the agent checkpoint, ``scene.png`` (the boats' tracks on the course),
 ``summed_reward.csv`` and ``summed_reward.png``; no process is left behind.
 
-``--checkpoint FILE --evaluate`` starts the agent from a checkpoint (for example one written by
-``sail-experiment``) with the robots acting greedily, to show a learned policy sailing.
+By default (``--learner bc``) the robots first learn headless from the scripted teacher
+(``sail-experiment``'s trainer, ``--train-steps`` frames, a progress bar), then the graph runs
+with the robots acting greedily from that checkpoint, so the demo shows robots that sail.
+``--learner paper`` learns in the graph instead, as the paper did (the robots do not learn to
+sail in a demo's few thousand frames). ``--checkpoint FILE --evaluate`` starts the agent from a
+checkpoint (for example one written by ``sail-experiment``) with the robots acting greedily.
 """
 
 from __future__ import annotations
@@ -30,14 +34,17 @@ import rclpy
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
-from sail_agent.core import WORLD_FIELDS, CheckpointError, SharedAgent
+from sail_agent.core import WORLD_FIELDS, AgentConfig, CheckpointError, SharedAgent
 from sail_common.domain import claim_domain
 
+from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
 from sail_bringup.graph import InProcessGraph, ProcessGraph, venv_prefix
 from sail_bringup.monitor import Monitor
 from sail_bringup.scenario import TEACHERS, GraphConfig, graph_specs
 
 DEFAULT_FRAMES = 24_000  # the first round, ten teaching rounds and the start of anchor mode
+DEFAULT_LEARNER = "bc"  # the learner variant that sails (sail_bringup README, learners)
+DEFAULT_TRAIN_STEPS = 100_000
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -53,6 +60,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--anchor-steps", type=int, default=500_000)
     p.add_argument("--measure-every", type=int, default=1_000,
                    help="frames per summed-reward row (the paper: 10,000; default %(default)s for a short demo)")
+    p.add_argument("--learner", choices=tuple(LEARNER_VARIANTS), default=DEFAULT_LEARNER,
+                   help="the learner; other than 'paper' it learns headless first (default %(default)s)")
+    p.add_argument("--train-steps", type=int, default=DEFAULT_TRAIN_STEPS,
+                   help="frames of headless training before the graph (default %(default)s)")
     p.add_argument("--checkpoint", type=Path, default=None, help="start the agent from this checkpoint")
     p.add_argument("--evaluate", action="store_true", help="robots act greedily without learning (needs --checkpoint)")
     p.add_argument("--progress-every", type=float, default=3.0, help="seconds between progress lines")
@@ -61,8 +72,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                    help="a boat that touches the boundary restarts at its start (as the paper grid in the README "
                         "was run) instead of keeping its place, where a lee shore can pin it")
     args = p.parse_args(argv)
-    if args.frames < 1:
-        p.error("--frames must be at least 1")
+    if args.frames < 1 or args.train_steps < 1:
+        p.error("--frames and --train-steps must be at least 1")
     if args.evaluate and args.checkpoint is None:
         p.error("--evaluate needs --checkpoint (a learned Q-table to act on)")
     if args.checkpoint is not None:
@@ -110,9 +121,29 @@ class StopFlag:
         self.set = True
 
 
+def train_headless(args: argparse.Namespace, run_dir: Path) -> Path:
+    """Train the learner variant headless from the scripted teacher; the checkpoint it wrote."""
+    from sail_sim.core import Course, WorldConfig, default_course
+    from tqdm import tqdm
+
+    from sail_bringup.experiment import run_one
+
+    course = (Course.from_yaml(args.course) if args.course else default_course()).to_dict()
+    agent = AgentConfig(m=args.m, seed=args.seed, total_steps=args.train_steps, **LEARNER_VARIANTS[args.learner])
+    config = ExperimentConfig(agent=agent, world=WorldConfig(contact_resets_to_start=args.contact_resets,
+                                                             seed=args.seed),
+                              course=course, trainer=TrainerConfig(label=args.learner))
+    print(f"[demo] the robots learn headless first: learner {args.learner}, {args.train_steps:,} frames")
+    with tqdm(total=args.train_steps, unit="frame", desc="[demo] training", unit_scale=True) as bar:
+        result = run_one(config, run_dir / "training", progress=lambda step, _total: bar.update(step - bar.n))
+    return run_dir / "training" / result["run"] / "checkpoint.npz"
+
+
 def run(args: argparse.Namespace) -> int:
     run_dir = args.out or Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")
     run_dir.mkdir(parents=True, exist_ok=True)
+    if args.checkpoint is None and args.learner != "paper" and args.teacher == "autopilot":
+        args.checkpoint, args.evaluate = train_headless(args, run_dir), True
     cfg = graph_config(args, run_dir)
     specs = graph_specs(cfg)
     stop = StopFlag()

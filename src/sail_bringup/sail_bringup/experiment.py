@@ -37,6 +37,9 @@ from sail_bringup.exp_trainer import Trainer
 
 LOG_EVERY_S = 30.0
 LEARNER_EVALUATE_ROUNDS = 25  # evaluation rounds of the learners grid unless --evaluate says otherwise
+# Frames an evaluation round of the learners grid may last unless --evaluate-max-steps says otherwise: 4.5x
+# the teacher's ~1,300, far beyond the 1.25x a successful learner may take.
+LEARNER_EVALUATE_MAX_STEPS = 6_000
 
 
 class RunMismatch(RuntimeError):
@@ -279,7 +282,8 @@ def learner_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
     for name in names:
         for seed in seeds:
             c = config_from_args(args, args.m, seed, "random")
-            trainer = replace(c.trainer, label=name, evaluate_held_out=True,
+            max_steps = args.__dict__.get("trainer.evaluate_max_steps") or LEARNER_EVALUATE_MAX_STEPS
+            trainer = replace(c.trainer, label=name, evaluate_held_out=True, evaluate_max_steps=max_steps,
                               evaluate_rounds=c.trainer.evaluate_rounds or LEARNER_EVALUATE_ROUNDS)
             configs.append(replace(c, agent=replace(c.agent, **LEARNER_VARIANTS[name]), trainer=trainer))
     return configs

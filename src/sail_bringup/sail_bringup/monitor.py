@@ -31,6 +31,8 @@ class Monitor(Node):
         self.phase_changes: list[tuple[int, str]] = []  # (frame seen, phase)
         self.rounds = dict.fromkeys(boats, 0)
         self.contacts = dict.fromkeys(boats, 0)
+        self.clean_rounds = dict.fromkeys(boats, 0)  # rounds completed without a contact since the last one
+        self._contacts_at_round = dict.fromkeys(boats, 0)
         self.reached = dict.fromkeys(boats, "")  # the name of the target each boat entered last
         self.summed_reward_rows: list[tuple[float, float]] = []
         self.poses = {b: None for b in boats}
@@ -66,6 +68,8 @@ class Monitor(Node):
             self.reached[boat] = detail
         elif kind == "round_complete":
             self.rounds[boat] += 1
+            self.clean_rounds[boat] += self.contacts[boat] == self._contacts_at_round[boat]
+            self._contacts_at_round[boat] = self.contacts[boat]
         elif kind == "boundary_contact":
             self.contacts[boat] += 1
 
@@ -82,7 +86,8 @@ class Monitor(Node):
         t0, f0 = self._rate_mark
         rate = (self.frame - f0) / max(now - t0, 1e-9)
         self._rate_mark = (now, self.frame)
-        boats = "  ".join(f"{b}: {self.rounds[b]} rounds {self.contacts[b]} contacts" for b in self.boats)
+        boats = "  ".join(f"{b}: {self.rounds[b]} rounds ({self.clean_rounds[b]} clean) {self.contacts[b]} contacts"
+                          for b in self.boats)
         reward = (f"summed reward {self.summed_reward_rows[-1][1]:,.0f} at step {self.summed_reward_rows[-1][0]:,.0f}"
                   if self.summed_reward_rows else "summed reward: -")
         return f"[demo] frame {self.frame:>7,}  {rate:6.0f} frames/s  phase {self.phase:<8} {boats}  {reward}"

@@ -59,6 +59,11 @@ class NetworkStep:
     def has_prev(self) -> np.ndarray:
         return self._has_prev.copy()
 
+    @property
+    def q(self) -> np.ndarray:
+        """No Q-table: (0, 3). The network's Q-values are ``net.q(states)``."""
+        return np.zeros((0, N_ACTIONS))
+
     def anchored(self, phase: Phase) -> np.ndarray:
         """(B,) read-only: the boats anchored in ``phase``."""
         return self._roles[phase][2]
