@@ -14,7 +14,7 @@ the executor's overhead). p50, p99 and max over ``--frames`` (10,000) frames aft
 in ``--latency-runs`` (3) runs; every run is printed, the least disturbed one counts.
 The node's own handler cost (its callbacks called directly, publish included) is shown too.
 
-Targets (issue 4): core <= 10 us per boat batched; node p99 <= 2 ms. The trainer's budget for
+Targets: core <= 10 us per boat batched; node p99 <= 2 ms. The trainer's budget for
 this share is ~10 us per frame of 3 boats (reported, not enforced). Exits 1 on a missed target.
 
 Run: NUMBA_CACHE_DIR=build/numba_cache .venv/bin/python bench/bench_perception.py [--frames 10000]

@@ -13,7 +13,7 @@ coefficients by bench_perception's per-boat loop (exp and one matrix product per
 brute-force nearest generator (``argmin`` of squared distances), the mixture selection
 (greedy, else softmax) and the update, for every boat.
 
-Target (issue 7): >= 50,000 boat-steps/s per core for the pipeline (60 us per 3-boat frame),
+Target: >= 50,000 boat-steps/s per core for the pipeline (60 us per 3-boat frame),
 about 13x the reference. Exits 1 when the target is missed. Best of ``--repeats`` (the
 machine is shared: the best repeat is the least disturbed).
 

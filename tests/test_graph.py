@@ -28,7 +28,7 @@ ROBOTS = BOATS[1:]
 
 
 def graph_config(tmp_path) -> GraphConfig:
-    # Timeouts above this machine's process stalls: a frame that goes on without a boat would fail the test.
+    # Timeouts above any process stall: a frame that goes on without a boat would fail the test.
     return replace(GraphConfig(), m=50, seed=3, checkpoint_path=str(tmp_path / "agent.npz"),
                    checkpoint_interval_steps=0, measure_every_steps=1_000, lockstep_timeout_s=5.0,
                    agent_parameters=(("missing_boat_timeout_s", 5.0),))
