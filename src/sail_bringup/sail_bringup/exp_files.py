@@ -137,4 +137,4 @@ def load_run_state(path: Path, config: ExperimentConfig, state_size: int,
     loop.anchoring_known = state["anchoring_known"]
     if state["track"].shape == track.shape:
         track[:] = state["track"]
-    return loop, float(state["wall_time_s"]), list(state["curve"])
+    return loop, float(state["wall_time_s"]), list(state.get("curve", []))
