@@ -36,7 +36,7 @@ from bench_perception import per_boat_loop_reference  # noqa: E402
 from bench_sim import NumpyReferenceWorld  # noqa: E402
 import numpy as np  # noqa: E402
 from sail_agent.core import AgentConfig, Phase, SharedAgent, action_of_yaw_rate, yaw_rate_of_action  # noqa: E402
-from sail_bringup.exp_config import ExperimentConfig  # noqa: E402
+from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig  # noqa: E402
 from sail_bringup.exp_loop import FrameLoop, _tally, make_autopilot  # noqa: E402
 from sail_perception.core import NearnessFourier  # noqa: E402
 from sail_sim.core import World  # noqa: E402
@@ -46,9 +46,10 @@ TARGET_BOAT_STEPS_PER_S = 50_000
 BOATS = ("teacher", "robot1", "robot2")
 
 
-def pipeline(m: int, wire_exact: bool = False) -> FrameLoop:
+def pipeline(m: int, wire_exact: bool = False, learner: str = "paper") -> FrameLoop:
     """A FrameLoop past its recording round, in TEACH for as long as the benchmark runs."""
-    config = ExperimentConfig(agent=AgentConfig(m=m, teach_rounds=10**9, total_steps=10**12))
+    config = ExperimentConfig(agent=AgentConfig(m=m, teach_rounds=10**9, total_steps=10**12,
+                                                **LEARNER_VARIANTS[learner]))
     if wire_exact:
         from dataclasses import replace
 
@@ -176,7 +177,11 @@ def main(argv=None) -> int:
     parser.add_argument("--frames", type=int, default=20_000)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--reference-frames", type=int, default=1_000)
+    parser.add_argument("--learner", choices=tuple(LEARNER_VARIANTS), default="paper",
+                        help="time this learner variant's loop beside the paper learner's, in the same run")
     args = parser.parse_args(argv)
+    if args.learner != "paper":
+        return compare_learner(args)
 
     n = len(BOATS)
     loop = pipeline(args.m)
@@ -203,6 +208,20 @@ def main(argv=None) -> int:
     seconds_per_run = 3_000_000 * us * 1e-6
     print(f"one paper run (3,000,000 frames): {seconds_per_run / 60:.1f} min; grid of 12 runs on 2 cores: "
           f"{6 * seconds_per_run / 60:.1f} min (24 runs, both discretisers: {12 * seconds_per_run / 60:.1f} min)")
+    ok = rate >= TARGET_BOAT_STEPS_PER_S
+    print(f"target >= {TARGET_BOAT_STEPS_PER_S:,} boat-steps/s: {'met' if ok else 'MISSED'}")
+    return 0 if ok else 1
+
+
+def compare_learner(args) -> int:
+    """The loop with a learner variant against the paper learner's loop, both timed in this run."""
+    n = len(BOATS)
+    us_paper = time_pipeline(pipeline(args.m), args.frames, args.repeats)
+    us = time_pipeline(pipeline(args.m, learner=args.learner), args.frames, args.repeats)
+    rate = n / us * 1e6
+    print(f"pipeline, {n} boats, TEACH phase: learner {args.learner} {us:.1f} us/frame ({rate:,.0f} boat-steps/s); "
+          f"paper learner at m = {args.m} {us_paper:.1f} us/frame ({n / us_paper * 1e6:,.0f}): "
+          f"ratio {us / us_paper:.2f}")
     ok = rate >= TARGET_BOAT_STEPS_PER_S
     print(f"target >= {TARGET_BOAT_STEPS_PER_S:,} boat-steps/s: {'met' if ok else 'MISSED'}")
     return 0 if ok else 1
