@@ -166,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
             keyboard = start_keyboard(run_dir)
         code = supervise(args, monitor, executor, stop, processes, keyboard)
     finally:
+        wait_for_world(monitor, executor)
         if keyboard is not None:
             stop_process(keyboard)
         if graph is not None:
@@ -203,6 +204,14 @@ def supervise(args, monitor: Monitor, executor, stop: StopFlag, processes, keybo
     print(f"[demo] {monitor.frame} frames in {elapsed:.1f} s ({monitor.frame / max(elapsed, 1e-9):.0f} frames/s)"
           + (" - interrupted" if stop.set else ""))
     return 0
+
+
+def wait_for_world(monitor: Monitor, executor, timeout_s: float = 5.0) -> None:
+    """Let the monitor hear the world's description (latched) while the sim still runs: an early Ctrl-C
+    may come before discovery matched it, and the scene is drawn from it."""
+    deadline = time.monotonic() + timeout_s
+    while monitor.world.description is None and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
 
 
 def start_keyboard(run_dir: Path) -> subprocess.Popen:
