@@ -101,8 +101,9 @@ def graph_config(args: argparse.Namespace, run_dir: Path) -> GraphConfig:
     # The world's values are the sim's (the agent checks the checkpoint against them), not parameters.
     settings = {f.name: getattr(saved, f.name) for f in fields(saved)
                 if f.name != "evaluate" and f.name not in WORLD_FIELDS}
-    print(f"[demo] agent settings from {args.checkpoint}: m = {saved.m}, {saved.discretiser} partition, "
-          f"seed {saved.seed}, step {SharedAgent.load(args.checkpoint).step_count:,}")
+    method = f"m = {saved.m}, {saved.discretiser} partition" if saved.learner == "paper" else f"learner {saved.learner}"
+    print(f"[demo] agent settings from {args.checkpoint}: {method}, seed {saved.seed}, "
+          f"step {SharedAgent.load(args.checkpoint).step_count:,}")
     return replace(cfg, m=saved.m, seed=saved.seed, discretiser=saved.discretiser, resume=True,
                    teach_rounds=saved.teach_rounds, anchor_steps=saved.anchor_steps,
                    total_steps=saved.total_steps, measure_every_steps=saved.measure_every_steps,
