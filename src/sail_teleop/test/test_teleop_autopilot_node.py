@@ -41,8 +41,9 @@ def odom_msg(k: int, x: float, y: float, yaw: float, u: float = 0.0, v: float = 
     return msg
 
 
-def wind_msg(wind) -> Vector3Stamped:
+def wind_msg(wind, k: int) -> Vector3Stamped:
     msg = Vector3Stamped()
+    msg.header.stamp = frame_stamp(k, 40.0)
     msg.header.frame_id = "map"
     msg.vector.x, msg.vector.y = float(wind[0]), float(wind[1])
     return msg
@@ -68,12 +69,14 @@ class Rig:
         spin_until(self.executor, lambda: self.node.autopilot is not None, 10.0, "the world description")
         for pub in (self.odom, self.wind):
             wait_for_count(self.executor, pub.get_subscription_count, 1, what=f"{pub.topic_name} subscription")
+        spin_until(self.executor, lambda: self.node.publisher is not None, 10.0, "the command publisher")
         wait_for_count(self.executor, self.node.publisher.get_subscription_count, 1, what="cmd_vel subscription")
         return self
 
-    def hear_wind(self) -> None:
-        self.wind.publish(wind_msg(self.world_config.true_wind_map()))
-        spin_until(self.executor, lambda: self.node.true_wind_map is not None, 10.0, "the wind")
+    def frame(self, k: int, x: float, y: float, yaw: float, u: float = 0.0, v: float = 0.0) -> None:
+        """Frame k as the sim publishes it: the true wind and the boat's odom, both stamped k."""
+        self.wind.publish(wind_msg(self.world_config.true_wind_map(), k))
+        self.odom.publish(odom_msg(k, x, y, yaw, u, v))
 
 
 @pytest.fixture
@@ -81,33 +84,33 @@ def rig(ros_context, executor):
     return Rig(ros_context, executor).wait_configured()
 
 
-def test_one_command_per_odom_zero_until_the_wind_is_heard(rig, executor):
-    # Heading 90 deg, far off the core's choice: with wind it would turn at once.
-    for k in range(3):
-        rig.odom.publish(odom_msg(k, 0.0, 10.0, math.radians(90.0)))
-        rig.commands.wait(executor, k + 1)
-    assert [m.twist.angular.z for m in rig.commands.messages] == [0.0, 0.0, 0.0]
-    rig.hear_wind()
-    rig.odom.publish(odom_msg(3, 0.0, 10.0, math.radians(90.0)))
-    rig.commands.wait(executor, 4)
-    assert abs(rig.commands.messages[3].twist.angular.z) == pytest.approx(MAX_RATE)
-    assert rig.node.commands_sent == 4
-    assert {m.header.frame_id for m in rig.commands.messages} == {"teacher/base_link"}
+def test_a_frame_is_answered_once_its_odom_and_wind_both_came(rig, executor):
+    # Heading 90 deg, far off the core's choice: it turns at once.
+    rig.odom.publish(odom_msg(0, 0.0, 10.0, math.radians(90.0)))
+    rig.wind.publish(wind_msg(rig.world_config.true_wind_map(), 1))  # another frame's wind pairs with nothing
+    spin_until(executor, lambda: rig.node.pairing.open_stamps == [0, stamp_ns(frame_stamp(1, 40.0))], 10.0,
+               "both messages")
+    assert rig.commands.messages == []
+    rig.wind.publish(wind_msg(rig.world_config.true_wind_map(), 0))
+    (command,) = rig.commands.wait(executor, 1)
+    assert stamp_ns(command.header.stamp) == 0 and abs(command.twist.angular.z) == pytest.approx(MAX_RATE)
+    assert command.header.frame_id == "teacher/base_link" and rig.node.commands_sent == 1
 
 
-def test_each_answer_is_stamped_with_its_odoms_stamp(rig, executor):
-    rig.hear_wind()
-    frames = [7, 3, 12_345, 0, 8]  # any stamps, in any order: each answer carries its own odom's
+def test_each_answer_is_stamped_with_its_frames_stamp_and_an_older_frame_is_late(rig, executor):
+    frames = [0, 3, 7, 8, 12_345]
     for n, k in enumerate(frames):
-        rig.odom.publish(odom_msg(k, 0.0, 10.0, 0.0))
+        rig.frame(k, 0.0, 10.0, 0.0)
         rig.commands.wait(executor, n + 1)
     assert [stamp_ns(m.header.stamp) for m in rig.commands.messages] == \
         [stamp_ns(frame_stamp(k, 40.0)) for k in frames]
+    rig.frame(5, 0.0, 10.0, 0.0)  # older than the newest frame answered: late, no answer
+    spin_until(executor, lambda: rig.node.pairing.counts["late"] == 2, 10.0, "the late odom and wind")
+    assert len(rig.commands.messages) == len(frames)
 
 
 def test_the_node_makes_the_cores_decisions(rig, executor):
-    """Odoms of a real trajectory in, the same actions out as the core's act(obs, boat) in the trainer."""
-    rig.hear_wind()
+    """Frames of a real trajectory in, the same actions out as the core's act(obs, boat) in the trainer."""
     world = World(rig.world_config, default_course(), ("teacher",))
     reference = Autopilot(default_course(), rig.world_config)
     expected = []
@@ -116,7 +119,7 @@ def test_the_node_makes_the_cores_decisions(rig, executor):
         action = reference.act(obs, 0)
         expected.append(reference.yaw_rates_radps[action])
         x, y, yaw = obs.pose[0]
-        rig.odom.publish(odom_msg(k, x, y, yaw, *obs.velocity_body[0]))
+        rig.frame(k, x, y, yaw, *obs.velocity_body[0])
         rig.commands.wait(executor, k + 1)
         world.step(np.array([rig.commands.messages[k].twist.angular.z]))
     assert [m.twist.angular.z for m in rig.commands.messages] == pytest.approx(expected, abs=1e-12)
@@ -129,8 +132,7 @@ def test_the_world_description_sets_course_rules_and_turn_rate(ros_context, exec
     pilot = rig.node.autopilot
     assert pilot.world_config == world_config
     np.testing.assert_array_equal(pilot.boundary, default_course().boundary)
-    rig.hear_wind()
-    rig.odom.publish(odom_msg(0, 0.0, 10.0, math.radians(90.0)))
+    rig.frame(0, 0.0, 10.0, math.radians(90.0))
     (command,) = rig.commands.wait(executor, 1)
     assert abs(command.twist.angular.z) == world_config.max_yaw_rate_radps == pytest.approx(math.radians(20.0))
     for name in ("course_file", "contact_resets_to_start", "frame_rate_hz", "max_turn_deg_per_frame"):
@@ -145,11 +147,10 @@ def test_a_boat_the_world_does_not_have_is_refused(ros_context, executor):
 
 def test_bad_odom_is_counted_and_not_answered(rig, executor):
     faults = MessageCollector(rig.probe, String, f"{NS}/sail_autopilot/input_faults", LATCHED)
-    rig.hear_wind()
-    rig.odom.publish(odom_msg(1, math.nan, 0.0, 0.0))
+    rig.frame(1, math.nan, 0.0, 0.0)
     spin_until(executor, lambda: faults.messages and json.loads(faults.messages[-1].data), 10.0, "a fault count")
     assert json.loads(faults.messages[-1].data) == {"teacher/odom:non-finite pose or velocity": 1}
-    rig.odom.publish(odom_msg(2, 0.0, 0.0, 0.0))  # the next good odom is answered, and only it
+    rig.frame(2, 0.0, 0.0, 0.0)  # the next good frame is answered, and only it
     (command,) = rig.commands.wait(executor, 1)
     assert rig.node.commands_sent == 1 and stamp_ns(command.header.stamp) == stamp_ns(frame_stamp(2, 40.0))
 

@@ -1,22 +1,28 @@
 """autopilot_node (node ``sail_autopilot``): the scripted tacking teacher driving one boat on the graph.
 
-It answers every odom of its boat with one TwistStamped stamped with that odom's stamp, computed
-by ``sail_teleop.core.Autopilot.act`` (the headless trainer's call). Topics, parameters and the
-decisions are described in the package README.
+It answers every frame of its boat with one TwistStamped stamped with that frame's stamp, computed
+by ``sail_teleop.core.Autopilot.act`` (the headless trainer's call) from the frame's odom and true
+wind, paired by stamp (``sail_common.frames.FrameAssembler``). Its command publisher exists only
+once it hears the sim's odom and wind publishers, so the sim's lockstep start gate (a cmd_vel
+publisher per lockstep boat) cannot open before the autopilot can receive frame 0. Topics,
+parameters and the decisions are described in the package README.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
 import sys
+import time
 
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
+from sail_common.clock import stamp_ns
 from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
+from sail_common.frames import FrameAssembler
 from sail_common.messages import yaw_of_quaternion
 from sail_common.params import ParamSpec, declare
 from sail_common.qos import COMMAND, STEPPING_MODES, stream_qos
@@ -57,6 +63,8 @@ class AutopilotNode(Node):
         self.faults = FaultCounter(self)
         self.autopilot: Autopilot | None = None
         self.true_wind_map: np.ndarray | None = None
+        self.publisher = None
+        self.pairing = FrameAssembler(("odom", "wind"), time.monotonic, keep_incomplete=False)
         self.commands_sent = 0
         self._pose = np.zeros(3)
         self._velocity = np.zeros(2)
@@ -74,37 +82,50 @@ class AutopilotNode(Node):
         qos = stream_qos(self.settings.mode)
         self._odom_topic = f"{boat}/odom"
         self._frame_id = f"{boat}/base_link"
-        self.publisher = self.create_publisher(TwistStamped, f"{boat}/cmd_vel", COMMAND)
-        self.create_subscription(Odometry, self._odom_topic, self._on_odom, qos)
-        self.create_subscription(Vector3Stamped, "wind", self._on_wind, qos)
+        inputs = [self.create_subscription(Odometry, self._odom_topic, self._on_odom, qos),
+                  self.create_subscription(Vector3Stamped, "wind", self._on_wind, qos)]
+        self._ready_timer = self.create_timer(0.05, lambda: self._publish_when_heard(inputs))
         self.get_logger().info(
             f"driving {boat} on a course with {len(course.targets)} targets ({self.settings.mode})")
+
+    def _publish_when_heard(self, inputs) -> None:
+        """Create the command publisher once every input has a publisher (the sim's) matched."""
+        if self.publisher is None and all(sub.get_publisher_count() > 0 for sub in inputs):
+            self.publisher = self.create_publisher(TwistStamped, f"{self.settings.boat}/cmd_vel", COMMAND)
+            self.destroy_timer(self._ready_timer)
 
     def _on_wind(self, msg: Vector3Stamped) -> None:
         wind = np.array([msg.vector.x, msg.vector.y])
         if not np.isfinite(wind).all():
             self.faults.drop("wind", "non-finite wind")
             return
-        self.true_wind_map = wind
+        self._answer(self.pairing.offer(stamp_ns(msg.header.stamp), "wind", wind))
 
     def _on_odom(self, msg: Odometry) -> None:
         p, t = msg.pose.pose.position, msg.twist.twist.linear
-        pose = self._pose
-        pose[0], pose[1], pose[2] = p.x, p.y, yaw_of_quaternion(msg.pose.pose.orientation)
-        self._velocity[0], self._velocity[1] = t.x, t.y
-        if not (np.isfinite(pose).all() and np.isfinite(self._velocity).all()):
+        pose = np.array([p.x, p.y, yaw_of_quaternion(msg.pose.pose.orientation)])
+        velocity = np.array([t.x, t.y])
+        if not (np.isfinite(pose).all() and np.isfinite(velocity).all()):
             self.faults.drop(self._odom_topic, "non-finite pose or velocity")
-        elif self.true_wind_map is None:
-            self._send(0.0, msg)  # no wind heard yet: hold the course
-        else:
-            action = self.autopilot.act(pose, self._velocity, self.true_wind_map)
-            self._send(self.autopilot.yaw_rates_radps[action], msg)
+            return
+        self._answer(self.pairing.offer(stamp_ns(msg.header.stamp), "odom", (pose, velocity, msg)))
+
+    def _answer(self, frames) -> None:
+        """Act on every frame whose odom and wind both came (a frame missing one is dropped: no answer)."""
+        for frame in frames:
+            pose, velocity, odom = frame.parts["odom"]
+            self.true_wind_map = frame.parts["wind"]
+            self._pose, self._velocity = pose, velocity
+            action = self.autopilot.act(pose, velocity, self.true_wind_map)
+            self._send(self.autopilot.yaw_rates_radps[action], odom)
 
     def _send(self, yaw_rate_radps: float, odom: Odometry) -> None:
         msg = TwistStamped()
         msg.header.stamp = odom.header.stamp  # the frame this command answers
         msg.header.frame_id = self._frame_id
         msg.twist.angular.z = float(yaw_rate_radps)
+        if self.publisher is None:
+            return  # not yet heard the sim (realtime: its frames come without waiting for us)
         self.publisher.publish(msg)
         self.commands_sent += 1
 
