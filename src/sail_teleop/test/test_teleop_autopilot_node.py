@@ -69,7 +69,6 @@ class Rig:
         spin_until(self.executor, lambda: self.node.autopilot is not None, 10.0, "the world description")
         for pub in (self.odom, self.wind):
             wait_for_count(self.executor, pub.get_subscription_count, 1, what=f"{pub.topic_name} subscription")
-        spin_until(self.executor, lambda: self.node.publisher is not None, 10.0, "the command publisher")
         wait_for_count(self.executor, self.node.publisher.get_subscription_count, 1, what="cmd_vel subscription")
         return self
 

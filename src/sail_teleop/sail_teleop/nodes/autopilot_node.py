@@ -2,10 +2,8 @@
 
 It answers every frame of its boat with one TwistStamped stamped with that frame's stamp, computed
 by ``sail_teleop.core.Autopilot.act`` (the headless trainer's call) from the frame's odom and true
-wind, paired by stamp (``sail_common.frames.FrameAssembler``). Its command publisher exists only
-once it hears the sim's odom and wind publishers, so the sim's lockstep start gate (a cmd_vel
-publisher per lockstep boat) cannot open before the autopilot can receive frame 0. Topics,
-parameters and the decisions are described in the package README.
+wind, paired by stamp (``sail_common.frames.FrameAssembler``). Topics, parameters and the
+decisions are described in the package README.
 """
 
 from __future__ import annotations
@@ -82,17 +80,12 @@ class AutopilotNode(Node):
         qos = stream_qos(self.settings.mode)
         self._odom_topic = f"{boat}/odom"
         self._frame_id = f"{boat}/base_link"
-        inputs = [self.create_subscription(Odometry, self._odom_topic, self._on_odom, qos),
-                  self.create_subscription(Vector3Stamped, "wind", self._on_wind, qos)]
-        self._ready_timer = self.create_timer(0.05, lambda: self._publish_when_heard(inputs))
+        self.create_subscription(Odometry, self._odom_topic, self._on_odom, qos)
+        self.create_subscription(Vector3Stamped, "wind", self._on_wind, qos)
+        # Created after the subscriptions: the sim's lockstep start gate waits for this publisher.
+        self.publisher = self.create_publisher(TwistStamped, f"{boat}/cmd_vel", COMMAND)
         self.get_logger().info(
             f"driving {boat} on a course with {len(course.targets)} targets ({self.settings.mode})")
-
-    def _publish_when_heard(self, inputs) -> None:
-        """Create the command publisher once every input has a publisher (the sim's) matched."""
-        if self.publisher is None and all(sub.get_publisher_count() > 0 for sub in inputs):
-            self.publisher = self.create_publisher(TwistStamped, f"{self.settings.boat}/cmd_vel", COMMAND)
-            self.destroy_timer(self._ready_timer)
 
     def _on_wind(self, msg: Vector3Stamped) -> None:
         wind = np.array([msg.vector.x, msg.vector.y])
@@ -124,8 +117,6 @@ class AutopilotNode(Node):
         msg.header.stamp = odom.header.stamp  # the frame this command answers
         msg.header.frame_id = self._frame_id
         msg.twist.angular.z = float(yaw_rate_radps)
-        if self.publisher is None:
-            return  # not yet heard the sim (realtime: its frames come without waiting for us)
         self.publisher.publish(msg)
         self.commands_sent += 1
 
