@@ -73,7 +73,7 @@ def teacher_steps(config: ExperimentConfig, course, world_config, start) -> int 
     """Frames the scripted teacher takes for a round from ``start`` alone (None: not within evaluate_max_steps)."""
     world = World(world_config, course, ("teacher",))
     world.place_boat(0, *start)
-    pilot = make_autopilot(replace(config, world=world_config), course)
+    pilot = make_autopilot(config, course, world_config)
     command = np.zeros(1)
     for frame in range(config.trainer.evaluate_max_steps):
         command[0] = pilot.yaw_rates_radps[pilot.act(world.observe(), 0)]

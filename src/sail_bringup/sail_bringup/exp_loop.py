@@ -54,11 +54,12 @@ def _tally(target_reached, round_complete, boundary_contact, stall, counts):
     return any_round
 
 
-def make_autopilot(config: ExperimentConfig, course):
-    """The scripted teacher (sail_teleop core), as autopilot_node builds it."""
+def make_autopilot(config: ExperimentConfig, course, world_config=None):
+    """The scripted teacher (sail_teleop core), as autopilot_node builds it, in ``world_config`` (default: the
+    config's world)."""
     from sail_teleop.core import Autopilot
 
-    return Autopilot(course, config.world, config.teacher)
+    return Autopilot(course, config.world if world_config is None else world_config, config.teacher)
 
 
 class FrameLoop:

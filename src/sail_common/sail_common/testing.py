@@ -9,7 +9,7 @@
 - ``executor``: a SingleThreadedExecutor on that context.
 - ``launch``: starts node executables as subprocesses on the test's domain, each in
   its own process group, and kills every group on teardown.
-- ``wait_for(...)``, ``wait_for_count(...)``, ``MessageCollector``: wait on graph
+- ``spin_until(...)``, ``wait_for_count(...)``, ``MessageCollector``: wait on graph
   counts and on messages with a timeout, never on fixed sleeps.
 """
 
