@@ -214,14 +214,24 @@ def main(argv=None) -> int:
 
 
 def compare_learner(args) -> int:
-    """The loop with a learner variant against the paper learner's loop, both timed in this run."""
+    """The loop with a learner variant against the paper learner's loop and the NumPy reference, all timed
+    in this run; the two loops best of ``--repeats`` alternated repeats each."""
     n = len(BOATS)
-    us_paper = time_pipeline(pipeline(args.m), args.frames, args.repeats)
-    us = time_pipeline(pipeline(args.m, learner=args.learner), args.frames, args.repeats)
+    paper, variant = pipeline(args.m), pipeline(args.m, learner=args.learner)
+    us_paper = us = math.inf
+    for _ in range(args.repeats):  # alternated, so that a disturbed stretch of time hits both alike
+        us_paper = min(us_paper, time_pipeline(paper, args.frames, 1))
+        us = min(us, time_pipeline(variant, args.frames, 1))
+    ref = NumpyReferencePipeline(paper.agent.discretiser.generators, paper.config)
+    ref.frame()
+    us_ref = time_reference(ref, args.reference_frames, max(2, args.repeats // 2))
     rate = n / us * 1e6
-    print(f"pipeline, {n} boats, TEACH phase: learner {args.learner} {us:.1f} us/frame ({rate:,.0f} boat-steps/s); "
-          f"paper learner at m = {args.m} {us_paper:.1f} us/frame ({n / us_paper * 1e6:,.0f}): "
-          f"ratio {us / us_paper:.2f}")
+    print(f"pipeline, {n} boats, TEACH phase:")
+    print(f"  learner {args.learner:14s} {us:8.1f} us/frame  {rate:10,.0f} boat-steps/s")
+    print(f"  paper learner, m = {args.m} {us_paper:8.1f} us/frame  {n / us_paper * 1e6:10,.0f} boat-steps/s")
+    print(f"  NumPy reference      {us_ref:8.1f} us/frame  {n / us_ref * 1e6:10,.0f} boat-steps/s")
+    print(f"  ratios: {args.learner} / paper learner {us / us_paper:.2f} (time); reference / {args.learner} "
+          f"{us_ref / us:.1f} x")
     ok = rate >= TARGET_BOAT_STEPS_PER_S
     print(f"target >= {TARGET_BOAT_STEPS_PER_S:,} boat-steps/s: {'met' if ok else 'MISSED'}")
     return 0 if ok else 1

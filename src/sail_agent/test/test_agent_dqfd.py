@@ -5,7 +5,7 @@ from agent_toy import RingWorld, in_paper_world, run
 import numpy as np
 import pytest
 from sail_agent.core import AgentConfig, Phase, SharedAgent
-from sail_agent.core.network import Batch, LossWeights, QNetwork, dqfd_gradients, output_gradient
+from sail_agent.core.network import Batch, LossWeights, QNetwork, adam, choose_action, dqfd_gradients, output_gradient
 from sail_agent.core.replay import Replay
 
 BOATS = ["teacher", "robot1", "robot2"]
@@ -86,11 +86,11 @@ def test_gradients_match_finite_differences():
 def test_adams_first_step_moves_each_weight_by_the_learning_rate_against_its_gradient():
     net = QNetwork(2, 3, 3, np.random.default_rng(0))
     before = {k: v.copy() for k, v in net.params.items()}
-    grads = {k: np.where(np.arange(v.size).reshape(v.shape) % 2 == 0, 2.0, -0.5) for k, v in net.params.items()}
-    net.apply_gradients(grads, 0.01)
     for k, v in net.params.items():
-        np.testing.assert_allclose(v - before[k], -0.01 * np.sign(grads[k]), rtol=1e-6)
-    assert net.updates == 1
+        g = np.where(np.arange(v.size) % 2 == 0, 2.0, -0.5)
+        m, second = net.moments[k]
+        adam(v.reshape(-1), g, m.reshape(-1), second.reshape(-1), 0.01, 1)
+        np.testing.assert_allclose((v - before[k]).reshape(-1), -0.01 * np.sign(g), rtol=1e-6)
 
 
 def test_replay_keeps_the_newest_capacity_transitions():
@@ -98,9 +98,33 @@ def test_replay_keeps_the_newest_capacity_transitions():
     for k in range(5):
         replay.add_one(np.full(2, k), k % 3, float(k), np.full(2, k + 1))
     assert len(replay) == 3 and replay.added == 5
-    states, actions, rewards, _, demo = replay.sample(np.random.default_rng(0), 200, demo=True)
-    assert set(rewards.tolist()) == {2.0, 3.0, 4.0} and demo.all()
+    out = (np.zeros((200, 2)), np.zeros(200, dtype=np.int64), np.zeros(200), np.zeros((200, 2)))
+    replay.sample_into(np.random.default_rng(0), out, 0, 200)
+    states, actions, rewards, next_states = out
+    assert set(rewards.tolist()) == {2.0, 3.0, 4.0}
     np.testing.assert_array_equal(states[:, 0], rewards)
+    np.testing.assert_array_equal(next_states[:, 0], rewards + 1)
+    np.testing.assert_array_equal(actions, rewards % 3)
+
+
+def test_replay_samples_without_next_states_leave_them_untouched():
+    replay = Replay(10, 2)
+    for k in range(4):
+        replay.add_one(np.full(2, k), 0, float(k), np.full(2, 10 + k))
+    out = (np.zeros((50, 2)), np.zeros(50, dtype=np.int64), np.zeros(50), np.full((50, 2), -1.0))
+    replay.sample_into(np.random.default_rng(1), out, 0, 50, next_states=False)
+    assert set(out[2].tolist()) == {0.0, 1.0, 2.0, 3.0}  # every held transition, none beyond
+    assert (out[3] == -1.0).all()
+
+
+def test_a_robots_greedy_choice_is_the_argmax_of_the_batch_forward():
+    rng = np.random.default_rng(7)
+    net = QNetwork(5, 9, 3, rng)
+    net.set_standardisation(rng.normal(size=(30, 5)))
+    states = rng.normal(size=(200, 5))
+    greedy = np.array([0.0, 1.0, 1.0])  # epsilon 0, beta 1, greedy only
+    chosen = [choose_action(s, net.layers, 0.5, 0.0, greedy) for s in states]
+    np.testing.assert_array_equal(chosen, net.q(states).argmax(axis=1))
 
 
 def _uninterrupted(config=DQFD):

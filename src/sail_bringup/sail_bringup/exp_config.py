@@ -34,18 +34,20 @@ PAPER_GRID_M = (10, 20, 50, 100, 200, 500)
 PAPER_GRID_SEEDS = (0, 1)
 PAPER_STEPS = 3_000_000
 LEARNER_SEEDS = (0, 1, 2)
-# The learner comparison (--grid learners): each variant's AgentConfig values over the flags' own.
+# The learners by name (--learner NAME, --grid learners): each variant's AgentConfig values, under the
+# agent flags given.
 LEARNER_VARIANTS = {
     "paper": {"learner": "paper"},  # the paper's tabular Q-learning on a random Voronoi partition
     "dqfd": {"learner": "dqfd"},  # DQfD: one-step TD on every transition + large margin on the teacher's
     "margin": {"learner": "dqfd", "td_weight": 0.0},  # the teacher's large margin alone
-    "bc": {"learner": "dqfd", "td_weight": 0.0, "demo_loss": "cross_entropy", "learning_rate": 0.001},
+    "bc": {"learner": "dqfd", "td_weight": 0.0, "demo_loss": "cross_entropy", "learning_rate": 0.001,
+           "train_every_steps": 16},
     "bc_td": {"learner": "dqfd", "td_weight": 0.1, "demo_loss": "cross_entropy", "learning_rate": 0.001},
 }
-# Agent fields that get their own flags (or none): m, seed, total_steps and evaluate are set per run;
-# turn_rate_radps, target_reward and targets_per_round are the world's.
-_AGENT_OWN_FLAGS = ("m", "seed", "total_steps", "evaluate", "discretiser", "turn_rate_radps", "target_reward",
-                    "targets_per_round")
+# Agent fields that get their own flags (or none): m, seed, total_steps and evaluate are set per run,
+# learner names a variant; turn_rate_radps, target_reward and targets_per_round are the world's.
+_AGENT_OWN_FLAGS = ("m", "seed", "total_steps", "evaluate", "discretiser", "learner", "turn_rate_radps",
+                    "target_reward", "targets_per_round")
 
 
 def autopilot_config_class():
@@ -207,6 +209,9 @@ def add_flags(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--discretiser", choices=(*DISCRETISERS, "both"), default="random",
                      help="how the generators are chosen: the paper's random pick, k-means, or both (grid)")
     run.add_argument("--course", default=None, help="course YAML file (default: sail_sim's default course)")
+    run.add_argument("--learner", choices=tuple(LEARNER_VARIANTS), default=None,
+                     help="the learner variant (its AgentConfig values, under the agent flags given; a run other "
+                          "than the paper's is labelled with it); default: paper")
     _add_dataclass_flags(parser.add_argument_group("agent (sail_agent AgentConfig)"), AgentConfig, "agent.", "",
                          skip=_AGENT_OWN_FLAGS)
     _add_dataclass_flags(parser.add_argument_group("world (sail_sim WorldConfig)"), WorldConfig, "world.",
@@ -232,8 +237,9 @@ def config_from_args(args: argparse.Namespace, m: int, seed: int, discretiser: s
     """The run configuration from parsed flags, for one (m, seed, discretiser)."""
     world = WorldConfig(**{**_section_values(args, "world."), "seed": seed})
     course = (Course.from_yaml(args.course) if args.course else default_course()).to_dict()
-    agent = AgentConfig(**{**_section_values(args, "agent."), "m": m, "seed": seed, "total_steps": args.steps,
-                           "discretiser": discretiser})
+    variant = LEARNER_VARIANTS[args.learner or "paper"]
+    agent = AgentConfig(**{**variant, **_section_values(args, "agent."), "m": m, "seed": seed,
+                           "total_steps": args.steps, "discretiser": discretiser})
     perception = PerceptionConfig(**{**_section_values(args, "perception."), "n_rays": world.n_rays})
     teacher_cls = autopilot_config_class()
     teacher_values = _section_values(args, "teacher.")
@@ -241,6 +247,8 @@ def config_from_args(args: argparse.Namespace, m: int, seed: int, discretiser: s
         teacher_values["seed"] = seed
     teacher = teacher_cls(**teacher_values)
     trainer_values = _section_values(args, "trainer.")
+    if args.learner not in (None, "paper"):
+        trainer_values.setdefault("label", args.learner)
     trainer = TrainerConfig(**trainer_values, wire_exact=bool(args.wire_exact),
                             evaluate_rounds=args.evaluate or 0)
     return ExperimentConfig(agent=agent, world=world, perception=perception, teacher=teacher, course=course,

@@ -281,11 +281,11 @@ def learner_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
     configs = []
     for name in names:
         for seed in seeds:
-            c = config_from_args(args, args.m, seed, "random")
+            c = config_from_args(argparse.Namespace(**{**vars(args), "learner": name}), args.m, seed, "random")
             max_steps = args.__dict__.get("trainer.evaluate_max_steps") or LEARNER_EVALUATE_MAX_STEPS
             trainer = replace(c.trainer, label=name, evaluate_held_out=True, evaluate_max_steps=max_steps,
                               evaluate_rounds=c.trainer.evaluate_rounds or LEARNER_EVALUATE_ROUNDS)
-            configs.append(replace(c, agent=replace(c.agent, **LEARNER_VARIANTS[name]), trainer=trainer))
+            configs.append(replace(c, trainer=trainer))
     return configs
 
 

@@ -47,6 +47,10 @@ class LossWeights(NamedTuple):
     gamma: float
     cross_entropy: bool  # the demonstrations' term is softmax cross-entropy on Q instead of the margin
 
+    def array(self) -> np.ndarray:
+        """The weights as the kernels read them: (td_weight, margin_weight, margin, gamma, cross_entropy as 0/1)."""
+        return np.array([self.td_weight, self.margin_weight, self.margin, self.gamma, float(self.cross_entropy)])
+
 
 class QNetwork:
     """Q(s, .) = relu(((s - mean) / scale) W1 + b1) W2 + b2."""
@@ -62,11 +66,16 @@ class QNetwork:
         self.inv_scale = np.ones(state_size)
         self.moments = {name: (np.zeros_like(p), np.zeros_like(p)) for name, p in self.params.items()}
         self.updates = 0
+        # The arrays are only ever changed in place, so the kernels' views of them are made once.
+        p = self.params
+        self.layers = (self.mean, self.inv_scale, p["w1"], p["b1"], p["w2"], p["b2"])  # what the kernels read
+        self._moment_arrays = (tuple(self.moments[name][0] for name in PARAMS),
+                               tuple(self.moments[name][1] for name in PARAMS))
 
     def set_standardisation(self, states: np.ndarray) -> None:
         """Standardise inputs by the mean and spread of ``states`` (N, D) from now on."""
-        self.mean = states.mean(axis=0)
-        self.inv_scale = 1.0 / (states.std(axis=0) + 1e-6)
+        self.mean[:] = states.mean(axis=0)
+        self.inv_scale[:] = 1.0 / (states.std(axis=0) + 1e-6)
 
     def hidden(self, states: np.ndarray) -> np.ndarray:
         z = (states - self.mean) * self.inv_scale
@@ -77,30 +86,17 @@ class QNetwork:
         h, _ = self.hidden(states)
         return h @ self.params["w2"] + self.params["b2"]
 
-    @property
-    def layers(self) -> tuple[np.ndarray, ...]:
-        """(mean, inv_scale, w1, b1, w2, b2): what ``choose_actions`` reads."""
-        p = self.params
-        return self.mean, self.inv_scale, p["w1"], p["b1"], p["w2"], p["b2"]
-
-    def apply_gradients(self, grads: dict[str, np.ndarray], learning_rate: float) -> None:
-        """One Adam step."""
+    def train(self, batch: Batch, target: QNetwork, weights: LossWeights, learning_rate: float) -> None:
+        """One Adam step on the DQfD loss of ``batch`` (``target`` gives Q'(s', .))."""
         self.updates += 1
-        b1, b2 = ADAM_BETAS
-        for name, g in grads.items():
-            m, v = self.moments[name]
-            m *= b1
-            m += (1.0 - b1) * g
-            v *= b2
-            v += (1.0 - b2) * g * g
-            m_hat = m / (1.0 - b1 ** self.updates)
-            v_hat = v / (1.0 - b2 ** self.updates)
-            self.params[name] -= learning_rate * m_hat / (np.sqrt(v_hat) + ADAM_EPS)
+        train_kernel(tuple(batch), self.layers, target.layers, self._moment_arrays, weights.array(), learning_rate,
+                     self.updates)
 
     def copy_params_from(self, other: QNetwork) -> None:
         for name in PARAMS:
             self.params[name][...] = other.params[name]
-        self.mean, self.inv_scale = other.mean.copy(), other.inv_scale.copy()
+        self.mean[:] = other.mean
+        self.inv_scale[:] = other.inv_scale
 
     def state(self) -> dict[str, np.ndarray]:
         out = {f"net_{k}": v for k, v in self.params.items()}
@@ -110,59 +106,123 @@ class QNetwork:
         return out
 
     def restore(self, arrays: dict[str, np.ndarray]) -> None:
+        """Take a checkpoint's arrays (``state()``'s), in place."""
         for name in PARAMS:
-            self.params[name] = np.array(arrays[f"net_{name}"], dtype=np.float64)
-            self.moments[name] = (np.array(arrays[f"net_m_{name}"], dtype=np.float64),
-                                  np.array(arrays[f"net_v_{name}"], dtype=np.float64))
-        self.mean = np.array(arrays["net_mean"], dtype=np.float64)
-        self.inv_scale = np.array(arrays["net_inv_scale"], dtype=np.float64)
+            first, second = self.moments[name]
+            self.params[name][...] = arrays[f"net_{name}"]
+            first[...] = arrays[f"net_m_{name}"]
+            second[...] = arrays[f"net_v_{name}"]
+        self.mean[:] = arrays["net_mean"]
+        self.inv_scale[:] = arrays["net_inv_scale"]
         self.updates = int(arrays["net_updates"][0])
 
 
 def output_gradient(q: np.ndarray, next_q_target: np.ndarray, batch: Batch, w: LossWeights) -> np.ndarray:
     """dJ/dQ (N, A) of the DQfD loss for the batch's Q-values ``q`` and the target network's Q(s', .)."""
-    n = len(batch.actions)
-    rows = np.arange(n)
     grad = np.zeros_like(q)
-    if w.td_weight:
-        y = batch.rewards + w.gamma * next_q_target.max(axis=1)
-        grad[rows, batch.actions] += w.td_weight * (q[rows, batch.actions] - y) / n
-    if w.margin_weight and batch.demo.any() and w.cross_entropy:
-        d = np.flatnonzero(batch.demo)
-        z = q[d] - q[d].max(axis=1, keepdims=True)
-        p = np.exp(z)
-        p /= p.sum(axis=1, keepdims=True)
-        p[np.arange(len(d)), batch.actions[d]] -= 1.0
-        grad[d] += w.margin_weight * p / n
-    elif w.margin_weight and batch.demo.any():
-        d = np.flatnonzero(batch.demo)
-        a_e = batch.actions[d]
-        margins = q[d] + w.margin
-        margins[np.arange(len(d)), a_e] -= w.margin
-        best = margins.argmax(axis=1)
-        np.add.at(grad, (d, best), w.margin_weight / n)
-        np.add.at(grad, (d, a_e), -w.margin_weight / n)
+    output_gradient_kernel(q, next_q_target, tuple(batch), w.array(), grad)
     return grad
 
 
 def dqfd_gradients(net: QNetwork, target: QNetwork, batch: Batch, w: LossWeights) -> dict[str, np.ndarray]:
     """Gradients of the DQfD loss with respect to ``net``'s parameters."""
-    h, z = net.hidden(batch.states)
-    q = h @ net.params["w2"] + net.params["b2"]
-    next_q = target.q(batch.next_states) if w.td_weight else np.zeros_like(q)
-    g = output_gradient(q, next_q, batch, w)
-    gh = (g @ net.params["w2"].T) * (h > 0.0)
-    return {"w1": z.T @ gh, "b1": gh.sum(axis=0), "w2": h.T @ g, "b2": g.sum(axis=0)}
+    grads = gradients_kernel(tuple(batch), net.layers, target.layers, w.array())
+    return dict(zip(PARAMS, grads, strict=True))
 
 
 @numba.njit(cache=True)
-def choose_actions(states, acting, layers, uniforms, rule, actions):
-    """For every boat b with ``acting[b]``: the mixture rule's action on the network's Q(states[b], .) into
-    ``actions[b]``; ``rule`` is (epsilon, beta, greedy_only as 0/1)."""
+def output_gradient_kernel(q, next_q, batch, hyper, grad):
+    """``output_gradient`` into ``grad`` (zeros); ``batch`` is a ``Batch`` as a tuple, ``hyper``
+    ``LossWeights.array()``."""
+    _, actions, rewards, _, demo = batch
+    td_weight, margin_weight, margin, gamma, cross_entropy = hyper
+    n, n_actions = q.shape
+    for i in range(n):
+        a = actions[i]
+        if td_weight != 0.0:
+            grad[i, a] += td_weight * (q[i, a] - (rewards[i] + gamma * next_q[i].max())) / n
+        if margin_weight == 0.0 or not demo[i]:
+            continue
+        if cross_entropy != 0.0:
+            top = q[i].max()
+            p = np.exp(q[i] - top)
+            p /= p.sum()
+            p[a] -= 1.0
+            for k in range(n_actions):
+                grad[i, k] += margin_weight * p[k] / n
+        else:
+            best, best_value = 0, -np.inf
+            for k in range(n_actions):
+                value = q[i, k] + (0.0 if k == a else margin)
+                if value > best_value:
+                    best, best_value = k, value
+            grad[i, best] += margin_weight / n
+            grad[i, a] -= margin_weight / n
+
+
+@numba.njit(cache=True)
+def forward(states, layers):
+    """(z, h, q) of the network ``layers`` (see ``QNetwork.layers``) on (N, D) states."""
     mean, inv_scale, w1, b1, w2, b2 = layers
-    for b in range(states.shape[0]):
-        if acting[b]:
-            z = (states[b] - mean) * inv_scale
-            h = np.maximum(np.dot(z, w1) + b1, 0.0)
-            q = np.dot(h, w2) + b2
-            actions[b] = select_action(q, uniforms[b, 0], uniforms[b, 1], rule[0], rule[1], rule[2] != 0.0)
+    z = (states - mean) * inv_scale
+    h = np.maximum(np.dot(z, w1) + b1, 0.0)
+    return z, h, np.dot(h, w2) + b2
+
+
+@numba.njit(cache=True)
+def gradients_kernel(batch, layers, target_layers, hyper):
+    """(dJ/dw1, dJ/db1, dJ/dw2, dJ/db2) of the DQfD loss on one batch (a ``Batch`` as a tuple), by
+    backpropagation."""
+    z, h, q = forward(batch[0], layers)
+    if hyper[0] != 0.0:
+        next_q = forward(batch[3], target_layers)[2]
+    else:
+        next_q = np.zeros_like(q)
+    g = np.zeros_like(q)
+    output_gradient_kernel(q, next_q, batch, hyper, g)
+    gh = np.dot(g, layers[4].T) * (h > 0.0)
+    return np.dot(z.T, gh), gh.sum(axis=0), np.dot(h.T, g), g.sum(axis=0)
+
+
+@numba.njit(cache=True)
+def adam(p, g, m, v, learning_rate, t):
+    """Adam's step number ``t`` on flat parameters ``p`` with gradient ``g`` and moments ``m``, ``v``, in place."""
+    b1, b2 = ADAM_BETAS
+    step, inv_c2 = learning_rate / (1.0 - b1 ** t), 1.0 / (1.0 - b2 ** t)
+    for i in range(p.shape[0]):
+        mi = b1 * m[i] + (1.0 - b1) * g[i]
+        vi = b2 * v[i] + (1.0 - b2) * g[i] * g[i]
+        m[i] = mi
+        v[i] = vi
+        p[i] -= step * mi / (np.sqrt(vi * inv_c2) + ADAM_EPS)
+
+
+@numba.njit(cache=True)
+def train_kernel(batch, layers, target_layers, moments, hyper, learning_rate, t):
+    """One Adam step of ``layers``' (w1, b1, w2, b2) on the DQfD loss; ``moments`` are their
+    (first, second) moment arrays in that order."""
+    first, second = moments
+    grads = gradients_kernel(batch, layers, target_layers, hyper)
+    gw1, gb1, gw2, gb2 = grads
+    adam(layers[2].reshape(-1), gw1.reshape(-1), first[0].reshape(-1), second[0].reshape(-1), learning_rate, t)
+    adam(layers[3], gb1, first[1], second[1], learning_rate, t)
+    adam(layers[4].reshape(-1), gw2.reshape(-1), first[2].reshape(-1), second[2].reshape(-1), learning_rate, t)
+    adam(layers[5], gb2, first[3], second[3], learning_rate, t)
+
+
+@numba.njit(cache=True)
+def choose_action(state, layers, u_mode, u_pick, rule):
+    """The mixture rule's action on the network's Q(state, .); ``rule`` is (epsilon, beta, greedy_only as 0/1).
+    One state: plain loops (contiguous inner loops over the hidden units) instead of BLAS calls."""
+    mean, inv_scale, w1, b1, w2, b2 = layers
+    h = b1.copy()
+    for i in range(state.shape[0]):
+        z = (state[i] - mean[i]) * inv_scale[i]
+        for j in range(h.shape[0]):
+            h[j] += z * w1[i, j]
+    q = b2.copy()
+    for j in range(h.shape[0]):
+        if h[j] > 0.0:
+            for a in range(q.shape[0]):
+                q[a] += h[j] * w2[j, a]
+    return select_action(q, u_mode, u_pick, rule[0], rule[1], rule[2] != 0.0)

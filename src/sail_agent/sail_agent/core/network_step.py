@@ -8,8 +8,9 @@ by the paper's mixture rule on the network's Q(s_{t+1}, .). The teacher's transi
 from the first frame on, also while the schedule records. When recording ends (``start``), the
 network standardises its inputs by the recorded teacher states and is pre-trained on the
 demonstrations alone for ``pretrain_updates`` updates, as DQfD does; from then on, in frames where
-some boat learns, every ``train_every_steps`` frames one Adam update on a batch of
-``batch_size`` demonstrations plus ``batch_size`` robot transitions (once there are any). The
+some boat learns, every ``train_every_steps`` frames (before that frame's transitions are stored)
+one Adam update on a batch of ``batch_size`` demonstrations plus ``batch_size`` robot transitions
+(once there are any, and only when the TD term is on). The
 target network follows every ``target_update_updates`` updates. Rewards enter scaled by
 ``reward_scale`` (Q in units of 1/reward_scale rewards), so the mixture rule's beta is
 ``beta / reward_scale`` on these Q-values. Minibatches are drawn from a Generator of the learner's
@@ -18,13 +19,14 @@ own, so the agent's draw budget per frame stays the paper's.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from sail_agent.core.actions import N_ACTIONS, STRAIGHT
 from sail_agent.core.config import AgentConfig, Phase
 from sail_agent.core.learner_step import roles_by_phase
-from sail_agent.core.network import Batch, LossWeights, QNetwork, choose_actions, dqfd_gradients
-from sail_agent.core.replay import Replay
+from sail_agent.core.network import Batch, LossWeights, QNetwork, choose_action
+from sail_agent.core.replay import Replay, store
 
 DEMO_CAPACITY = 1_000_000  # teacher transitions kept: more than a paper run's teacher sails
 
@@ -52,8 +54,13 @@ class NetworkStep:
         self.prev_state = np.zeros((n, state_size))
         self._has_prev = np.zeros(n, dtype=np.bool_)
         self._uniforms = np.zeros((n, 2))
-        self._rule = np.array([config.epsilon, config.beta / config.reward_scale, float(config.evaluate)])
-        self._phase_masks: dict[tuple[Phase, Phase], tuple[np.ndarray, np.ndarray, bool]] = {}
+        self._rule = np.array([config.epsilon, config.beta / config.reward_scale, float(config.evaluate),
+                               config.reward_scale])
+        self._memory = (self.prev_state, self.prev_action, self._has_prev, self.actions)
+        self._nobody = np.zeros(n, dtype=np.bool_)  # acts on the network before pre-training
+        self._replays = (self.demos.buffers, self.robots.buffers)
+        self._batches = {robots: _batch_buffers(config.batch_size, state_size, robots) for robots in (False, True)}
+        self._phase_masks: dict[tuple[Phase, Phase], tuple[tuple[np.ndarray, ...], bool]] = {}
 
     @property
     def has_prev(self) -> np.ndarray:
@@ -76,62 +83,43 @@ class NetworkStep:
             self._update(with_robots=False)
         self.started = True
 
-    def _masks(self, phases: tuple[Phase, Phase]) -> tuple[np.ndarray, np.ndarray, bool]:
-        """(which boats' transitions are kept, which robots act, whether anybody learns) of a phase pair."""
+    def _masks(self, phases: tuple[Phase, Phase]) -> tuple[tuple[np.ndarray, ...], bool]:
+        """((which boats' transitions are kept, which robots act, which boats teach), whether anybody learns)
+        of a phase pair."""
         masks = self._phase_masks.get(phases)
         if masks is None:
             old, new = self._roles[phases[0]], self._roles[phases[1]]
             keep = (old[0] & ~self.is_teacher) if self.config.td_weight else np.zeros_like(old[0])
             keep = keep | (self.is_teacher & ~old[2])  # the teacher's transitions whenever it sails
-            masks = self._phase_masks[phases] = (keep, new[1] & ~self.is_teacher, bool(old[0].any()))
+            masks = self._phase_masks[phases] = ((keep, new[1] & ~self.is_teacher, self.is_teacher),
+                                                 bool(old[0].any()))
         return masks
 
     def step(self, states, rewards, applied, present, phases: tuple[Phase, Phase], rng: np.random.Generator):
         """The frame that moved from ``phases[0]`` to ``phases[1]``; returns the live (B,) actions."""
-        keep, acting, learns = self._masks(phases)
+        masks, learns = self._masks(phases)
         rng.random(out=self._uniforms)
-        self._remember(states, rewards, applied, keep & present & self._has_prev)
         self.frames += 1
         if learns and self.started and self.frames % self.config.train_every_steps == 0:
             self._update(with_robots=len(self.robots) > 0)
-        self._act(states, applied, present, acting & present)
-        self._has_prev[:] = present
-        if present.all():
-            self.prev_state[:] = states
-            self.prev_action[:] = self.actions
-        else:
-            self.prev_state[present] = states[present]
-            self.prev_action[present] = self.actions[present]
+        if not self.started:
+            masks = (masks[0], self._nobody, masks[2])
+        network_frame((states, rewards, applied, present), masks, self._memory, self._replays, self.net.layers,
+                      self._uniforms, self._rule)
         return self.actions
 
-    def _remember(self, states, rewards, applied, keep) -> None:
-        """Store the finished transition of every boat in ``keep``: the teacher's with its applied action
-        among the demonstrations, a robot's with its own choice among the robots' (only the TD loss uses them)."""
-        scale = self.config.reward_scale
-        for b in np.flatnonzero(keep):
-            if self.is_teacher[b]:
-                self.demos.add_one(self.prev_state[b], applied[b], rewards[b] * scale, states[b])
-            else:
-                self.robots.add_one(self.prev_state[b], self.prev_action[b], rewards[b] * scale, states[b])
-
-    def _act(self, states, applied, present, acting) -> None:
-        """Teachers keep their applied action; acting robots choose on Q; other robots go straight."""
-        np.copyto(self.actions, applied, where=present & self.is_teacher)
-        if not self.started:
-            acting = np.zeros_like(acting)
-        np.copyto(self.actions, STRAIGHT, where=present & ~self.is_teacher & ~acting)
-        if acting.any():
-            choose_actions(states, acting, self.net.layers, self._uniforms, self._rule, self.actions)
-
     def _update(self, with_robots: bool) -> None:
+        """One Adam step on ``batch_size`` demonstrations (and as many robot transitions when the TD term
+        is on and there are any)."""
         if len(self.demos) == 0:
             return
-        parts = [self.demos.sample(self.rng, self.config.batch_size, demo=True)]
-        if with_robots and self.config.td_weight:
-            parts.append(self.robots.sample(self.rng, self.config.batch_size, demo=False))
-        batch = Batch(*(np.concatenate(field) for field in zip(*parts, strict=True)))
-        self.net.apply_gradients(dqfd_gradients(self.net, self.target, batch, self.weights),
-                                 self.config.learning_rate)
+        k = self.config.batch_size
+        batch = self._batches[bool(with_robots and self.config.td_weight)]
+        td = self.config.td_weight != 0.0
+        self.demos.sample_into(self.rng, batch[:4], 0, k, next_states=td)
+        if len(batch.demo) > k:
+            self.robots.sample_into(self.rng, batch[:4], k, k)
+        self.net.train(batch, self.target, self.weights, self.config.learning_rate)
         if self.net.updates % self.config.target_update_updates == 0:
             self.target.copy_params_from(self.net)
 
@@ -156,3 +144,44 @@ class NetworkStep:
         self.demos.restore(arrays, "demos")
         self.robots.restore(arrays, "robots")
         self.rng.bit_generator.state = rng_state
+
+
+def _batch_buffers(batch_size: int, state_size: int, with_robots: bool) -> Batch:
+    """A reusable batch: ``batch_size`` demonstrations, then as many robot transitions ``with_robots``."""
+    n = 2 * batch_size if with_robots else batch_size
+    return Batch(np.zeros((n, state_size)), np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros((n, state_size)),
+                 np.arange(n) < batch_size)
+
+
+@numba.njit(cache=True)
+def network_frame(inputs, masks, memory, replays, layers, uniforms, rule):
+    """One frame for every boat, in place. ``inputs`` is (states, rewards, applied, present), ``masks`` (keep,
+    acting, is_teacher), ``memory`` (prev_state, prev_action, has_prev, actions), ``replays`` the demonstrations'
+    and the robots' ``Replay.buffers``, ``rule`` (epsilon, beta, greedy_only, reward_scale).
+
+    A present boat in ``keep`` with a pending transition stores it (the teacher's, with its applied action,
+    among the demonstrations; a robot's, with its choice, among the robots'); then the teacher keeps its
+    applied action, a present robot in ``acting`` chooses by the mixture rule on Q and any other robot goes
+    straight; present boats remember their state and action."""
+    states, rewards, applied, present = inputs
+    keep, acting, is_teacher = masks
+    prev_state, prev_action, has_prev, actions = memory
+    demos, robots = replays
+    for b in range(states.shape[0]):
+        if not present[b]:
+            has_prev[b] = False
+            continue
+        if keep[b] and has_prev[b]:
+            if is_teacher[b]:
+                store(demos, prev_state[b], applied[b], rewards[b] * rule[3], states[b])
+            else:
+                store(robots, prev_state[b], prev_action[b], rewards[b] * rule[3], states[b])
+        if is_teacher[b]:
+            actions[b] = applied[b]
+        elif acting[b]:
+            actions[b] = choose_action(states[b], layers, uniforms[b, 0], uniforms[b, 1], rule)
+        else:
+            actions[b] = STRAIGHT
+        has_prev[b] = True
+        prev_state[b] = states[b]
+        prev_action[b] = actions[b]
