@@ -18,11 +18,21 @@ Rules (each part comes from one stream, and one stream delivers in order):
 - A part for a frame already released is *late*, a second one of the same part *duplicate*;
   both are dropped. With ``open_on_part=False`` frames open only by ``open(stamp)`` (the sim
   opens the frame it publishes) and a part of any other frame is *unknown* and dropped.
+- With a ``window_ns``, the frames kept are bounded around the current one, the newest
+  released: a part of a frame more than ``window_ns`` after it is *ahead*, more than
+  ``window_ns`` before it *behind*; neither opens a frame, and open frames that fall ahead of
+  the window when it moves are dropped, so a stamp far in the future can neither fill the
+  buffer nor stop the frames. Such frames are collected apart (at most ``capacity``); when
+  ``follow_after`` of them complete in a row, each within the window of the one before, the
+  stamps have jumped for real (the sim restarted, or the first frame ever seen was far off):
+  the assembler forgets its frames, counts a *jump*, goes on from the last of them and hands it
+  back with ``Frame.after_jump``. ``jumps`` lists (from stamp, to stamp) of every jump.
 
 ``keep_incomplete`` decides whether incomplete frames are handed back (the agent steps a frame
 without a silent boat) or only counted (perception cannot make a state from part of a frame).
 Every outcome is counted in ``counts``: ``complete``; ``incomplete``, each also under why
-(``superseded`` by a newer frame, ``timed_out``, ``evicted``); ``late``, ``duplicate``, ``unknown``.
+(``superseded`` by a newer frame, ``timed_out``, ``evicted``); ``late``, ``duplicate``, ``unknown``,
+``ahead``, ``behind``, ``jumped``.
 Pure Python; the clock is injected, so tests need no DDS and no wall time.
 """
 
@@ -40,6 +50,11 @@ LATE = "late"
 DUPLICATE = "duplicate"
 UNKNOWN = "unknown"
 SUPERSEDED = "superseded"
+AHEAD = "ahead"
+BEHIND = "behind"
+JUMPED = "jumped"
+FRAME_WINDOW_NS = 2_000_000_000  # the nodes' frame window: 2 s of sim time either side of the current frame
+FOLLOW_AFTER = 3  # frames outside the window that must complete in a row before the assembler follows them
 
 
 @dataclass(frozen=True)
@@ -49,6 +64,7 @@ class Frame:
     stamp: int
     parts: dict
     complete: bool
+    after_jump: bool = False  # the first frame after the stamps jumped: nothing before it continues into it
 
     def missing(self, wanted: Iterable[Hashable]) -> list:
         """The parts of ``wanted`` this frame lacks, in the order given."""
@@ -66,20 +82,29 @@ class FrameAssembler:
     """Collects the parts of frames keyed by stamp and releases whole frames in stamp order."""
 
     def __init__(self, parts: Iterable[Hashable], clock: Callable[[], float], *, timeout_s: float | None = None,
-                 capacity: int = 8, keep_incomplete: bool = True, open_on_part: bool = True):
+                 capacity: int = 8, keep_incomplete: bool = True, open_on_part: bool = True,
+                 window_ns: int | None = None, follow_after: int = FOLLOW_AFTER):
         self.parts = tuple(parts)
         if not self.parts:
             raise ValueError("a frame needs at least one part")
         if capacity < 1:
             raise ValueError(f"capacity must be at least 1, got {capacity}")
+        if window_ns is not None and window_ns <= 0 or follow_after < 1:
+            raise ValueError(f"window_ns must be positive and follow_after at least 1, got {window_ns}, "
+                             f"{follow_after}")
         self._wanted = frozenset(self.parts)
         self._clock = clock
         self.timeout_s = timeout_s
         self.capacity = capacity
         self.keep_incomplete = keep_incomplete
         self.open_on_part = open_on_part
+        self.window_ns = window_ns
+        self.follow_after = follow_after
         self._open: dict[int, _Open] = {}
+        self._outside: dict[int, dict] = {}  # parts of frames outside the window, oldest first
+        self._run: tuple[int, int] | None = None  # (stamp, how many) of the outside frames completed in a row
         self.last_released: int | None = None
+        self.jumps: list[tuple[int | None, int]] = []
         self.counts: Counter[str] = Counter()
 
     @property
@@ -100,6 +125,9 @@ class FrameAssembler:
         """Add ``value`` as ``part`` of frame ``stamp``; return the frames this releases."""
         if part not in self._wanted:
             raise KeyError(f"unknown part {part!r}; a frame has {list(self.parts)}")
+        outside = self._outside_window(stamp)
+        if outside is not None:
+            return self._offer_outside(stamp, part, value, outside)
         if self._is_late(stamp):
             self.counts[LATE] += 1
             return []
@@ -136,7 +164,41 @@ class FrameAssembler:
     def reset(self) -> None:
         """Forget every open frame and the last released stamp (a new world starts its stamps anew)."""
         self._open.clear()
+        self._outside.clear()
+        self._run = None
         self.last_released = None
+
+    def _outside_window(self, stamp: int) -> str | None:
+        """AHEAD or BEHIND when ``stamp`` is outside the window around the newest released frame."""
+        if self.window_ns is None or self.last_released is None:
+            return None
+        offset = stamp - self.last_released
+        return AHEAD if offset > self.window_ns else BEHIND if offset < -self.window_ns else None
+
+    def _offer_outside(self, stamp: int, part: Hashable, value: object, where: str) -> list[Frame]:
+        """Keep a part outside the window apart; follow the outside frames once enough complete in a row."""
+        self.counts[where] += 1
+        parts = self._outside.get(stamp)
+        if parts is None:
+            if len(self._outside) >= self.capacity:
+                del self._outside[next(iter(self._outside))]
+            parts = self._outside[stamp] = {}
+        parts.setdefault(part, value)
+        if len(parts) < len(self._wanted):
+            return []
+        del self._outside[stamp]
+        run = self._run
+        follows = run is not None and 0 < stamp - run[0] <= self.window_ns
+        self._run = (stamp, run[1] + 1 if follows else 1)
+        return self._jump(stamp, parts) if self._run[1] >= self.follow_after else []
+
+    def _jump(self, stamp: int, parts: dict) -> list[Frame]:
+        self.jumps.append((self.last_released, stamp))
+        self.reset()
+        self.last_released = stamp
+        self.counts[JUMPED] += 1
+        self.counts[COMPLETE] += 1
+        return [Frame(stamp, parts, True, after_jump=True)]
 
     def _is_late(self, stamp: int) -> bool:
         return self.last_released is not None and stamp <= self.last_released
@@ -159,4 +221,9 @@ class FrameAssembler:
             if complete or self.keep_incomplete:
                 released.append(Frame(s, entry.parts, complete))
         self.last_released = stamp if self.last_released is None else max(self.last_released, stamp)
+        self._run = None  # the frames inside the window go on: no run of outside frames continues across
+        if self.window_ns is not None:
+            for s in [s for s in self._open if s - self.last_released > self.window_ns]:
+                del self._open[s]
+                self.counts[AHEAD] += 1
         return released

@@ -181,3 +181,94 @@ def test_unknown_part_name_is_a_programming_error():
     a, _ = assembler()
     with pytest.raises(KeyError):
         a.offer(0, "state", 0)
+
+
+# The frame window: stamps far ahead or behind the current frame (hostile, or a restarted sim).
+W = 100  # window in stamp units
+
+
+def feed(a, stamp, parts=PARTS):
+    released = []
+    for part in parts:
+        released += a.offer(stamp, part, (stamp, part))
+    return released
+
+
+def test_one_complete_frame_far_in_the_future_is_dropped_and_the_frames_go_on():
+    a, _ = assembler(window_ns=W)
+    assert stamps(feed(a, 10)) == [(10, True)]
+    assert feed(a, 2**62) == []
+    assert stamps(feed(a, 11) + feed(a, 12)) == [(11, True), (12, True)]
+    assert a.counts["ahead"] == 3 and a.counts["complete"] == 3 and a.last_released == 12
+
+
+def test_future_parts_cannot_fill_the_buffer_or_evict_real_frames():
+    a, _ = assembler(window_ns=W, capacity=8)
+    feed(a, 0)
+    for k in range(8):
+        assert a.offer(10**9 + k, "target", "hostile") == []
+    released = []
+    for stamp in (1, 2):  # parts of two real frames interleaved: both must complete
+        released += a.offer(stamp, "target", stamp)
+    for stamp in (1, 2):
+        released += a.offer(stamp, "boundary", stamp) + a.offer(stamp, "wind", stamp)
+    assert stamps(released) == [(1, True), (2, True)]
+    assert a.open_stamps == [] and a.counts["evicted"] == 0 and a.counts["ahead"] == 8
+
+
+def test_a_future_frame_opened_before_the_first_release_is_dropped_when_the_window_forms():
+    a, _ = assembler(window_ns=W)
+    a.offer(10**9, "target", "hostile")  # nothing released yet: no window to judge it by
+    assert stamps(feed(a, 0)) == [(0, True)]
+    assert a.open_stamps == [] and a.counts["ahead"] == 1
+
+
+def test_a_restart_is_followed_after_three_frames_and_marks_the_first():
+    a, _ = assembler(window_ns=W)
+    for stamp in range(5000, 5010):
+        feed(a, stamp)
+    released = feed(a, 0) + feed(a, 1)
+    assert released == [] and a.counts["behind"] == 6
+    [first] = feed(a, 2)
+    assert (first.stamp, first.complete, first.after_jump) == (2, True, True)
+    assert a.jumps == [(5009, 2)] and a.counts["jumped"] == 1
+    [nxt] = feed(a, 3)
+    assert (nxt.stamp, nxt.after_jump) == (3, False)
+
+
+def test_a_hostile_first_frame_is_left_once_the_real_frames_complete_three_in_a_row():
+    a, _ = assembler(window_ns=W)
+    assert stamps(feed(a, 2**40)) == [(2**40, True)]
+    assert feed(a, 0) + feed(a, 1) == []
+    assert stamps(feed(a, 2)) == [(2, True)]
+    assert a.last_released == 2 and a.jumps == [(2**40, 2)]
+
+
+def test_outside_frames_interleaved_with_live_frames_never_take_over():
+    """Two timelines (a second sim): the live one keeps releasing, so the other never completes a run."""
+    a, _ = assembler(window_ns=W)
+    feed(a, 0)
+    for k in range(1, 20):
+        assert stamps(feed(a, k)) == [(k, True)]
+        assert feed(a, 10**6 + k) == []
+    assert a.jumps == [] and a.last_released == 19
+
+
+def test_outside_frames_far_apart_do_not_make_a_run():
+    a, _ = assembler(window_ns=W)
+    feed(a, 0)
+    for k in range(1, 6):
+        assert feed(a, k * 10**6) == []  # each is complete, but none within the window of the one before
+    assert a.jumps == [] and a.counts["ahead"] == 15
+
+
+def test_a_stalled_node_catches_up_by_following_the_current_frames():
+    """A node stopped for 5 s of frames at 40 Hz: its backlog is released, then it follows the live stamps."""
+    a, _ = assembler(window_ns=2_000)  # stamps in ms here: the window is 2 s
+    for k in range(10):
+        feed(a, 25 * k)
+    backlog = [f.stamp for k in range(10, 14) for f in feed(a, 25 * k)]
+    live = [f for k in range(210, 216) for f in feed(a, 25 * k)]
+    assert backlog == [250, 275, 300, 325]
+    assert [(f.stamp, f.after_jump) for f in live] == [(25 * 212, True), (25 * 213, False), (25 * 214, False),
+                                                      (25 * 215, False)]
