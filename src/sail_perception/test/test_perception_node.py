@@ -239,6 +239,56 @@ def test_each_malformed_input_is_dropped_counted_and_survived(rig):
     assert rig.node.states_published == 1
 
 
+def test_nan_angles_and_bad_range_limits_are_dropped(rig):
+    t = random_ranges()
+    expected = {}
+    cases = [
+        ("target", scan(1, t, angle_min=math.nan), "wrong angle_min"),
+        ("boundary", scan(1, t, angle_increment=math.nan), "wrong angle_increment"),
+    ]
+    for which, msg, fault in cases:
+        rig.send(which, msg)
+        expected[f"scan/{which}:{fault}"] = 1
+        rig.wait_faults(expected)
+    swapped = scan(1, t)
+    swapped.range_min, swapped.range_max = 10.0, 5.0
+    rig.send("target", swapped)
+    expected["scan/target:range_min and range_max not 0 <= range_min <= range_max"] = 1
+    rig.wait_faults(expected)
+    short = scan(1, np.full(R, 0.2))
+    short.range_min = 0.5
+    rig.send("boundary", short)
+    expected["scan/boundary:range below range_min"] = 1
+    rig.wait_faults(expected)
+    assert rig.node.states_published == 0
+
+
+def test_a_frame_stamped_far_in_the_future_is_dropped_and_states_go_on(rig):
+    t, b = random_ranges(), random_ranges(0.0)
+    rig.frame(1, t, b, (1.0, 0.0))
+    rig.wait_states(1)
+    rig.frame(40 * 2**30, t, b, (1.0, 0.0))  # about 2^30 s ahead
+    rig.wait_faults({f"scan/{w}:stamp far ahead of the current frame": 1 for w in ("target", "boundary")}
+                    | {"apparent_wind:stamp far ahead of the current frame": 1})
+    for k in range(2, 6):
+        rig.frame(k, t, b, (1.0, 0.0))
+    states = rig.wait_states(5)
+    assert [stamp_ns(m.header.stamp) for m in states] == [stamp_ns(stamp(k)) for k in range(1, 6)]
+    assert rig.node.pairing.open_stamps == []
+
+
+def test_a_restarted_sim_is_followed_after_three_frames(rig):
+    t, b = random_ranges(), random_ranges(0.0)
+    for k in range(1000, 1005):
+        rig.frame(k, t, b, (1.0, 0.0))
+    rig.wait_states(5)
+    for k in range(0, 6):  # the sim starts again at frame 0
+        rig.frame(k, t, b, (1.0, 0.0))
+    states = rig.wait_states(5 + 4)
+    assert [stamp_ns(m.header.stamp) for m in states[5:]] == [stamp_ns(stamp(k)) for k in range(2, 6)]
+    assert rig.node.pairing.jumps == [(stamp_ns(stamp(1004)), stamp_ns(stamp(2)))]
+
+
 def test_mismatched_stamps_never_pair_and_older_incomplete_frames_are_dropped(rig):
     t, b = random_ranges(), random_ranges(0.0)
     # Three frames with parts missing: no state may come of them.

@@ -5,6 +5,7 @@ weights, float32) and ``kernels`` for the hot path.
 """
 
 from sail_perception.core.nearness_fourier import (
+    BELOW_RANGE_MIN,
     BOUNDARY_BLOCK,
     NAN_RANGE,
     NEGATIVE_RANGE,
@@ -20,6 +21,7 @@ from sail_perception.core.nearness_fourier import (
 )
 
 __all__ = [
+    "BELOW_RANGE_MIN",
     "BOUNDARY_BLOCK",
     "NAN_RANGE",
     "NEGATIVE_RANGE",

@@ -73,20 +73,24 @@ def config_problems(config: PerceptionConfig) -> list[str]:
 WRONG_RAY_COUNT = "wrong ray count"
 NAN_RANGE = "NaN range"
 NEGATIVE_RANGE = "negative range"
+BELOW_RANGE_MIN = "range below range_min"
 
 
-def scan_fault(ranges: np.ndarray, n_rays: int) -> str | None:
+def scan_fault(ranges: np.ndarray, n_rays: int, range_min: float = 0.0) -> str | None:
     """Why a scan's ranges are unusable, or None; +inf (a miss) is valid.
 
     The answer is one of the fixed phrases WRONG_RAY_COUNT, NAN_RANGE, NEGATIVE_RANGE
-    (-inf is negative), so that fault counts keyed by it stay few.
+    (-inf is negative), BELOW_RANGE_MIN (a range under the scan's ``range_min``), so that fault
+    counts keyed by it stay few.
     """
     if ranges.ndim != 1 or ranges.shape[0] != n_rays:
         return WRONG_RAY_COUNT
     lowest = ranges.min()  # one pass: NaN propagates through min
-    if lowest >= 0:
+    if lowest >= range_min:
         return None
-    return NAN_RANGE if np.isnan(lowest) else NEGATIVE_RANGE
+    if np.isnan(lowest):
+        return NAN_RANGE
+    return NEGATIVE_RANGE if lowest < 0 else BELOW_RANGE_MIN
 
 
 class Reconstruction(NamedTuple):

@@ -17,7 +17,17 @@ from rclpy.node import Node
 from sail_common.clock import stamp_ns
 from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
-from sail_common.frames import DUPLICATE, EVICTED, LATE, SUPERSEDED, Frame, FrameAssembler
+from sail_common.frames import (
+    AHEAD,
+    BEHIND,
+    DUPLICATE,
+    EVICTED,
+    FRAME_WINDOW_NS,
+    LATE,
+    SUPERSEDED,
+    Frame,
+    FrameAssembler,
+)
 from sail_common.params import ParamSpec, declare
 from sail_common.qos import STEPPING_MODES, stream_qos
 from sail_common.records import RecordLayout
@@ -31,7 +41,8 @@ TOPICS = {"target": "scan/target", "boundary": "scan/boundary", "wind": "apparen
 PARTS = tuple(TOPICS)
 PAIRING = "pairing"
 # What each count of the pairing means on ~/input_faults: (topic of the part offered or PAIRING, fault).
-PAIRING_FAULTS = {LATE: "late stamp", DUPLICATE: "duplicate stamp",
+PAIRING_FAULTS = {LATE: "late stamp", DUPLICATE: "duplicate stamp", AHEAD: "stamp far ahead of the current frame",
+                  BEHIND: "stamp far behind the current frame",
                   SUPERSEDED: "incomplete frame, superseded", EVICTED: "incomplete frame, evicted"}
 # LaserScan angles are float32: pi/180 is off by ~3e-10 rad there, an angle near pi by ~1e-7.
 ANGLE_TOLERANCE_RAD = 1e-6
@@ -108,7 +119,8 @@ class PerceptionNode(Node):
         no_hits = np.frombuffer(array.array("f", [math.inf] * world.n_rays), dtype=np.float32)
         self.core.state(no_hits, no_hits, np.zeros(2), dtype=np.float32)
         self.record = RecordLayout(self.core.layout)
-        self.pairing = FrameAssembler(PARTS, time.monotonic, keep_incomplete=False, capacity=s.pairing_buffer)
+        self.pairing = FrameAssembler(PARTS, time.monotonic, keep_incomplete=False, capacity=s.pairing_buffer,
+                                      window_ns=FRAME_WINDOW_NS)
         self._counted = dict.fromkeys(PAIRING_FAULTS, 0)
         self._counts_total = 0
         qos = stream_qos(s.mode)
@@ -125,7 +137,7 @@ class PerceptionNode(Node):
         fault = self._scan_geometry_fault(msg)
         if fault is None:
             ranges = np.frombuffer(msg.ranges, dtype=np.float32)  # no copy; the message is not reused
-            fault = scan_fault(ranges, self.n_rays)
+            fault = scan_fault(ranges, self.n_rays, msg.range_min)
         if fault is not None:
             self.faults.drop(TOPICS[part], fault)
             return
@@ -133,12 +145,15 @@ class PerceptionNode(Node):
         self._offer(part, msg.header.stamp, (ranges, msg.header) if part == "target" else ranges)
 
     def _scan_geometry_fault(self, msg: LaserScan) -> str | None:
+        """Why the scan's header fields are not the world's scan (comparisons written so that NaN fails)."""
         if len(msg.ranges) != self.n_rays:
             return "wrong ray count"
-        if abs(msg.angle_min) > ANGLE_TOLERANCE_RAD:
+        if not abs(msg.angle_min) <= ANGLE_TOLERANCE_RAD:
             return "wrong angle_min"
-        if abs(msg.angle_increment - self.angle_increment_rad) > ANGLE_TOLERANCE_RAD:
+        if not abs(msg.angle_increment - self.angle_increment_rad) <= ANGLE_TOLERANCE_RAD:
             return "wrong angle_increment"
+        if not 0.0 <= msg.range_min <= msg.range_max:
+            return "range_min and range_max not 0 <= range_min <= range_max"
         return None
 
     def on_wind(self, msg: Vector3Stamped) -> None:
@@ -154,6 +169,10 @@ class PerceptionNode(Node):
         if self.pairing.counts.total() != self._counts_total:  # something was released or dropped
             self._count_pairing_faults(TOPICS[part])
         for frame in released:  # complete frames only (keep_incomplete=False), oldest first
+            if frame.after_jump:
+                before, after = self.pairing.jumps[-1]
+                self.get_logger().warning(f"frame stamps jumped from {before} ns to {after} ns (a restarted "
+                                          "sim?): following the new frames")
             self._publish(frame)
 
     def _count_pairing_faults(self, topic: str) -> None:
@@ -162,7 +181,7 @@ class PerceptionNode(Node):
         counts = self.pairing.counts
         for kind, fault in PAIRING_FAULTS.items():
             for _ in range(counts[kind] - self._counted[kind]):
-                self.faults.drop(topic if kind in (LATE, DUPLICATE) else PAIRING, fault)
+                self.faults.drop(topic if kind in (LATE, DUPLICATE, AHEAD, BEHIND) else PAIRING, fault)
             self._counted[kind] = counts[kind]
         self._counts_total = counts.total()
 
