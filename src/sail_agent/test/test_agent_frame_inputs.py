@@ -202,3 +202,53 @@ def test_a_part_whose_own_stamp_is_not_its_frames_is_mispaired():
     parts = {(0, "state"): (stamp(1), np.zeros(D)), (0, "reward"): (stamp(1), 0.0)}
     assert not mispaired(Frame(stamp(1), parts, False))
     assert mispaired(Frame(stamp(1), {**parts, (0, "odom"): (stamp(2), STRAIGHT)}, True))
+
+
+def whole_frame(inputs, k: int) -> list:
+    released = []
+    for boat in range(len(BOATS)):
+        for kind in ("state", "reward", "odom"):
+            released += send(inputs, boat, kind, k)
+    return released
+
+
+def test_one_odom_stamped_far_in_the_future_is_dropped_and_both_robots_go_on():
+    inputs, faults, _ = make()
+    assert [f.stamp for f in whole_frame(inputs, 1)] == [stamp(1)]
+    assert inputs.odom(1, stamp(40 * 2**30), 0.0) == []
+    released = whole_frame(inputs, 2) + whole_frame(inputs, 3)
+    assert [(f.stamp, bool(f.present.all())) for f in released] == [(stamp(2), True), (stamp(3), True)]
+    assert faults == {"robot1/odom:stamp far ahead": 1}
+
+
+def test_states_of_a_stalled_perception_node_never_pair_with_newer_frames():
+    """robot1's perception stops for 8 frames, which go on without it; its stale states then come at once
+    and are dropped as late, and the next whole frame has every boat again."""
+    inputs, faults, clock = make()
+    whole_frame(inputs, 0)
+    released = []
+    for k in range(1, 9):
+        for boat in range(3):
+            for kind in ("state", "reward", "odom"):
+                if (boat, kind) != (1, "state"):
+                    released += send(inputs, boat, kind, k)
+        clock.now += TIMEOUT_S
+        released += inputs.poll()
+    for k in range(1, 9):
+        released += send(inputs, 1, "state", k)
+    released += whole_frame(inputs, 9)
+    assert [f.stamp // stamp(1) for f in released] == list(range(1, 10))
+    for f in released[:-1]:
+        assert f.present.tolist() == [True, False, True]
+    assert released[-1].present.all() and released[-1].states[1, 1] == 9
+    assert faults["robot1/state:late"] == 8 and faults["frame:mispaired"] == 0
+
+
+def test_a_restart_is_followed_and_its_first_frame_is_marked():
+    inputs, faults, _ = make()
+    for k in range(500, 505):
+        whole_frame(inputs, k)
+    released = whole_frame(inputs, 0) + whole_frame(inputs, 1) + whole_frame(inputs, 2) + whole_frame(inputs, 3)
+    assert [(f.stamp, f.after_jump) for f in released] == [(stamp(2), True), (stamp(3), False)]
+    assert bool(released[0].present.all())
+    assert faults["teacher/state:stamp far behind"] == 3  # frames 0 and 1, and 2 until it confirmed the jump

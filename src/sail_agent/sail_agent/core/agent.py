@@ -173,6 +173,11 @@ class SharedAgent:
         actions = self.learner_step.step(states, rewards, applied, present, (old_phase, new_phase), self.rng)
         return Decision(step, new_phase, actions.copy(), self.learner_step.anchored(new_phase), change, row)
 
+    def forget_pending(self) -> None:
+        """The frames broke off (the stamps jumped: a restarted world): no transition spans the break, so
+        the pending ones are dropped and every boat starts anew at the next frame."""
+        self.learner_step.has_prev = np.zeros(self.n_boats, dtype=np.bool_)
+
     def _advance(self, step: int, states: np.ndarray, present: np.ndarray, teacher_targets: int):
         if self.schedule.phase is Phase.RECORD:
             self.recording.add(states, present, self._teacher_index)

@@ -6,9 +6,14 @@ come, when a newer frame is released, when ``timeout_s`` of the injected clock h
 its first part, or when more than ``capacity`` frames are open. A boat is present in a frame
 when its three parts came and are valid; a malformed message (its fault is given, or its value
 is not finite or of the wrong length) is an invalid part, so its frame still completes early.
+Frames are bounded by ``sail_common.frames.FRAME_WINDOW_NS`` around the current one: a part far
+ahead or behind is dropped, and once frames outside the window complete ``FOLLOW_AFTER`` times in
+a row (the sim restarted) the pairing follows them; the first such frame comes with
+``after_jump``, so that no transition is made across the break.
 Every dropped or missing input is reported through ``on_fault(topic, fault)``: ``<boat>/<kind>``
-with the fault, ``late`` or ``duplicate``; ``frame`` with ``went on without <boats>`` or
-``mispaired`` (a part whose own stamp is not its frame's). Pure Python and numpy.
+with the fault, ``late``, ``duplicate``, ``stamp far ahead`` or ``stamp far behind``; ``frame``
+with ``went on without <boats>`` or ``mispaired`` (a part whose own stamp is not its frame's).
+Pure Python and numpy.
 """
 
 from __future__ import annotations
@@ -17,11 +22,13 @@ from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
-from sail_common.frames import DUPLICATE, LATE, Frame, FrameAssembler
+from sail_common.frames import AHEAD, BEHIND, DUPLICATE, FRAME_WINDOW_NS, LATE, Frame, FrameAssembler
 
 from sail_agent.core.actions import STRAIGHT, action_of_yaw_rate
 
 KINDS = ("state", "reward", "odom")
+# The pairing's drops reported under the part's topic.
+DROPS = {LATE: "late", DUPLICATE: "duplicate", AHEAD: "stamp far ahead", BEHIND: "stamp far behind"}
 
 
 class FrameInput(NamedTuple):
@@ -32,6 +39,7 @@ class FrameInput(NamedTuple):
     rewards: np.ndarray   # (B,) float64; 0 for absent boats
     applied: np.ndarray   # (B,) int64 action applied during the last frame; STRAIGHT for absent boats
     present: np.ndarray   # (B,) bool
+    after_jump: bool = False  # the first frame after the stamps jumped (a restarted sim): nothing spans it
 
 
 def mispaired(frame: Frame) -> bool:
@@ -49,7 +57,8 @@ class FrameInputs:
         self.turn_rate_radps = float(turn_rate_radps)
         self._on_fault = on_fault
         parts = [(i, kind) for i in range(len(self.boat_names)) for kind in KINDS]
-        self.assembler = FrameAssembler(parts, clock, timeout_s=timeout_s, keep_incomplete=True)
+        self.assembler = FrameAssembler(parts, clock, timeout_s=timeout_s, keep_incomplete=True,
+                                        window_ns=FRAME_WINDOW_NS)
 
     def state(self, boat: int, stamp: int, values, fault: str | None = None) -> list[FrameInput]:
         """Boat ``boat``'s state for frame ``stamp`` (``fault``: why its message is malformed, values unused)."""
@@ -83,12 +92,11 @@ class FrameInputs:
         if fault is not None:
             self._on_fault(topic, fault)
         counts = self.assembler.counts
-        late, duplicate = counts[LATE], counts[DUPLICATE]
+        before = {kind: counts[kind] for kind in DROPS}
         frames = self.assembler.offer(stamp, (boat, kind), (stamp, value))
-        if counts[LATE] > late:
-            self._on_fault(topic, "late")
-        elif counts[DUPLICATE] > duplicate:
-            self._on_fault(topic, "duplicate")
+        for drop, fault in DROPS.items():
+            if counts[drop] > before[drop]:
+                self._on_fault(topic, fault)
         return self._inputs(frames)
 
     def _inputs(self, frames: list[Frame]) -> list[FrameInput]:
@@ -110,4 +118,4 @@ class FrameInputs:
         if not present.all():
             missing = ", ".join(self.boat_names[i] for i in np.flatnonzero(~present))
             self._on_fault("frame", f"went on without {missing}")
-        return FrameInput(frame.stamp, states, rewards, applied, present)
+        return FrameInput(frame.stamp, states, rewards, applied, present, frame.after_jump)

@@ -64,7 +64,12 @@ class NetworkStep:
 
     @property
     def has_prev(self) -> np.ndarray:
+        """(B,) bool: which boats have a transition pending (stored at the next frame)."""
         return self._has_prev.copy()
+
+    @has_prev.setter
+    def has_prev(self, value) -> None:
+        self._has_prev[:] = value
 
     @property
     def q(self) -> np.ndarray:

@@ -153,6 +153,11 @@ class AgentNode(Node):
             self._step(self._queue.popleft())
 
     def _step(self, frame: FrameInput) -> None:
+        if frame.after_jump:
+            before, after = self.inputs.assembler.jumps[-1]
+            self.get_logger().warning(f"frame stamps jumped from {before} ns to {after} ns (a restarted sim?): "
+                                      "following the new frames; no transition spans the break")
+            self.agent.forget_pending()
         decision = self.agent.step(frame.states, frame.rewards, frame.applied, frame.present)
         self._report(decision)
         if self.checkpoints.due(decision.step):
