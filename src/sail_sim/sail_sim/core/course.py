@@ -1,18 +1,30 @@
-"""The course: navigable area, alternating target areas, start poses; loaded from YAML and validated."""
+"""The course: navigable area, alternating target areas, start poses; loaded from YAML and validated.
+
+A course file is read only when it is a regular file of at most ``MAX_COURSE_FILE_BYTES``, decoded as
+UTF-8 and parsed by a safe YAML loader that refuses a document whose aliases repeat more than
+``MAX_YAML_ALIAS_NODES`` nodes (a few hundred bytes of nested aliases can stand for billions of them).
+Polygons are checked with GEOS (shapely): exact predicates, O(k log k) in the number of vertices.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
+import os
 from pathlib import Path
+import stat
 import sys
 from typing import Any
 
 import numpy as np
+import shapely
 
 from sail_sim.core import kernels
 
 MIN_START_CLEARANCE_M = 2.0
+MAX_COURSE_FILE_BYTES = 1 << 20  # a course of thousands of vertices is a few hundred kB
+MAX_YAML_ALIAS_NODES = 10_000  # nodes that the aliases of one course file may repeat in all
+_QUERY_CHUNK = 256  # edges queried against the index at a time when naming the edges that touch
 
 
 class CourseError(ValueError):
@@ -22,7 +34,7 @@ class CourseError(ValueError):
 def _polygon(name: str, points: Any) -> np.ndarray:
     try:
         arr = np.array(points, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise CourseError(f"{name}: not a list of [x, y] points ({exc})") from None
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise CourseError(f"{name}: expected a list of [x, y] points, got shape {arr.shape}")
@@ -33,43 +45,61 @@ def _polygon(name: str, points: Any) -> np.ndarray:
     return arr
 
 
-def _segments_intersect(a, b, c, d) -> bool:
-    """Do the closed segments ab and cd share a point?"""
+def _edges(poly: np.ndarray) -> np.ndarray:
+    """The polygon's edges as shapely segments, edge i from vertex i to vertex i + 1 (cyclically)."""
+    return shapely.linestrings(np.stack([poly, np.roll(poly, -1, axis=0)], axis=1))
 
-    def orient(p, q, r):
-        ux, uy, vx, vy = q[0] - p[0], q[1] - p[1], r[0] - p[0], r[1] - p[1]
-        v = ux * vy - uy * vx
-        # Collinear within rounding (e.g. two shore edges on one line after a rotation) counts as collinear.
-        if abs(v) <= 1e-9 * math.hypot(ux, uy) * math.hypot(vx, vy):
-            return 0
-        return 1 if v > 0 else -1
 
-    def on_segment(p, q, r):
-        return min(p[0], q[0]) <= r[0] <= max(p[0], q[0]) and min(p[1], q[1]) <= r[1] <= max(p[1], q[1])
-
-    o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
-    if o1 != o2 and o3 != o4:
-        return True
-    return ((o1 == 0 and on_segment(a, b, c)) or (o2 == 0 and on_segment(a, b, d))
-            or (o3 == 0 and on_segment(c, d, a)) or (o4 == 0 and on_segment(c, d, b)))
+def _first_touching_edges(a: np.ndarray, b: np.ndarray | None = None) -> tuple[int, int] | None:
+    """The first pair (i, j) in loop order of an edge i of ``a`` sharing a point with an edge j of ``b``; with
+    ``b`` None, of two edges of ``a`` that are not neighbours (j > i). An index (STRtree) finds the candidates,
+    a chunk of ``a``'s edges at a time, so even a polygon crossing itself everywhere costs little memory."""
+    a_edges = _edges(a)
+    b_edges = a_edges if b is None else _edges(b)
+    tree = shapely.STRtree(b_edges)
+    k = len(a_edges)
+    for start in range(0, k, _QUERY_CHUNK):
+        i, j = tree.query(a_edges[start:start + _QUERY_CHUNK], predicate="intersects")
+        i = i + start
+        if b is None:
+            keep = (j > i + 1) & ~((i == 0) & (j == k - 1))
+            i, j = i[keep], j[keep]
+        if len(i):
+            first = np.lexsort((j, i))[0]
+            return int(i[first]), int(j[first])
+    return None
 
 
 def _check_simple(name: str, poly: np.ndarray) -> None:
+    """Refuse a polygon that is degenerate or crosses or touches itself; GEOS's simplicity test (exact
+    predicates, O(k log k)) decides, the edges are named only for a refused polygon."""
     k = len(poly)
     if k < 3:
         raise CourseError(f"{name}: a closed polygon needs at least 3 distinct vertices, got {k}")
-    for i in range(k):
-        if np.array_equal(poly[i], poly[(i + 1) % k]):
-            raise CourseError(f"{name}: vertices {i} and {(i + 1) % k} coincide")
+    same = np.flatnonzero(np.all(poly == np.roll(poly, -1, axis=0), axis=1))
+    if len(same):
+        i = int(same[0])
+        raise CourseError(f"{name}: vertices {i} and {(i + 1) % k} coincide")
     area = 0.5 * float(np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1]))
     if abs(area) < 1e-9:
         raise CourseError(f"{name}: the polygon has no area")
-    for i in range(k):
-        for j in range(i + 1, k):
-            if j == i + 1 or (i == 0 and j == k - 1):
-                continue  # neighbours share a vertex
-            if _segments_intersect(poly[i], poly[(i + 1) % k], poly[j], poly[(j + 1) % k]):
-                raise CourseError(f"{name}: edges {i} and {j} intersect (the polygon must not cross itself)")
+    if shapely.is_simple(shapely.linearrings(poly)):
+        return
+    pair = _first_touching_edges(poly)  # a polygon folding back on itself also touches a non-neighbour edge
+    edges = f"edges {pair[0]} and {pair[1]}" if pair is not None else "two edges"
+    raise CourseError(f"{name}: {edges} intersect (the polygon must not cross itself)")
+
+
+def _check_inside(label: str, target: np.ndarray, boundary: np.ndarray) -> None:
+    """Refuse a target with a vertex outside the navigable area or an edge crossing or touching its outline."""
+    area = shapely.polygons(boundary)
+    shapely.prepare(area)
+    outside = ~shapely.contains_xy(area, target[:, 0], target[:, 1])
+    if outside.any():
+        raise CourseError(f"{label}: vertex {int(np.argmax(outside))} lies outside the navigable area")
+    if shapely.intersects(shapely.linearrings(target), shapely.linearrings(boundary)):
+        a, b = _first_touching_edges(target, boundary)
+        raise CourseError(f"{label}: edge {a} crosses or touches boundary edge {b}")
 
 
 def _pack(polygons: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
@@ -145,15 +175,7 @@ class Course:
         for i, (name, target) in enumerate(zip(self.target_names, self.targets, strict=True)):
             label = f"target {i} ({name})"
             _check_simple(label, target)
-            outside = ~self.inside_area(target)
-            if outside.any():
-                raise CourseError(f"{label}: vertex {int(np.argmax(outside))} lies outside the navigable area")
-            k, n = len(target), len(self.boundary)
-            for a in range(k):
-                for b in range(n):
-                    if _segments_intersect(target[a], target[(a + 1) % k], self.boundary[b],
-                                           self.boundary[(b + 1) % n]):
-                        raise CourseError(f"{label}: edge {a} crosses or touches boundary edge {b}")
+            _check_inside(label, target, self.boundary)
         _check_starts(self)
         return self
 
@@ -209,7 +231,7 @@ class Course:
             raise CourseError(f"{source}: targets must map a name to a polygon, in sailing order")
         try:
             starts = np.array(data["starts"], dtype=np.float64)
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise CourseError(f"{source}: starts must be [x, y, yaw_deg] rows ({exc})") from None
         if starts.ndim != 2 or starts.shape[1] != 3:
             raise CourseError(f"{source}: starts must be [x, y, yaw_deg] rows, got shape {starts.shape}")
@@ -223,15 +245,95 @@ class Course:
         """Load and validate a course file; CourseError names the file and the problem."""
         import yaml
 
+        text = _read_course_text(path)
         try:
-            data = yaml.safe_load(Path(path).read_text())
-        except (OSError, yaml.YAMLError) as exc:
+            data = yaml.load(text, Loader=_course_loader())
+        except yaml.YAMLError as exc:
             raise CourseError(f"{path}: cannot read the course ({exc})") from None
+        except RecursionError:
+            raise CourseError(f"{path}: cannot read the course (nested too deeply)") from None
+        except CourseError as exc:
+            raise CourseError(f"{path}: {exc}") from None
         try:
             return cls.from_dict(data, source=str(path))
         except CourseError as exc:
             msg = str(exc)
             raise CourseError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
+
+
+def _read_course_text(path: str | Path) -> str:
+    """The text of a course file: a regular file (not a device, pipe or folder) of at most
+    MAX_COURSE_FILE_BYTES, in UTF-8; else CourseError naming the file."""
+    try:  # O_NONBLOCK: opening a named pipe must not wait for a writer
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        raise CourseError(f"{path}: cannot read the course ({exc.strerror})") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise CourseError(f"{path}: cannot read the course (not a regular file)")
+    with os.fdopen(fd, "rb") as f:
+        try:
+            data = f.read(MAX_COURSE_FILE_BYTES + 1)
+        except OSError as exc:
+            raise CourseError(f"{path}: cannot read the course ({exc.strerror})") from None
+    if len(data) > MAX_COURSE_FILE_BYTES:
+        raise CourseError(f"{path}: larger than {MAX_COURSE_FILE_BYTES} bytes, the most a course file may be")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CourseError(f"{path}: not UTF-8 text (byte {exc.start} cannot be decoded)") from None
+
+
+def _expanded_size(node, sizes: dict[int, int]) -> int:
+    """The number of nodes ``node`` stands for with every alias in it expanded (``sizes`` memoises by node)."""
+    stack = [(node, False)]
+    while stack:
+        current, children_done = stack.pop()
+        if id(current) in sizes:
+            continue
+        value = current.value
+        children = [] if isinstance(value, str) else \
+            [n for pair in value for n in (pair if isinstance(pair, tuple) else (pair,))]
+        if children_done or not children:
+            sizes[id(current)] = 1 + sum(sizes[id(c)] for c in children)
+        else:
+            stack.append((current, True))
+            stack.extend((c, False) for c in children if id(c) not in sizes)
+    return sizes[id(node)]
+
+
+def _course_loader():
+    """yaml.SafeLoader counting the nodes aliases repeat: a document repeating more than
+    MAX_YAML_ALIAS_NODES, or an alias inside the node it names, is refused with CourseError."""
+    import yaml
+
+    class CourseLoader(yaml.SafeLoader):
+        def __init__(self, stream):
+            super().__init__(stream)
+            self._sizes: dict[int, int] = {}
+            self._repeated = 0
+            self._open: set[str] = set()
+
+        def compose_node(self, parent, index):
+            event = self.peek_event()
+            if isinstance(event, yaml.AliasEvent):
+                if event.anchor in self._open:
+                    raise CourseError(f"the alias *{event.anchor} lies inside the node it names")
+                node = self.anchors.get(event.anchor)
+                if node is not None:
+                    self._repeated += _expanded_size(node, self._sizes)
+                    if self._repeated > MAX_YAML_ALIAS_NODES:
+                        raise CourseError(f"its aliases repeat more than {MAX_YAML_ALIAS_NODES} nodes")
+                return super().compose_node(parent, index)
+            anchor = getattr(event, "anchor", None)
+            if anchor is not None:
+                self._open.add(anchor)
+            try:
+                return super().compose_node(parent, index)
+            finally:
+                self._open.discard(anchor)
+
+    return CourseLoader
 
 
 def _check_starts(course: Course) -> None:
