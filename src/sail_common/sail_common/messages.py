@@ -15,3 +15,18 @@ def set_yaw(q, yaw_rad: float) -> None:
     q.x = q.y = 0.0
     q.z = math.sin(0.5 * yaw_rad)
     q.w = math.cos(0.5 * yaw_rad)
+
+
+QUATERNION_NORM_TOLERANCE = 1e-3  # a unit quaternion's norm, as float64 odometry carries it
+
+
+def pose_fault(pose) -> str | None:
+    """Why a geometry_msgs/Pose breaks the contract (a finite position, a finite unit quaternion), or None.
+    A non-unit quaternion is refused rather than normalised: it says its sender is broken."""
+    p, q = pose.position, pose.orientation
+    if not all(math.isfinite(v) for v in (p.x, p.y, p.z)):
+        return "non-finite position"
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)  # NaN if any component is
+    if not abs(norm - 1.0) <= QUATERNION_NORM_TOLERANCE:
+        return "orientation not a unit quaternion"
+    return None

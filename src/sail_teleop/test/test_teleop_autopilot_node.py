@@ -97,7 +97,7 @@ def test_a_frame_is_answered_once_its_odom_and_wind_both_came(rig, executor):
 
 
 def test_each_answer_is_stamped_with_its_frames_stamp_and_an_older_frame_is_late(rig, executor):
-    frames = [0, 3, 7, 8, 12_345]
+    frames = [0, 3, 7, 8, 60]  # within the frame window of each other
     for n, k in enumerate(frames):
         rig.frame(k, 0.0, 10.0, 0.0)
         rig.commands.wait(executor, n + 1)
@@ -148,10 +148,28 @@ def test_bad_odom_is_counted_and_not_answered(rig, executor):
     faults = MessageCollector(rig.probe, String, f"{NS}/sail_autopilot/input_faults", LATCHED)
     rig.frame(1, math.nan, 0.0, 0.0)
     spin_until(executor, lambda: faults.messages and json.loads(faults.messages[-1].data), 10.0, "a fault count")
-    assert json.loads(faults.messages[-1].data) == {"teacher/odom:non-finite pose or velocity": 1}
+    assert json.loads(faults.messages[-1].data) == {"teacher/odom:non-finite position": 1}
     rig.frame(2, 0.0, 0.0, 0.0)  # the next good frame is answered, and only it
     (command,) = rig.commands.wait(executor, 1)
     assert rig.node.commands_sent == 1 and stamp_ns(command.header.stamp) == stamp_ns(frame_stamp(2, 40.0))
+
+
+def test_a_non_unit_quaternion_and_a_far_future_odom_are_counted_and_not_answered(rig, executor):
+    faults = MessageCollector(rig.probe, String, f"{NS}/sail_autopilot/input_faults", LATCHED)
+    rig.frame(1, 0.0, 10.0, 0.0)
+    rig.commands.wait(executor, 1)
+    scaled = odom_msg(2, 0.0, 10.0, 0.3)
+    scaled.pose.pose.orientation.w *= 2.0
+    rig.odom.publish(scaled)
+    rig.odom.publish(odom_msg(40 * 2**30, 0.0, 10.0, 0.0))
+    expected = {"teacher/odom:orientation not a unit quaternion": 1,
+                "teacher/odom:stamp far ahead of the current frame": 1}
+    spin_until(executor, lambda: faults.messages and json.loads(faults.messages[-1].data) == expected, 10.0,
+               f"fault counts {expected}")
+    rig.frame(3, 0.0, 10.0, 0.0)
+    rig.commands.wait(executor, 2)
+    assert [stamp_ns(m.header.stamp) for m in rig.commands.messages] == [stamp_ns(frame_stamp(k, 40.0))
+                                                                       for k in (1, 3)]
 
 
 def test_bad_parameters_are_refused(ros_context):

@@ -20,8 +20,8 @@ from rclpy.node import Node
 from sail_common.clock import stamp_ns
 from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
-from sail_common.frames import FrameAssembler
-from sail_common.messages import yaw_of_quaternion
+from sail_common.frames import AHEAD, BEHIND, FRAME_WINDOW_NS, FrameAssembler
+from sail_common.messages import pose_fault, yaw_of_quaternion
 from sail_common.params import ParamSpec, declare
 from sail_common.qos import COMMAND, STEPPING_MODES, stream_qos
 from sail_common.runtime import run
@@ -62,7 +62,8 @@ class AutopilotNode(Node):
         self.autopilot: Autopilot | None = None
         self.true_wind_map: np.ndarray | None = None
         self.publisher = None
-        self.pairing = FrameAssembler(("odom", "wind"), time.monotonic, keep_incomplete=False)
+        self.pairing = FrameAssembler(("odom", "wind"), time.monotonic, keep_incomplete=False,
+                                      window_ns=FRAME_WINDOW_NS)
         self.commands_sent = 0
         self._pose = np.zeros(3)
         self._velocity = np.zeros(2)
@@ -92,16 +93,31 @@ class AutopilotNode(Node):
         if not np.isfinite(wind).all():
             self.faults.drop("wind", "non-finite wind")
             return
-        self._answer(self.pairing.offer(stamp_ns(msg.header.stamp), "wind", wind))
+        self._offer("wind", "wind", msg.header.stamp, wind)
 
     def _on_odom(self, msg: Odometry) -> None:
+        fault = pose_fault(msg.pose.pose)
+        if fault is not None:
+            self.faults.drop(self._odom_topic, fault)
+            return
         p, t = msg.pose.pose.position, msg.twist.twist.linear
         pose = np.array([p.x, p.y, yaw_of_quaternion(msg.pose.pose.orientation)])
         velocity = np.array([t.x, t.y])
-        if not (np.isfinite(pose).all() and np.isfinite(velocity).all()):
-            self.faults.drop(self._odom_topic, "non-finite pose or velocity")
+        if not np.isfinite(velocity).all():
+            self.faults.drop(self._odom_topic, "non-finite velocity")
             return
-        self._answer(self.pairing.offer(stamp_ns(msg.header.stamp), "odom", (pose, velocity, msg)))
+        self._offer("odom", self._odom_topic, msg.header.stamp, (pose, velocity, msg))
+
+    def _offer(self, part: str, topic: str, stamp, value) -> None:
+        """Offer a part to the pairing; count a stamp far from the current frame's; answer what it releases."""
+        counts = self.pairing.counts
+        ahead, behind = counts[AHEAD], counts[BEHIND]
+        frames = self.pairing.offer(stamp_ns(stamp), part, value)
+        if counts[AHEAD] > ahead:
+            self.faults.drop(topic, "stamp far ahead of the current frame")
+        elif counts[BEHIND] > behind:
+            self.faults.drop(topic, "stamp far behind the current frame")
+        self._answer(frames)
 
     def _answer(self, frames) -> None:
         """Act on every frame whose odom and wind both came (a frame missing one is dropped: no answer)."""
