@@ -185,6 +185,26 @@ def test_malformed_and_missing_messages_never_stall_the_others(graph, executor):
     spin_until(executor, lambda: json.loads(faults.messages[-1].data) == expected, 5.0, "the late counts")
 
 
+def test_a_far_future_odom_or_a_bad_pose_never_stops_the_robots(graph, executor):
+    agent, harness, node = graph
+    harness.frame_answered()
+    future = Odometry()
+    future.header.stamp = harness.stamp(40 * 2**30)
+    harness.send("robot1", "odom", msg=future)
+    harness.frame_answered()
+    bad = Odometry()
+    bad.header.stamp = harness.stamp()
+    bad.pose.pose.orientation.w = 2.0
+    harness.send("robot2", "odom", msg=bad)
+    harness.frame_answered(lose=[("robot2", "odom")])
+    for _ in range(3):
+        harness.frame_answered()
+    assert agent.agent.step_count == 6
+    assert agent.faults.counts == {"robot1/odom:stamp far ahead": 1,
+                                   "robot2/odom:orientation not a unit quaternion": 1,
+                                   "frame:went on without robot2": 1}
+
+
 def test_a_lost_message_costs_its_boat_that_frame_only(graph, executor):
     agent, harness, node = graph
     harness.frame_answered()

@@ -22,6 +22,7 @@ from rclpy.node import Node
 from sail_common.clock import NS_PER_S, stamp_ns
 from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
+from sail_common.messages import pose_fault
 from sail_common.params import declare
 from sail_common.qos import COMMAND, LATCHED, stream_qos
 from sail_common.records import REWARD, RecordLayout
@@ -142,7 +143,7 @@ class AgentNode(Node):
     def _on_odom(self, i: int, msg: Odometry) -> None:
         stamp = self._stamp(i, "odom", msg)
         if stamp is not None:
-            self._take(self.inputs.odom(i, stamp, float(msg.twist.twist.angular.z)))
+            self._take(self.inputs.odom(i, stamp, float(msg.twist.twist.angular.z), pose_fault(msg.pose.pose)))
 
     # --- frames -------------------------------------------------------------------------------
 
