@@ -494,3 +494,21 @@ def test_the_lockstep_start_watches_remapped_topics(ros_context, executor):
     cmd.publish(msg)
     spin_until(executor, lambda: len(odom) == 2, 10.0, "frame 1 on the remapped answer")
     assert sim.lockstep_timeouts == 0 and sim.faults.total == 0
+
+
+def test_a_second_publisher_of_the_clock_is_an_error_and_lockstep_holds_until_it_is_gone(lockstep):
+    h = lockstep
+    reports, values = h.diagnostics()
+    h.wait_frames(1)
+    rival = h.peer.create_publisher(Clock, "/clock", 10)
+    spin_until(h.executor, lambda: values().get("publishers:/clock") == 2, 10.0, "the rival on /diagnostics")
+    assert reports[-1].status[0].level == DiagnosticStatus.ERROR
+    published = h.sim.frames_published
+    h.send("a", 0.0)
+    h.send("b", 0.0)
+    spin_until(h.executor, lambda: h.sim._held, 10.0, "the held frame")
+    assert h.sim.frames_published == published
+    h.peer.destroy_publisher(rival)
+    h.wait_frames(published + 1)
+    spin_until(h.executor, lambda: reports[-1].status[0].level == DiagnosticStatus.OK, 10.0, "the error cleared")
+    assert "publishers:/clock" not in values()

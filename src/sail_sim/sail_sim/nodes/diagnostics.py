@@ -33,8 +33,9 @@ class SteppingDiagnostics:
         self._publisher = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._reported_misses = 0  # the sum of the miss counts in the last report
 
-    def publish(self, counts: list[tuple[str, int]]) -> None:
-        """Report ``counts`` (the first is the frame count, the others misses): WARN if the misses grew."""
+    def publish(self, counts: list[tuple[str, int]], rivals: dict[str, int] | None = None) -> None:
+        """Report ``counts`` (the first is the frame count, the others misses): WARN if the misses grew,
+        ERROR while ``rivals`` (topic -> publishers) names topics this sim should publish alone."""
         misses = sum(v for _, v in counts[1:])
         growing = misses > self._reported_misses
         self._reported_misses = misses
@@ -42,7 +43,12 @@ class SteppingDiagnostics:
         status.level = DiagnosticStatus.WARN if growing else DiagnosticStatus.OK
         status.message = "frames late or unanswered, or answers dropped, since the last report" if growing \
             else "on schedule"
+        if rivals:
+            status.level = DiagnosticStatus.ERROR
+            status.message = f"another publisher of {', '.join(sorted(rivals))}: a second sim on this graph?"
         status.values = [KeyValue(key=k, value=str(v)) for k, v in counts]
+        status.values += [KeyValue(key=f"publishers:{topic}", value=str(n))
+                          for topic, n in sorted((rivals or {}).items())]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self._node.get_clock().now().to_msg()
         self._publisher.publish(msg)

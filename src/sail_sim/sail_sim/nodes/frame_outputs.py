@@ -102,7 +102,7 @@ class FrameOutputs:
     def __init__(self, node: Node, world: World, qos):
         self.world = world
         self.boats = [BoatOutputs(node, b, qos, world.config.n_rays) for b in world.boat_names]
-        self._clock_pub = stream_publisher(node, ClockMsg, "/clock", qos)
+        self.clock_pub = stream_publisher(node, ClockMsg, "/clock", qos)
         self._true_wind_pub = stream_publisher(node, Vector3Stamped, "wind", qos)
         self._clock = ClockMsg()
         self._true_wind = Vector3Stamped()
@@ -113,7 +113,7 @@ class FrameOutputs:
         step that led to it; None for frame 0: reward 0, no events)."""
         obs = self.world.observe()
         self._clock.clock = stamp
-        self._clock_pub.publish(self._clock)
+        self.clock_pub.publish(self._clock)
         self._true_wind.header.stamp = stamp
         self._true_wind.vector.x, self._true_wind.vector.y = float(obs.true_wind_map[0]), float(obs.true_wind_map[1])
         self._true_wind_pub.publish(self._true_wind)

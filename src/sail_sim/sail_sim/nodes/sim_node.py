@@ -30,6 +30,7 @@ from sail_sim.core.answers import LATE, UNKNOWN
 from sail_sim.nodes.diagnostics import SteppingDiagnostics, stepping_counts
 from sail_sim.nodes.frame_outputs import FrameOutputs
 from sail_sim.nodes.markers import course_markers
+from sail_sim.nodes.rivals import RivalWatch
 from sail_sim.nodes.sim_params import SPECS, WORLD_FIELDS, SimParams
 
 # ~/input_faults key (after "<boat>/cmd_vel:") of each dropped answer
@@ -69,6 +70,8 @@ class SimNode(Node):
                                twist_boats=[p.boats.index(b) for b in p.twist_boats],
                                timeout_s=p.lockstep_timeout, first_timeout_s=p.lockstep_start_timeout)
         self.outputs = FrameOutputs(self, self.world, stream_qos(p.mode))
+        self.rivals = RivalWatch(self, [self.outputs.clock_pub, *(b.odom_pub for b in self.outputs.boats)])
+        self._held = False  # lockstep: a frame is due but another sim publishes too
         self._cmd_subs = [self._subscribe_cmd(i, b) for i, b in enumerate(p.boats)]
         for i, b in enumerate(p.boats):
             self.create_service(SetBool, f"{b}/set_anchored", lambda req, res, i=i: self._on_anchor(i, req, res))
@@ -165,6 +168,9 @@ class SimNode(Node):
                                               f"{self.params.lockstep_start_timeout} s; starting anyway")
                 self._publish(None)
             return
+        if self._held and not self.rivals.found:
+            self._held = False
+            self._step()
         for frame in self.lockstep.timed_out():
             missing = [self.params.boats[i] for i in frame.missing(self.answers.awaited)]
             for boat in missing:
@@ -175,6 +181,9 @@ class SimNode(Node):
             self._step()
 
     def _step(self) -> None:
+        if self.params.mode == "lockstep" and self.rivals.found:
+            self._held = True  # refuses to step on two clocks; the lockstep check steps once it is alone again
+            return
         self.answers.close(self._stamp_ns)
         self._publish(self.world.step(self.answers.commands))  # the commands are finite: the callbacks check
 
@@ -190,7 +199,7 @@ class SimNode(Node):
     def _publish_diagnostics(self) -> None:
         self._diagnostics.publish(stepping_counts(
             self.world.frame, self.lockstep.timeouts, self.schedule.late_frames, self.schedule.given_up_frames,
-            self.answers, self.params.boats))
+            self.answers, self.params.boats), self.rivals.check())
 
     def _publish_markers(self) -> None:
         self._markers_pub.publish(course_markers(self.world, frame_stamp(self.world.frame, self.params.frame_rate_hz)))
