@@ -6,6 +6,9 @@ once, with the first valid description; a node creates its per-frame subscriptio
 publishers there, so that it takes part in no frame before it knows the world. A malformed
 description is counted on the node's fault counter (when given) and ignored; a later one that
 differs from the first is logged as an error and ignored (a node never changes worlds mid-run).
+A later one equal to the first comes from a sim that (re)started the same world, whose frame
+count starts anew: it is logged once and ``on_restart()`` (when given) lets the node forget its
+open frames at once instead of waiting for the new stamps to prove themselves.
 An exception of ``on_world`` (a ``WorldMismatch``: the node's own settings disagree with the
 world) ends the node through ``sail_common.runtime.run`` with a one-line error.
 """
@@ -31,10 +34,13 @@ def publish_world(node: Node, description: WorldDescription, topic: str = TOPIC)
 class WorldListener:
     """Calls ``on_world(description)`` once, with the first valid world description."""
 
-    def __init__(self, node: Node, on_world: Callable[[WorldDescription], None], faults=None, topic: str = TOPIC):
+    def __init__(self, node: Node, on_world: Callable[[WorldDescription], None], faults=None, topic: str = TOPIC,
+                 on_restart: Callable[[], None] | None = None):
         self._node = node
         self._on_world = on_world
+        self._on_restart = on_restart
         self._faults = faults
+        self.restarts = 0
         self.description: WorldDescription | None = None
         self.subscription = node.create_subscription(String, topic, self._on_message, LATCHED)
 
@@ -52,6 +58,12 @@ class WorldListener:
                     "ignored a world description that differs from the one this node started with "
                     "(another world on the same graph?); restart the node to follow it",
                     throttle_duration_sec=5.0)
+            else:
+                self.restarts += 1
+                self._node.get_logger().warning("a sim (re)started this world: following its frames from its "
+                                                "frame count")
+                if self._on_restart is not None:
+                    self._on_restart()
             return
         self.description = description
         self._on_world(description)

@@ -289,6 +289,19 @@ def test_a_restarted_sim_is_followed_after_three_frames(rig):
     assert rig.node.pairing.jumps == [(stamp_ns(stamp(1004)), stamp_ns(stamp(2)))]
 
 
+def test_a_restarted_sims_world_description_lets_its_first_frame_through_at_once(rig):
+    t, b = random_ranges(), random_ranges(0.0)
+    for k in range(1000, 1003):
+        rig.frame(k, t, b, (1.0, 0.0))
+    rig.wait_states(3)
+    restarted = publish_world(rig.driver, rig.world)  # a new sim publishes the same world
+    spin_until(rig.executor, lambda: rig.node.world.restarts == 1, 10.0, "the restart")
+    rig.frame(0, t, b, (1.0, 0.0))
+    states = rig.wait_states(4)
+    assert stamp_ns(states[-1].header.stamp) == 0 and rig.node.pairing.jumps == []
+    rig.driver.destroy_publisher(restarted)
+
+
 def test_mismatched_stamps_never_pair_and_older_incomplete_frames_are_dropped(rig):
     t, b = random_ranges(), random_ranges(0.0)
     # Three frames with parts missing: no state may come of them.

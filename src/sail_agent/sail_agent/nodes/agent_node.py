@@ -80,7 +80,7 @@ class AgentNode(Node):
         self._phase_pub = self.create_publisher(String, "~/phase", LATCHED)
         self._reward_pub = self.create_publisher(Float64MultiArray, "~/summed_reward", LATCHED)
         self.create_service(Trigger, "~/save_checkpoint", self._on_save_request)
-        self.world = WorldListener(self, self._on_world, self.faults)
+        self.world = WorldListener(self, self._on_world, self.faults, on_restart=self._on_restart)
 
     def _on_world(self, world: WorldDescription) -> None:
         p = self.params
@@ -152,6 +152,12 @@ class AgentNode(Node):
         self._queue.extend(frames)
         while self._queue and not self.anchoring.pending:
             self._step(self._queue.popleft())
+
+    def _on_restart(self) -> None:
+        """A sim (re)started the world: its frames start anew, and no transition spans the break."""
+        if self.inputs is not None:
+            self.inputs.assembler.reset()
+            self.agent.forget_pending()
 
     def _step(self, frame: FrameInput) -> None:
         if frame.after_jump:

@@ -104,7 +104,11 @@ class PerceptionNode(Node):
         self.pairing: FrameAssembler | None = None
         self.states_published = 0
         self._state_msg = None  # the state record, refilled for every frame
-        self.world = WorldListener(self, self._on_world, self.faults)
+        self.world = WorldListener(self, self._on_world, self.faults, on_restart=self._on_restart)
+
+    def _on_restart(self) -> None:
+        if self.pairing is not None:
+            self.pairing.reset()
 
     def _on_world(self, world: WorldDescription) -> None:
         s = self.settings

@@ -67,7 +67,7 @@ class AutopilotNode(Node):
         self.commands_sent = 0
         self._pose = np.zeros(3)
         self._velocity = np.zeros(2)
-        self.world = WorldListener(self, self._on_world, self.faults)
+        self.world = WorldListener(self, self._on_world, self.faults, on_restart=self.pairing.reset)
 
     def _on_world(self, world: WorldDescription) -> None:
         boat = self.settings.boat
