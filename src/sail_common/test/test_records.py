@@ -39,6 +39,8 @@ def test_wrong_size_refused_when_building():
     (lambda m: setattr(m, "fields", m.fields[:1]), "fields [('a', 3)]"),
     (lambda m: setattr(m.fields[1], "count", 4000000000), "fields"),
     (lambda m: setattr(m.fields[0], "datatype", 8), "float32"),
+    (lambda m: setattr(m.fields[1], "offset", 99999), "fields"),
+    (lambda m: setattr(m, "row_step", 0), "point_step"),
 ])
 def test_malformed_layouts_are_named(change, words):
     msg = LAYOUT.message(np.zeros(5), Time())

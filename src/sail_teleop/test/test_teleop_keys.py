@@ -94,6 +94,9 @@ def test_bindings_refuse_a_key_bound_twice_and_bad_timeouts():
         KeyBindings(left_keys=("a",), right_keys=("a",))
     with pytest.raises(ValueError, match="empty"):
         KeyBindings(left_keys=("",))
+    for group in ("left_keys", "right_keys", "stop_keys"):
+        with pytest.raises(ValueError, match=f"{group} is empty"):
+            KeyBindings(**{group: ()})
     with pytest.raises(ValueError, match="hold_timeout_s"):
         KeyState(RATE, hold_timeout_s=math.nan)
     with pytest.raises(ValueError, match="turn_rate_radps"):

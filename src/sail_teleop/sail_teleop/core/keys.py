@@ -49,6 +49,8 @@ class KeyBindings:
         groups = {"left_keys": self.left_keys, "right_keys": self.right_keys, "stop_keys": self.stop_keys}
         seen: dict[str, str] = {}
         for name, keys in groups.items():
+            if not keys:  # the teacher could not turn that way, or not end a turn
+                raise ValueError(f"{name} is empty: every action needs at least one key")
             for key in keys:
                 if not key:
                     raise ValueError(f"{name} holds an empty key name")
