@@ -13,6 +13,7 @@ from sail_agent.core.checkpoint import (
     CheckpointCorrupt,
     CheckpointError,
     CheckpointForeign,
+    CheckpointInvalid,
     CheckpointMismatch,
 )
 from sail_agent.core.checkpointing import Checkpoints
@@ -33,7 +34,8 @@ from sail_agent.core.schedule import PhaseChange, Schedule
 __all__ = [
     "N_ACTIONS", "STRAIGHT", "TURN_LEFT", "TURN_RIGHT", "action_of_yaw_rate", "yaw_rate_of_action", "Decision",
     "InvalidInput", "SharedAgent", "Checkpoints", "FrameInput", "FrameInputs", "CheckpointCorrupt",
-    "CheckpointError", "CheckpointForeign", "CheckpointMismatch", "DISCRETISERS", "WORLD_FIELDS", "AgentConfig",
+    "CheckpointError", "CheckpointForeign", "CheckpointInvalid", "CheckpointMismatch", "DISCRETISERS",
+    "WORLD_FIELDS", "AgentConfig",
     "Phase", "Discretiser", "PartitionError", "Measurements", "SStar", "s_star_construction", "MAX_ENTROPY_BITS",
     "QLearner", "entropy_bits", "select_action", "softmax", "update_q", "PhaseChange", "Schedule",
 ]

@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sail_agent.core.agent_state import load_agent, save_agent
+from sail_agent.core.agent_state import agent_bytes, load_agent, save_agent
 from sail_agent.core.config import AgentConfig, Phase
 from sail_agent.core.discretiser import Discretiser
 from sail_agent.core.kernels import INPUT_FAULTS, prepare_frame
@@ -196,13 +196,18 @@ class SharedAgent:
         """Write a checkpoint atomically (see sail_agent.core.checkpoint)."""
         save_agent(self, path)
 
+    def checkpoint_bytes(self) -> bytes:
+        """The checkpoint ``save`` writes, as bytes (``load`` takes them back)."""
+        return agent_bytes(self)
+
     @classmethod
-    def load(cls, path: str | os.PathLike, config: AgentConfig | None = None, boat_names=None,
-             teacher_boats=None, state_size: int | None = None) -> SharedAgent:
-        """Read a checkpoint, refusing it (CheckpointError naming the problem) if it does not match.
+    def load(cls, path: str | os.PathLike | bytes, config: AgentConfig | None = None, boat_names=None,
+             teacher_boats=None, state_size: int | None = None, label=None) -> SharedAgent:
+        """Read a checkpoint (a file, or its bytes, called ``label`` in messages), refusing it (CheckpointError
+        naming the problem) if any field is not what ``save`` writes or it does not match.
 
         Every given expectation must match the file; of the config only ``evaluate`` and
         ``total_steps`` may differ (the expected values then apply), and its world values
         (when set) must be the file's.
         """
-        return load_agent(cls, path, config, boat_names, teacher_boats, state_size)
+        return load_agent(cls, path, config, boat_names, teacher_boats, state_size, label)

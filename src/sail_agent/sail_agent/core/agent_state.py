@@ -1,4 +1,8 @@
-"""A SharedAgent's whole state as a checkpoint's header and arrays, and back (sail_agent.core.checkpoint)."""
+"""A SharedAgent's whole state as a checkpoint's header and arrays, and back (sail_agent.core.checkpoint).
+
+Loading checks every field first (``checkpoint_fields``), then builds the agent and restores its
+state in place; nothing of the file reaches a compiled kernel unchecked.
+"""
 
 from __future__ import annotations
 
@@ -6,9 +10,18 @@ import os
 
 import numpy as np
 
-from sail_agent.core.checkpoint import CheckpointMismatch, check_expectations, read_checkpoint, write_checkpoint
+from sail_agent.core.checkpoint import (
+    CheckpointInvalid,
+    CheckpointMismatch,
+    check_expectations,
+    encode_checkpoint,
+    read_checkpoint,
+    write_checkpoint,
+)
+from sail_agent.core.checkpoint_fields import Fields, check_common, check_dqfd, check_header, check_paper
 from sail_agent.core.config import AgentConfig
 from sail_agent.core.discretiser import Discretiser
+from sail_agent.core.network_step import DEMO_CAPACITY
 
 
 def save_agent(agent, path: str | os.PathLike) -> None:
@@ -16,33 +29,64 @@ def save_agent(agent, path: str | os.PathLike) -> None:
     write_checkpoint(path, _header(agent), _arrays(agent))
 
 
-def load_agent(cls, path: str | os.PathLike, config: AgentConfig | None = None, boat_names=None,
-               teacher_boats=None, state_size: int | None = None):
-    """A ``cls`` (SharedAgent) restored from ``path``; CheckpointError naming the problem if it does not match.
+def agent_bytes(agent) -> bytes:
+    """``agent``'s checkpoint as the bytes ``save_agent`` would write."""
+    return encode_checkpoint(_header(agent), _arrays(agent))
+
+
+def load_agent(cls, source: str | os.PathLike | bytes, config: AgentConfig | None = None, boat_names=None,
+               teacher_boats=None, state_size: int | None = None, label=None):
+    """A ``cls`` (SharedAgent) restored from ``source`` (a file, or a checkpoint's bytes called ``label``);
+    CheckpointError naming the problem if it is unusable or does not match.
 
     Every given expectation must match the file; of the config only ``evaluate`` and
     ``total_steps`` may differ (the expected values then apply), and its world values are
     checked when set.
     """
-    header, arrays = read_checkpoint(path)
-    saved = AgentConfig(**header["config"])
-    check_expectations(path, header, saved, config, boat_names, teacher_boats, state_size)
+    label = source if label is None else label
+    header, arrays = read_checkpoint(source, label)
+    saved = check_header(label, header)
+    check_expectations(label, header, saved, config, boat_names, teacher_boats, state_size)
     if config is not None:
         saved = AgentConfig(**{**saved.as_dict(), "evaluate": config.evaluate, "total_steps": config.total_steps})
+    n_boats, size = len(header["boat_names"]), header["state_size"]
+    fields = Fields(label, arrays)
+    check_common(fields, n_boats, size, header["step"])
     if saved.learner == "dqfd":
-        if saved.evaluate and not arrays["net_started_frames"][0]:
-            raise CheckpointMismatch(f"{path}: evaluate needs a trained network, but the checkpoint is still recording")
-        agent = cls(saved, header["boat_names"], header["teacher_boats"], header["state_size"])
-        agent.learner_step.restore(arrays, header["learner_rng"])
+        check_dqfd(fields, saved, n_boats, size, DEMO_CAPACITY)
     else:
+        check_paper(fields, saved, n_boats, size)
+    fields.finish()
+    agent = _build(cls, label, saved, header, arrays)
+    _restore(agent, header, arrays)
+    return agent
+
+
+def _build(cls, label, saved: AgentConfig, header: dict, arrays: dict[str, np.ndarray]):
+    """The agent of checked fields, with its learner's state restored."""
+    names, teachers, size = header["boat_names"], header["teacher_boats"], header["state_size"]
+    discretiser = None
+    if saved.learner == "dqfd" and saved.evaluate and not arrays["net_started_frames"][0]:
+        raise CheckpointMismatch(f"{label}: evaluate needs a trained network, but the checkpoint is still recording")
+    if saved.learner == "paper":
         generators = arrays["generators"]
         discretiser = Discretiser(generators) if generators.shape[0] else None
         if saved.evaluate and discretiser is None:
-            raise CheckpointMismatch(f"{path}: evaluate needs a partition, but the checkpoint is still recording")
-        agent = cls(saved, header["boat_names"], header["teacher_boats"], header["state_size"],
-                    discretiser=discretiser, q=arrays["q"])
+            raise CheckpointMismatch(f"{label}: evaluate needs a partition, but the checkpoint is still recording")
+    try:
+        if saved.learner == "dqfd":
+            agent = cls(saved, names, teachers, size)
+        else:
+            agent = cls(saved, names, teachers, size, discretiser=discretiser, q=arrays["q"])
+    except ValueError as exc:
+        raise CheckpointInvalid(f"{label}: {exc}") from None
+    except MemoryError:
+        raise CheckpointInvalid(f"{label}: its config needs more memory than there is "
+                                f"(replay_capacity {saved.replay_capacity}, batch_size {saved.batch_size})") from None
+    if saved.learner == "dqfd":
+        agent.learner_step.restore(arrays, header["learner_rng"])
+    else:
         agent.learner_step.restore(arrays)
-    _restore(agent, header, arrays)
     return agent
 
 

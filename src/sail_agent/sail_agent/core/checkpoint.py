@@ -7,9 +7,15 @@ recording, per-boat transition memory, measurements so far) and ``sha256``, the
 digest of the header and of every array's name, dtype, shape and bytes in name
 order. Writing is atomic: a temporary file in the same directory, flushed and
 fsynced, renamed over the target, then the directory fsynced, so a crash leaves
-either the old or the new file. Reading refuses (``CheckpointError`` subclasses,
-naming the problem) truncated or corrupt files, foreign files, newer versions and
-files that do not match the expected run; it never writes.
+either the old or the new file (and at worst a temporary file, which
+``remove_stale_temporaries`` deletes when a run starts). Reading refuses (``CheckpointError``
+subclasses, naming the problem) truncated or corrupt files, foreign files, newer versions
+and files that do not match the expected run; it never writes. The SHA-256 only tells an
+intact file from a damaged one (anybody can recompute it), so readers check every field
+before use (``checkpoint_fields``); the container holds plain arrays only: every member
+is an uncompressed .npy of a dtype without objects whose declared size is what the member
+holds, read with pickles disallowed. The same container, under another format name, is
+sail-experiment's resume file.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ import io
 import json
 import os
 from pathlib import Path
+import re
 import tempfile
 import zipfile
 
@@ -48,6 +55,11 @@ class CheckpointMismatch(CheckpointError):
     """A valid checkpoint of a different run (other m, state size, boats, parameters or world)."""
 
 
+class CheckpointInvalid(CheckpointError):
+    """An intact file (its SHA-256 holds) with a field this code never writes: missing, of another shape or
+    dtype, out of range or not finite."""
+
+
 def _digest(header_bytes: bytes, arrays: dict[str, np.ndarray]) -> str:
     h = hashlib.sha256(header_bytes)
     for name in sorted(arrays):
@@ -57,10 +69,37 @@ def _digest(header_bytes: bytes, arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
+def _temporary_pattern(name: str) -> re.Pattern:
+    """The names ``write_atomic`` gives its temporary files for a target called ``name`` (mkstemp: 8 letters)."""
+    return re.compile(rf"\.{re.escape(name)}\.[A-Za-z0-9_]{{8}}\.tmp")
+
+
+def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files that ``write_atomic`` left beside ``path`` when killed mid-write; the removed.
+
+    Only a run's start calls it: then no write of that file can be under way."""
+    path = Path(path)
+    directory = path.parent if str(path.parent) else Path(".")
+    pattern = _temporary_pattern(path.name)
+    removed = []
+    try:
+        entries = list(os.scandir(directory))
+    except OSError:
+        return removed  # no folder yet: nothing was left in it
+    for entry in entries:
+        if pattern.fullmatch(entry.name) and entry.is_file(follow_symlinks=False):
+            try:
+                os.unlink(entry.path)
+                removed.append(Path(entry.path))
+            except FileNotFoundError:
+                pass
+    return removed
+
+
 def write_atomic(path: str | os.PathLike, data: bytes) -> None:
     """Write bytes to ``path`` atomically: a temp file in the same folder, fsync, rename, fsync the folder.
 
-    A reader sees the old file or the new one, never a part; a crash leaves no partial file behind."""
+    A reader sees the old file or the new one, never a part; a failed write removes its temporary file."""
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     directory.mkdir(parents=True, exist_ok=True)
@@ -85,44 +124,87 @@ def write_atomic(path: str | os.PathLike, data: bytes) -> None:
         os.close(dir_fd)
 
 
-def write_checkpoint(path: str | os.PathLike, header: dict, arrays: dict[str, np.ndarray]) -> None:
-    """Write ``header`` and ``arrays`` to ``path`` atomically (temp file, fsync, rename, fsync dir)."""
-    path = Path(path)
-    header = {"format": FORMAT, "version": VERSION, **header}
-    header_bytes = json.dumps(header, sort_keys=True).encode()
+def encode_checkpoint(header: dict, arrays: dict[str, np.ndarray], format_name: str = FORMAT,
+                      version: int = VERSION) -> bytes:
+    """The file's bytes: ``header`` (with the format name and version) and ``arrays``, with their SHA-256."""
+    header = {"format": format_name, "version": version, **header}
+    header_bytes = json.dumps(header, sort_keys=True, allow_nan=False).encode()
     payload = {name: np.ascontiguousarray(a) for name, a in arrays.items()}
     digest = _digest(header_bytes, payload)
     buffer = io.BytesIO()
     np.savez(buffer, header=np.frombuffer(header_bytes, dtype=np.uint8),
              sha256=np.frombuffer(digest.encode(), dtype=np.uint8), **payload)
-    write_atomic(path, buffer.getvalue())
+    return buffer.getvalue()
 
 
-def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict[str, np.ndarray]]:
-    """The header and arrays of a checkpoint; CheckpointError if it is unusable."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}")
+def write_checkpoint(path: str | os.PathLike, header: dict, arrays: dict[str, np.ndarray]) -> None:
+    """Write ``header`` and ``arrays`` to ``path`` atomically (temp file, fsync, rename, fsync dir)."""
+    write_atomic(path, encode_checkpoint(header, arrays))
+
+
+def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, label) -> np.ndarray:
+    """One member as an array, after checking that it is a plain .npy that holds exactly what it declares."""
+    if info.compress_type != zipfile.ZIP_STORED:
+        raise CheckpointCorrupt(f"{label}: entry {info.filename!r} is compressed (checkpoints are written stored)")
+    with archive.open(info) as f:
+        version = np.lib.format.read_magic(f)
+        if version not in ((1, 0), (2, 0)):
+            raise ValueError(f"npy format version {version}")
+        read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else \
+            np.lib.format.read_array_header_2_0
+        shape, _, dtype = read_header(f)
+        if dtype.hasobject or dtype.fields is not None or dtype.subdtype is not None:
+            raise CheckpointCorrupt(f"{label}: entry {info.filename!r} has dtype {dtype}, not a plain number type")
+        if f.tell() + int(np.prod(shape, dtype=object)) * dtype.itemsize != info.file_size:
+            raise CheckpointCorrupt(f"{label}: entry {info.filename!r} declares shape {shape} of {dtype}, "
+                                    f"which is not the {info.file_size} bytes it holds")
+        f.seek(0)
+        return np.lib.format.read_array(f, allow_pickle=False)
+
+
+def _read_members(source, label) -> dict[str, np.ndarray]:
+    with zipfile.ZipFile(io.BytesIO(source) if isinstance(source, bytes) else source) as archive:
+        contents = {}
+        for info in archive.infolist():
+            name = info.filename[:-4] if info.filename.endswith(".npy") else None
+            if name is None or name in contents:
+                raise CheckpointForeign(f"{label}: entry {info.filename!r} is not an array of a {FORMAT} file")
+            contents[name] = _read_member(archive, info, label)
+        return contents
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+def read_checkpoint(source: str | os.PathLike | bytes, label=None, format_name: str = FORMAT,
+                    version: int = VERSION) -> tuple[dict, dict[str, np.ndarray]]:
+    """The header and arrays of a checkpoint (a file, or its bytes, called ``label`` in messages);
+    CheckpointError if it is unusable."""
+    label = label if label is not None else source
+    if not isinstance(source, bytes):
+        source = Path(source)
+        if not source.is_file():
+            raise FileNotFoundError(f"no checkpoint at {source}")
     try:
-        with np.load(path, allow_pickle=False) as npz:
-            contents = {name: npz[name] for name in npz.files}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
-        raise CheckpointCorrupt(f"{path}: not a readable checkpoint (truncated or not an .npz): {exc}") from exc
+        contents = _read_members(source, label)
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, NotImplementedError) as exc:
+        raise CheckpointCorrupt(f"{label}: not a readable checkpoint (truncated or not an .npz): {exc}") from exc
     if "header" not in contents or "sha256" not in contents:
-        raise CheckpointForeign(f"{path}: not a {FORMAT} file (no header/sha256 entries)")
+        raise CheckpointForeign(f"{label}: not a {format_name} file (no header/sha256 entries)")
     header_bytes = contents.pop("header").tobytes()
     stored_digest = contents.pop("sha256").tobytes().decode(errors="replace")
     try:
-        header = json.loads(header_bytes)
-    except ValueError as exc:
-        raise CheckpointCorrupt(f"{path}: header is not valid JSON: {exc}") from exc
-    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        header = json.loads(header_bytes, parse_constant=_no_constant)
+    except (ValueError, RecursionError) as exc:
+        raise CheckpointCorrupt(f"{label}: header is not valid JSON: {exc}") from exc
+    if not isinstance(header, dict) or header.get("format") != format_name:
         found = header.get("format") if isinstance(header, dict) else None
-        raise CheckpointForeign(f"{path}: format {found!r} is not {FORMAT!r}")
-    if header.get("version") != VERSION:
-        raise CheckpointForeign(f"{path}: format version {header.get('version')!r}, this code reads {VERSION}")
+        raise CheckpointForeign(f"{label}: format {found!r} is not {format_name!r}")
+    if header.get("version") != version:
+        raise CheckpointForeign(f"{label}: format version {header.get('version')!r}, this code reads {version}")
     if _digest(header_bytes, contents) != stored_digest:
-        raise CheckpointCorrupt(f"{path}: SHA-256 mismatch, the file is corrupt")
+        raise CheckpointCorrupt(f"{label}: SHA-256 mismatch, the file is corrupt")
     return header, contents
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 from sail_agent.core.agent import SharedAgent
+from sail_agent.core.checkpoint import remove_stale_temporaries
 from sail_agent.core.config import AgentConfig
 
 
@@ -23,7 +24,10 @@ class Checkpoints:
 
     def start(self, config: AgentConfig, boat_names, teacher_boats, state_size: int) -> SharedAgent:
         """The run's agent: loaded from the file when it ``resumes`` (it must match every expectation,
-        else CheckpointError naming the values), else new."""
+        else CheckpointError naming the values), else new. Temporary files a killed writer left beside
+        the checkpoint are deleted first."""
+        if self.path:
+            remove_stale_temporaries(self.path)
         if self.resumes:
             return SharedAgent.load(self.path, config, boat_names, teacher_boats, state_size)
         return SharedAgent(config, boat_names, teacher_boats, state_size)
