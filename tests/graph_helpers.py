@@ -11,9 +11,10 @@
 
 The stamps decide what a kind costs. Scans and wind carry the current frame's stamp: validation
 must reject them before they reach perception's pairing. The agent's inputs carry frame 0's stamp,
-long stepped: each is counted for what is wrong with it and, as a part of a frame already stepped,
-``late`` (a malformed message with a valid stamp is still a part of its frame), so none costs a real
-frame. An answer on cmd_vel for frame 0 is late at the sim, one stamped between frames answers no
+stepped long before (the injection starts after the teacher's first round): each is counted for
+what is wrong with it and, as a part of a frame far behind the agent's frame window, ``stamp far
+behind`` (a malformed message with a valid stamp is still a part of its frame), so none costs a
+real frame. An answer on cmd_vel for frame 0 is late at the sim, one stamped between frames answers no
 frame the sim published: both are dropped without changing the boat's command.
 """
 
@@ -113,7 +114,7 @@ def _float64_state() -> PointCloud2:
 
 
 def _odom_nan() -> Odometry:
-    """NaN in what each odom consumer checks: the agent the yaw rate, the autopilot the pose and velocity."""
+    """NaN in what each odom consumer checks: the pose (both), the yaw rate (the agent), the velocity."""
     msg = Odometry()
     msg.header.stamp = FRAME_0
     msg.header.frame_id = "map"
@@ -158,15 +159,15 @@ def _scan_kinds(leaf: str) -> list[Malformed]:
 
 
 def _agent(leaf: str, fault: str | None) -> Drops:
-    """The agent counts a part of frame 0 for its fault (if any) and as late."""
+    """The agent counts a part of frame 0 for its fault (if any) and as far behind the current frame."""
     keys = [lambda b: f"{b}/{leaf}:{fault}"] if fault is not None else []
-    return _by(AGENT, *keys, lambda b: f"{b}/{leaf}:late")
+    return _by(AGENT, *keys, lambda b: f"{b}/{leaf}:stamp far behind")
 
 
 def _odom_drops(boat: str, teacher: str) -> list[tuple[str, str]]:
-    drops = _agent("odom", "non-finite yaw rate")(boat, teacher)
+    drops = _agent("odom", "non-finite position")(boat, teacher)
     if boat == teacher:  # the autopilot drives the teacher boat from its odom
-        drops.append((AUTOPILOT, f"{boat}/odom:non-finite pose or velocity"))
+        drops.append((AUTOPILOT, f"{boat}/odom:non-finite position"))
     return drops
 
 

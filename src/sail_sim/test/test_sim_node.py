@@ -512,3 +512,19 @@ def test_a_second_publisher_of_the_clock_is_an_error_and_lockstep_holds_until_it
     h.wait_frames(published + 1)
     spin_until(h.executor, lambda: reports[-1].status[0].level == DiagnosticStatus.OK, 10.0, "the error cleared")
     assert "publishers:/clock" not in values()
+
+
+def test_another_odom_publisher_is_an_error_but_lockstep_goes_on(lockstep):
+    h = lockstep
+    reports, values = h.diagnostics()
+    h.wait_frames(1)
+    rival = h.peer.create_publisher(Odometry, "a/odom", 10)
+    spin_until(h.executor, lambda: values().get(f"publishers:{h.sim.outputs.boats[0].odom_pub.topic_name}") == 2,
+               10.0, "the rival on /diagnostics")
+    assert reports[-1].status[0].level == DiagnosticStatus.ERROR
+    for k in range(1, 4):
+        h.send("a", 0.0)
+        h.send("b", 0.0)
+        h.wait_frames(k + 1)
+    assert not h.sim._held
+    h.peer.destroy_publisher(rival)

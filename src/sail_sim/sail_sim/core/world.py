@@ -257,6 +257,26 @@ class World:
         self._wind = cfg.true_wind_map(speed, cfg.true_wind_from_deg + math.degrees(self._wind_shift_rad))
 
 
+def world_state(world: World) -> tuple[dict, dict[str, np.ndarray]]:
+    """What a World holds beyond its constructor's arguments, as JSON values (frame, generator state, wind
+    variation) and arrays (per-boat float and int state, the wind now), for ``restore_world_state``."""
+    values = {"frame": world.frame, "rng": world.rng.bit_generator.state, "wind_shift_rad": world._wind_shift_rad,
+              "wind_gust_fraction": world._wind_gust_fraction}
+    return values, {"state": world._state.copy(), "istate": world._istate.copy(), "wind": world._wind.copy()}
+
+
+def restore_world_state(world: World, values: dict, arrays: dict[str, np.ndarray]) -> None:
+    """Put ``world_state``'s values back into a World built with the same arguments; the caller has checked
+    them (shapes, dtypes and ranges: what a World can hold)."""
+    world.frame = int(values["frame"])
+    world.rng.bit_generator.state = values["rng"]
+    world._wind_shift_rad = float(values["wind_shift_rad"])
+    world._wind_gust_fraction = float(values["wind_gust_fraction"])
+    world._state[...] = arrays["state"]
+    world._istate[...] = arrays["istate"]
+    world._wind = np.array(arrays["wind"], dtype=np.float64)
+
+
 def steady_state_polar(config: WorldConfig, angles_off_wind_rad, settle_s: float = 60.0) -> np.ndarray:
     """The boat's steady speed through the water (m/s) holding each angle off the true wind
     (0 = head to wind, pi = dead downwind), from rest after ``settle_s`` of sim time, in the

@@ -3,8 +3,10 @@
 Two sims on one graph (one started by mistake, or an old one left running) interleave two frame
 counts on ``/clock`` and two trajectories per boat: every node downstream would mix them. The sim
 counts the publishers of those topics (the graph's own view, no message needed); more than its
-own one is an error on ``/diagnostics``, logged, and in lockstep the sim holds its next frame
-until it is the only one again.
+own one is an error on ``/diagnostics`` and logged. Two clocks mean two sims: lockstep holds its
+next frame until it is the only one again. Another odom publisher may be a tool or an attacker
+rather than a sim; it is reported, but stepping goes on (holding would hand any node a switch
+that stops the world).
 """
 
 from __future__ import annotations
@@ -17,14 +19,16 @@ from rclpy.node import Node
 class RivalWatch:
     """Which of ``topics`` (as resolved by the node's own publishers) have more than one publisher."""
 
-    def __init__(self, node: Node, publishers: Sequence):
+    def __init__(self, node: Node, clock_publisher, publishers: Sequence):
         self._node = node
-        self.topics = [pub.topic_name for pub in publishers]
+        self.clock_topic = clock_publisher.topic_name
+        self.topics = [self.clock_topic, *(pub.topic_name for pub in publishers)]
         self.rivals: dict[str, int] = {}  # topic -> publishers, where more than one
 
     @property
-    def found(self) -> bool:
-        return bool(self.rivals)
+    def two_clocks(self) -> bool:
+        """Whether another node publishes the clock (another sim): lockstep must not step."""
+        return self.clock_topic in self.rivals
 
     def check(self) -> dict[str, int]:
         """Count the publishers now; log an error while another one exists."""
@@ -32,6 +36,7 @@ class RivalWatch:
         self.rivals = {topic: n for topic, n in counts.items() if n > 1}
         if self.rivals:
             self._node.get_logger().error(
-                f"another publisher of {sorted(self.rivals)}: a second sim on this graph? (lockstep holds its "
-                "next frame while there is one)", throttle_duration_sec=5.0)
+                f"another publisher of {sorted(self.rivals)}: a second sim on this graph?"
+                + (" (lockstep holds its next frame while the clock has two)" if self.two_clocks else ""),
+                throttle_duration_sec=5.0)
         return self.rivals

@@ -70,8 +70,8 @@ class SimNode(Node):
                                twist_boats=[p.boats.index(b) for b in p.twist_boats],
                                timeout_s=p.lockstep_timeout, first_timeout_s=p.lockstep_start_timeout)
         self.outputs = FrameOutputs(self, self.world, stream_qos(p.mode))
-        self.rivals = RivalWatch(self, [self.outputs.clock_pub, *(b.odom_pub for b in self.outputs.boats)])
-        self._held = False  # lockstep: a frame is due but another sim publishes too
+        self.rivals = RivalWatch(self, self.outputs.clock_pub, [b.odom_pub for b in self.outputs.boats])
+        self._held = False  # lockstep: a frame is due but another sim publishes the clock too
         self._cmd_subs = [self._subscribe_cmd(i, b) for i, b in enumerate(p.boats)]
         for i, b in enumerate(p.boats):
             self.create_service(SetBool, f"{b}/set_anchored", lambda req, res, i=i: self._on_anchor(i, req, res))
@@ -168,7 +168,7 @@ class SimNode(Node):
                                               f"{self.params.lockstep_start_timeout} s; starting anyway")
                 self._publish(None)
             return
-        if self._held and not self.rivals.found:
+        if self._held and not self.rivals.two_clocks:
             self._held = False
             self._step()
         for frame in self.lockstep.timed_out():
@@ -181,7 +181,7 @@ class SimNode(Node):
             self._step()
 
     def _step(self) -> None:
-        if self.params.mode == "lockstep" and self.rivals.found:
+        if self.params.mode == "lockstep" and self.rivals.two_clocks:
             self._held = True  # refuses to step on two clocks; the lockstep check steps once it is alone again
             return
         self.answers.close(self._stamp_ns)
