@@ -310,3 +310,18 @@ def test_config_refuses_out_of_range_values():
         AgentConfig(discretiser="grid")
     with pytest.raises(ValueError, match="evaluate=True needs a partition"):
         SharedAgent(in_paper_world(AgentConfig(evaluate=True)), BOATS, ["teacher"], 72)
+
+
+def test_forget_pending_makes_no_q_update_across_a_break():
+    config = in_paper_world(AgentConfig(m=20, teach_rounds=2, anchor_steps=150, total_steps=900, seed=3))
+    agent = SharedAgent(config, ["teacher", "robot1", "robot2"], ["teacher"], 72)
+    world = RingWorld(3)
+    while agent.phase is not Phase.TEACH:
+        run(agent, world, 1)
+    run(agent, world, 5)
+    q = agent.q.copy()
+    agent.forget_pending()
+    run(agent, world, 1)
+    np.testing.assert_array_equal(agent.q, q)
+    run(agent, world, 1)
+    assert not np.array_equal(agent.q, q)

@@ -172,3 +172,18 @@ def test_a_dqfd_config_is_checked():
         AgentConfig(demo_loss="hinge")
     with pytest.raises(ValueError, match="batch_size = 0"):
         AgentConfig(batch_size=0)
+
+
+def test_forget_pending_makes_no_transition_across_a_break():
+    agent = SharedAgent(DQFD, BOATS, ["teacher"], 72)
+    world = RingWorld(3)
+    while agent.phase is not Phase.TEACH:
+        run(agent, world, 1)
+    run(agent, world, 5)
+    held = len(agent.learner_step.demos)
+    agent.forget_pending()
+    assert not agent.has_prev.any()
+    run(agent, world, 1)  # the first frame after the break: no transition ends in it
+    assert len(agent.learner_step.demos) == held
+    run(agent, world, 1)
+    assert len(agent.learner_step.demos) == held + 1
