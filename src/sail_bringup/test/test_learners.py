@@ -21,7 +21,8 @@ def parse(*argv: str):
 def test_wilson_interval_by_hand():
     """n = 50, z = 1.96: 0/50 -> [0, z^2 / (n + z^2)] = [0, 0.0714]; 45/50 -> [0.786, 0.957]."""
     low, high = wilson_interval(0, 50)
-    assert low == pytest.approx(0.0, abs=1e-12) and high == pytest.approx(1.959963984540054 ** 2 / (50 + 1.959963984540054 ** 2))
+    z2 = 1.959963984540054 ** 2
+    assert low == pytest.approx(0.0, abs=1e-12) and high == pytest.approx(z2 / (50 + z2))
     assert wilson_interval(45, 50) == pytest.approx((0.7864, 0.9565), abs=1e-4)
     assert wilson_interval(50, 50)[1] == 1.0 and wilson_interval(0, 0) is None
 
@@ -39,8 +40,8 @@ def test_learner_names_a_variant_under_the_agent_flags_given():
 
 
 def test_the_learners_grid_runs_every_variant_on_every_seed_with_the_flags_under_it():
-    args = build_parser().parse_args(["--out", "unused", "--grid", "learners", "--grid-learners", "paper,bc", "--grid-seeds", "0,2",
-                                      "--train-every-steps", "3"])
+    args = build_parser().parse_args(["--out", "unused", "--grid", "learners", "--grid-learners", "paper,bc",
+                                      "--grid-seeds", "0,2", "--train-every-steps", "3"])
     configs = grid_configs(args)
     assert [c.run_name for c in configs] == ["paper_seed0", "paper_seed2", "bc_seed0", "bc_seed2"]
     assert [c.agent.learner for c in configs] == ["paper", "paper", "dqfd", "dqfd"]
