@@ -31,12 +31,11 @@ from sail_bringup.exp_files import (
     RUN_STATE_NAME,
     SUMMARY_NAME,
     TRACKS_NAME,
-    load_run_state,
-    save_run_state,
     write_npz,
 )
 from sail_bringup.exp_loop import FrameLoop, make_autopilot
 from sail_bringup.exp_results import run_summary
+from sail_bringup.exp_resume import load_run_state, save_run_state
 
 PROGRESS_EVERY_STEPS = 10_000
 

@@ -7,7 +7,10 @@ Each run writes into ``DIR/<discretiser>_m<M>_seed<S>/``: ``summed_reward.csv``,
 ``summary.json``, ``checkpoint.npz`` (the agent's, loadable by agent_node) and ``tracks.npz``.
 A run whose summary.json exists is skipped (after checking that it was configured the same);
 an interrupted run (Ctrl-C, SIGTERM, or a crash after a periodic checkpoint) resumes from its
-``run_state.pkl`` and ends exactly as an uninterrupted run would. See exp_trainer for the loop.
+``run_state.npz`` and ends exactly as an uninterrupted run would. See exp_trainer for the loop.
+A disk that cannot take the run (read-only, full, a file where a folder should be) ends the
+command with one ``error:`` line (exit code 2); a run folder it made stays only if it holds
+something, and an existing resume file is never replaced by a partial one.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ from sail_bringup.exp_config import (
     config_from_args,
 )
 from sail_bringup.exp_evaluate import SETTINGS, evaluate_run
-from sail_bringup.exp_files import SUMMARY_NAME, RunStateError, attach_evaluation
+from sail_bringup.exp_files import SUMMARY_NAME, RunStateError, attach_evaluation, remove_stale_files
 from sail_bringup.exp_trainer import Trainer
 
 LOG_EVERY_S = 30.0
@@ -46,6 +49,16 @@ class RunMismatch(RuntimeError):
     """A finished run in the output folder was configured differently."""
 
 
+class DiskError(RuntimeError):
+    """The run's folder cannot be made, written or read (read-only, full, not a folder)."""
+
+
+def disk_error(exc: OSError, folder: Path) -> str:
+    """One line for an OSError of a run in ``folder``: the file it concerns and the system's reason."""
+    where = exc.filename if exc.filename is not None else folder
+    return f"{where}: {exc.strerror or exc}"
+
+
 def run_folder(out: str | os.PathLike, config: ExperimentConfig) -> Path:
     return Path(out) / config.run_name
 
@@ -56,8 +69,13 @@ def finished_summary(config: ExperimentConfig, folder: Path) -> dict | None:
     path = folder / SUMMARY_NAME
     if not path.exists():
         return None
-    summary = json.loads(path.read_text())
-    differences = config.training_differences(ExperimentConfig.from_dict(summary["config"]))
+    try:
+        summary = json.loads(path.read_text())
+        finished = ExperimentConfig.from_dict(summary["config"])
+    except (ValueError, TypeError, KeyError, AttributeError, OverflowError, RecursionError) as exc:
+        raise RunMismatch(f"{path}: not the summary of a finished run ({exc!r}); delete that folder to train "
+                          "the run again") from None
+    differences = config.training_differences(finished)
     if differences:
         raise RunMismatch(f"{folder}: a finished run configured differently is there: " + "; ".join(differences)
                           + " (use another --out, or delete that folder)")
@@ -77,10 +95,37 @@ def _evaluation_wanted(config: ExperimentConfig, summary: dict) -> bool:
 
 
 
+def _missing_folders(folder: Path) -> list[Path]:
+    """``folder`` and those of its parents that do not exist yet, deepest first."""
+    missing = []
+    while not folder.exists() and folder != folder.parent:
+        missing.append(folder)
+        folder = folder.parent
+    return missing
+
+
 def run_one(config: ExperimentConfig, out: str | os.PathLike, progress=None, should_stop=None) -> dict:
     """Train (or resume, or skip) one run, then evaluate it if asked. Returns
-    {"status": "skipped" | "trained" | "evaluated" | "interrupted", "run", "summary", "step"}."""
+    {"status": "skipped" | "trained" | "evaluated" | "interrupted", "run", "summary", "step"}.
+
+    An OSError (a disk that cannot take the run) propagates after the folders this call made are removed
+    again when they are empty."""
     folder = run_folder(out, config)
+    made = _missing_folders(folder)
+    try:
+        return _run_one(config, folder, progress, should_stop)
+    except OSError:
+        for path in made:
+            try:
+                path.rmdir()
+            except OSError:
+                break
+        raise
+
+
+def _run_one(config: ExperimentConfig, folder: Path, progress, should_stop) -> dict:
+    if folder.is_dir():
+        remove_stale_files(folder)
     summary = finished_summary(config, folder)
     status = "skipped"
     if summary is None:
@@ -247,6 +292,9 @@ def _worker_run(config_dict: dict, out: str) -> dict:
         return run_one(config, out, progress, _WORKER["stop"])
     except (RunStateError, RunMismatch) as exc:
         return {"status": "error", "run": config.run_name, "summary": None, "step": 0, "error": str(exc)}
+    except OSError as exc:
+        return {"status": "error", "run": config.run_name, "summary": None, "step": 0,
+                "error": disk_error(exc, run_folder(out, config))}
 
 
 # --- the command --------------------------------------------------------------------------------
@@ -367,11 +415,15 @@ def main(argv=None) -> int:
             else:
                 progress.update(config.run_name, step)
 
-        result = run_one(config, args.out, report, stop)
+        try:
+            result = run_one(config, args.out, report, stop)
+        except OSError as exc:
+            progress.close()
+            raise DiskError(disk_error(exc, run_folder(args.out, config))) from None
         progress.finish(config.run_name, summary_line(result))
         progress.close()
         return 130 if result["status"] == "interrupted" else 0
-    except (RunStateError, RunMismatch, ValueError) as exc:
+    except (RunStateError, RunMismatch, DiskError, ValueError) as exc:
         print(f"sail-experiment: error: {exc}", file=sys.stderr)
         return 2
 

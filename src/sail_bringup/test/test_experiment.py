@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+import io
 import json
 import math
 
@@ -198,13 +199,19 @@ def test_corrupt_or_mismatched_resume_files_are_refused(tmp_path):
     broken = bytearray(good)
     broken[len(broken) // 2] ^= 0xFF
     state.write_bytes(bytes(broken))
-    with pytest.raises(RunStateError, match="SHA-256"):
+    with pytest.raises(RunStateError, match="truncated, corrupt or not an .npz.*Bad CRC-32"):
+        Trainer(config, state.parent)
+    with np.load(io.BytesIO(good)) as npz:  # a valid zip whose rewards no longer match the SHA-256
+        contents = {name: npz[name] for name in npz.files}
+    contents["rewards"] = contents["rewards"] + 1.0
+    np.savez(state, **contents)
+    with pytest.raises(RunStateError, match="SHA-256 mismatch"):
         Trainer(config, state.parent)
     state.write_bytes(good[: len(good) // 3])
-    with pytest.raises(RunStateError, match="corrupt or truncated"):
+    with pytest.raises(RunStateError, match="truncated"):
         Trainer(config, state.parent)
     state.write_bytes(b"something else entirely")
-    with pytest.raises(RunStateError, match="magic"):
+    with pytest.raises(RunStateError, match="not a readable sail_bringup.run_state file"):
         Trainer(config, state.parent)
     assert main(["--m", "10", "--steps", "3000", "--teach-rounds", "2", "--anchor-steps", "5000",
                  "--checkpoint-every-steps", "7000", "--track-last-steps", "4000", "--out", str(tmp_path),

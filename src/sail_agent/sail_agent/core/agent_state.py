@@ -11,6 +11,9 @@ import os
 import numpy as np
 
 from sail_agent.core.checkpoint import (
+    FORMAT,
+    VERSION,
+    CheckpointForeign,
     CheckpointInvalid,
     CheckpointMismatch,
     check_expectations,
@@ -34,6 +37,12 @@ def agent_bytes(agent) -> bytes:
     return encode_checkpoint(_header(agent), _arrays(agent))
 
 
+def agent_contents(agent) -> tuple[dict, dict[str, np.ndarray]]:
+    """``agent``'s checkpoint as its header (with format name and version) and arrays, for a container of
+    another file (``agent_from_contents`` takes them back)."""
+    return {"format": FORMAT, "version": VERSION, **_header(agent)}, _arrays(agent)
+
+
 def load_agent(cls, source: str | os.PathLike | bytes, config: AgentConfig | None = None, boat_names=None,
                teacher_boats=None, state_size: int | None = None, label=None):
     """A ``cls`` (SharedAgent) restored from ``source`` (a file, or a checkpoint's bytes called ``label``);
@@ -45,8 +54,18 @@ def load_agent(cls, source: str | os.PathLike | bytes, config: AgentConfig | Non
     """
     label = source if label is None else label
     header, arrays = read_checkpoint(source, label)
+    return agent_from_contents(cls, label, header, arrays, (config, boat_names, teacher_boats, state_size))
+
+
+def agent_from_contents(cls, label, header: dict, arrays: dict[str, np.ndarray], expected: tuple = (None,) * 4):
+    """``load_agent`` of a checkpoint's header and arrays already read (``label`` names them in messages);
+    ``expected`` is (config, boat_names, teacher_boats, state_size), None where anything goes."""
+    config = expected[0]
+    if header.get("format") != FORMAT or header.get("version") != VERSION:
+        raise CheckpointForeign(f"{label}: format {header.get('format')!r} version {header.get('version')!r}, "
+                                f"this code reads {FORMAT!r} version {VERSION}")
     saved = check_header(label, header)
-    check_expectations(label, header, saved, config, boat_names, teacher_boats, state_size)
+    check_expectations(label, header, saved, *expected)
     if config is not None:
         saved = AgentConfig(**{**saved.as_dict(), "evaluate": config.evaluate, "total_steps": config.total_steps})
     n_boats, size = len(header["boat_names"]), header["state_size"]

@@ -189,7 +189,8 @@ def read_checkpoint(source: str | os.PathLike | bytes, label=None, format_name: 
     try:
         contents = _read_members(source, label)
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, NotImplementedError) as exc:
-        raise CheckpointCorrupt(f"{label}: not a readable checkpoint (truncated or not an .npz): {exc}") from exc
+        raise CheckpointCorrupt(f"{label}: not a readable {format_name} file (truncated, corrupt or not an .npz): "
+                                f"{exc}") from exc
     if "header" not in contents or "sha256" not in contents:
         raise CheckpointForeign(f"{label}: not a {format_name} file (no header/sha256 entries)")
     header_bytes = contents.pop("header").tobytes()

@@ -541,6 +541,22 @@ class Autopilot:
         self.desired_heading_rad = math.nan
         self._last_xy: tuple[float, float] | None = None
 
+    def state(self) -> dict:
+        """What the teacher remembers between frames, as JSON values (``restore`` takes them back)."""
+        heading = self.desired_heading_rad
+        return {"target_index": self.target_index, "side": self.side,
+                "desired_heading_rad": None if math.isnan(heading) else heading,
+                "last_xy": None if self._last_xy is None else list(self._last_xy)}
+
+    def restore(self, state: dict) -> None:
+        """Undo ``state()``; the caller has checked the values (a target of the course, a side 0 or 1, finite)."""
+        self.target_index = int(state["target_index"])
+        self.side = int(state["side"])
+        heading = state["desired_heading_rad"]
+        self.desired_heading_rad = math.nan if heading is None else float(heading)
+        last = state["last_xy"]
+        self._last_xy = None if last is None else (float(last[0]), float(last[1]))
+
     def act(self, pose_xyyaw, velocity_body=None, true_wind_map=None) -> int:
         """The action index (0 left, 1 straight, 2 right) for this frame.
 

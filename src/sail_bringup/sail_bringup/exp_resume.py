@@ -1,0 +1,209 @@
+"""The resume file of a run (``run_state.npz``): everything it needs to go on bit for bit, as data only.
+
+It is the agent checkpoint's container (an uncompressed .npz with a JSON header and a SHA-256, read
+with pickles disallowed) under the format ``sail_bringup.run_state``: the header holds the run's
+config, the step, the world's frame, generator state and wind variation, the teacher's memory, the
+loop's counters, the wall time, the learning curve and the agent checkpoint's own header; the arrays
+the agent checkpoint's arrays (prefixed ``agent.``; restored as ``SharedAgent.load`` restores a
+checkpoint, every field checked), the world's per-boat state and wind, the last rewards, the event
+counts, the round log and the kept track. World and teacher are
+rebuilt from the config (which must be the interrupted run's) and given back their state.
+
+The SHA-256 only tells an intact file from a damaged one, so every field is checked before use:
+presence, dtype, shape, range and finiteness; a problem is a ``RunStateError`` naming the file and
+the field. Written atomically (temp, fsync, rename, fsync dir).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from sail_agent.core import CheckpointError, SharedAgent
+from sail_agent.core.agent_state import agent_contents, agent_from_contents
+from sail_agent.core.checkpoint import encode_checkpoint, read_checkpoint, write_atomic
+from sail_agent.core.checkpoint_fields import MAX_COUNT, Fields, check_count, check_pcg64_state
+from sail_sim.core import World
+from sail_sim.core.kernels import (
+    I_ANCHORED,
+    I_CONTACT_LATCHED,
+    I_ROUNDS,
+    I_STALL_LATCHED,
+    I_TARGET,
+    N_ISTATE,
+    N_STATE,
+    S_U,
+    S_V,
+    S_X,
+    S_Y,
+    S_YAW,
+    S_YAW_RATE,
+)
+from sail_sim.core.world import restore_world_state, world_state
+
+from sail_bringup.exp_config import ExperimentConfig
+from sail_bringup.exp_files import RUN_STATE_NAME, RunStateError
+from sail_bringup.exp_loop import FrameLoop, make_autopilot
+
+RUN_STATE_FORMAT = "sail_bringup.run_state"
+RUN_STATE_VERSION = 2
+HEADER_KEYS = ("format", "version", "config", "step", "agent", "world", "autopilot", "loop", "wall_time_s", "curve")
+AGENT_PREFIX = "agent."  # the agent checkpoint's arrays
+# Bounds of a restored world, far beyond any sailing and small enough that a frame's arithmetic stays finite.
+MAX_SPEED_MPS = 1_000.0  # boat speeds and the wind
+MAX_WIND_VARIATION = 1_000.0  # the wind's shift (rad) and gust fraction
+
+
+def save_run_state(folder: Path, config: ExperimentConfig, loop: FrameLoop, track: np.ndarray,
+                   wall_time_s: float, curve: list[dict]) -> None:
+    """Write the resume file (world, teacher, agent, counters) atomically, with a SHA-256."""
+    world_values, world_arrays = world_state(loop.world)
+    agent_header, agent_arrays = agent_contents(loop.agent)
+    header = {"config": config.as_dict(), "step": loop.agent.step_count, "agent": agent_header,
+              "world": world_values, "autopilot": loop.autopilot.state(),
+              "loop": {"frame": loop.frame, "anchoring_known": loop.anchoring_known},
+              "wall_time_s": wall_time_s, "curve": curve}
+    arrays = {**{AGENT_PREFIX + k: v for k, v in agent_arrays.items()},
+              **{f"world_{k}": v for k, v in world_arrays.items()}, "rewards": loop.rewards, "counts": loop.counts,
+              "round_log": np.array(loop.round_log, dtype=np.int64).reshape(-1, 3), "track": track}
+    write_atomic(folder / RUN_STATE_NAME, encode_checkpoint(header, arrays, RUN_STATE_FORMAT, RUN_STATE_VERSION))
+
+
+def _fail(path: Path, problem: str):
+    raise RunStateError(f"{path}: {problem}; delete it to start the run afresh")
+
+
+def _read(path: Path, config: ExperimentConfig) -> tuple[dict, dict[str, np.ndarray]]:
+    """The header and arrays of an intact resume file of this run's configuration."""
+    try:
+        header, arrays = read_checkpoint(path, path, RUN_STATE_FORMAT, RUN_STATE_VERSION)
+    except CheckpointError as exc:
+        raise RunStateError(f"{exc}; delete it to start the run afresh") from None
+    missing, unknown = sorted(set(HEADER_KEYS) - set(header)), sorted(set(header) - set(HEADER_KEYS))
+    if missing or unknown:
+        _fail(path, f"the header lacks {missing} or has unknown {unknown}")
+    try:
+        saved = ExperimentConfig.from_dict(header["config"])
+    except (TypeError, ValueError, KeyError, AttributeError, OverflowError) as exc:
+        _fail(path, f"field 'config' is not a run's configuration ({exc})")
+    differences = config.training_differences(saved)
+    if differences:
+        raise RunStateError(f"{path}: the interrupted run was configured differently: "
+                            + "; ".join(differences) + " (use another --out, or delete the run folder)")
+    return header, arrays
+
+
+def _number(path: Path, name: str, value, bound: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not abs(value) <= bound:
+        _fail(path, f"field {name!r} is {value!r}, expected a number within +-{bound}")
+    return float(value)
+
+
+def _world(path: Path, config: ExperimentConfig, header: dict, fields: Fields) -> World:
+    """The run's world, rebuilt from the config, with the file's checked state."""
+    world = World(config.world, config.make_course(), config.trainer.boats)
+    values = header["world"]
+    if not isinstance(values, dict) or set(values) != {"frame", "rng", "wind_shift_rad", "wind_gust_fraction"}:
+        _fail(path, "field 'world' is not a world's state")
+    check_count(path, "world.frame", values["frame"], header["step"], header["step"])
+    check_pcg64_state(path, "world.rng", values["rng"])
+    _number(path, "world.wind_shift_rad", values["wind_shift_rad"], MAX_WIND_VARIATION)
+    _number(path, "world.wind_gust_fraction", values["wind_gust_fraction"], MAX_WIND_VARIATION)
+    n = world.n_boats
+    state = fields.array("world_state", np.float64, (n, N_STATE), finite=True)
+    low, high = world.course.boundary.min(axis=0), world.course.boundary.max(axis=0)
+    margin = float(np.hypot(*(high - low)))
+    limits = ((S_X, low[0] - margin, high[0] + margin), (S_Y, low[1] - margin, high[1] + margin),
+              (S_YAW, -math.pi, math.pi), (S_U, -MAX_SPEED_MPS, MAX_SPEED_MPS), (S_V, -MAX_SPEED_MPS, MAX_SPEED_MPS),
+              (S_YAW_RATE, -config.world.max_yaw_rate_radps, config.world.max_yaw_rate_radps))
+    for column, lo, hi in limits:
+        if np.any(state[:, column] < lo) or np.any(state[:, column] > hi):
+            fields.fail("world_state", f"column {column} leaves [{lo:.6g}, {hi:.6g}]")
+    istate = fields.array("world_istate", np.int64, (n, N_ISTATE), low=0, high=MAX_COUNT)
+    for column, hi in ((I_TARGET, len(world.course.targets)), (I_ANCHORED, 2), (I_STALL_LATCHED, 2),
+                       (I_CONTACT_LATCHED, 2), (I_ROUNDS, MAX_COUNT)):
+        if np.any(istate[:, column] >= hi):
+            fields.fail("world_istate", f"column {column} holds {istate[:, column].max()}, expected below {hi}")
+    wind = fields.array("world_wind", np.float64, (2,), finite=True)
+    if np.hypot(*wind) > MAX_SPEED_MPS:
+        fields.fail("world_wind", f"is {wind.tolist()}, faster than {MAX_SPEED_MPS} m/s")
+    restore_world_state(world, values, {"state": state, "istate": istate, "wind": wind})
+    return world
+
+
+def _autopilot(path: Path, config: ExperimentConfig, world: World, state):
+    """The run's teacher, rebuilt from the config, with the file's checked memory."""
+    autopilot = make_autopilot(config, world.course)
+    if not isinstance(state, dict) or set(state) != {"target_index", "side", "desired_heading_rad", "last_xy"}:
+        _fail(path, "field 'autopilot' is not the teacher's state")
+    check_count(path, "autopilot.target_index", state["target_index"], 0, len(world.course.targets) - 1)
+    check_count(path, "autopilot.side", state["side"], 0, 1)
+    if state["desired_heading_rad"] is not None:
+        _number(path, "autopilot.desired_heading_rad", state["desired_heading_rad"], 1e6)
+    last = state["last_xy"]
+    if last is not None:
+        if not isinstance(last, list) or len(last) != 2:
+            _fail(path, "field 'autopilot.last_xy' is not null or [x, y]")
+        for v in last:
+            _number(path, "autopilot.last_xy", v, 1e12)
+    autopilot.restore(state)
+    return autopilot
+
+
+def _loop(path: Path, config: ExperimentConfig, header: dict, fields: Fields, agent: SharedAgent) -> FrameLoop:
+    world = _world(path, config, header, fields)
+    autopilot = _autopilot(path, config, world, header["autopilot"])
+    n, step = world.n_boats, header["step"]
+    loop = FrameLoop(config, world, agent, autopilot, fields.array("rewards", np.float64, (n,), finite=True))
+    loop.counts[:] = fields.array("counts", np.int64, (4, n), low=0, high=MAX_COUNT)
+    log = fields.array("round_log", np.int64, (None, 3), low=0, high=MAX_COUNT)
+    if len(log) and (log[:, 0].min() < 1 or log[:, 0].max() > step or log[:, 1].max() >= n):
+        fields.fail("round_log", f"has a row that is not (frame in [1, {step}], boat in [0, {n}), contacts)")
+    loop.round_log = [tuple(int(v) for v in row) for row in log]
+    values = header["loop"]
+    if not isinstance(values, dict) or set(values) != {"frame", "anchoring_known"} or \
+            not isinstance(values["anchoring_known"], bool):
+        _fail(path, "field 'loop' is not the frame loop's state")
+    loop.frame = check_count(path, "loop.frame", values["frame"], step, step)
+    loop.anchoring_known = values["anchoring_known"]
+    return loop
+
+
+def load_run_state(path: Path, config: ExperimentConfig, state_size: int,
+                   track: np.ndarray) -> tuple[FrameLoop, float, list[dict]]:
+    """The FrameLoop a resume file holds (``track`` filled in place), the run's wall time and learning curve;
+    RunStateError naming the file and the field when any field is not what ``save_run_state`` writes."""
+    header, arrays = _read(path, config)
+    try:
+        return _restore(path, config, state_size, track, header, arrays)
+    except CheckpointError as exc:  # a field check of checkpoint_fields: it names the file and the field
+        raise RunStateError(f"{exc}; delete it to start the run afresh") from None
+
+
+def _restore(path: Path, config: ExperimentConfig, state_size: int, track: np.ndarray, header: dict,
+             arrays: dict[str, np.ndarray]) -> tuple[FrameLoop, float, list[dict]]:
+    step = check_count(path, "step", header["step"], 0, config.agent.total_steps)
+    agent_arrays = {k[len(AGENT_PREFIX):]: v for k, v in arrays.items() if k.startswith(AGENT_PREFIX)}
+    fields = Fields(path, {k: v for k, v in arrays.items() if not k.startswith(AGENT_PREFIX)})
+    t = config.trainer
+    if not isinstance(header["agent"], dict):
+        _fail(path, "field 'agent' is not an agent checkpoint's header")
+    try:
+        agent = agent_from_contents(SharedAgent, f"{path} (its agent checkpoint)", header["agent"], agent_arrays,
+                                    (config.agent, t.boats, t.teacher_boats, state_size))
+    except CheckpointError as exc:
+        _fail(path, f"the agent's checkpoint in it is unusable: {exc}")
+    if agent.step_count != step:
+        _fail(path, f"agent at step {agent.step_count}, run state at {step}")
+    loop = _loop(path, config, header, fields, agent)
+    kept = fields.array("track", np.float64, track.shape)
+    if np.isinf(kept).any():
+        fields.fail("track", "holds an infinite pose")
+    fields.finish()
+    wall = _number(path, "wall_time_s", header["wall_time_s"], 1e12)
+    curve = header["curve"]
+    if wall < 0 or not isinstance(curve, list) or not all(isinstance(p, dict) for p in curve):
+        _fail(path, "fields 'wall_time_s' or 'curve' are not a wall time >= 0 and a list of curve points")
+    track[:] = kept
+    return loop, wall, curve
