@@ -1,6 +1,8 @@
 """The colcon path that ``ros2 run`` relies on: build, install layout, a node visible to a probe."""
 
 from rclpy.node import Node
+from sail_bringup.launch_file import install_share
+from sail_bringup.scenario import GraphConfig, graph_specs
 from sail_common.testing import spin_until
 
 from tests.workspace import EXECUTABLES, NODE_NAMES, PACKAGES
@@ -16,6 +18,17 @@ def test_colcon_install_layout(colcon_install):
             path = colcon_install.executable(package, exe)
             assert path.is_file(), f"{path} missing"
             assert path.stat().st_mode & 0o111, f"{path} not executable"
+
+
+def test_the_install_holds_the_launch_and_parameter_files_the_runner_reads(colcon_install):
+    share = install_share({package: colcon_install.install / package for package in PACKAGES})
+    for name in ("graph", "lockstep", "teacher", "sim"):
+        assert (share("sail_bringup") / "launch" / f"{name}.launch.xml").is_file(), name
+    for package, config in (("sail_sim", "sim.yaml"), ("sail_agent", "agent.yaml")):
+        assert (share(package) / "config" / config).is_file(), config
+    for teacher in ("autopilot", "keyboard"):
+        cfg = GraphConfig(teacher=teacher, m=20)
+        assert graph_specs(cfg, share) == graph_specs(cfg)  # the installed files start the graph the source's do
 
 
 def test_installed_node_is_visible_to_a_probe(colcon_install, launch, ros_context, executor):

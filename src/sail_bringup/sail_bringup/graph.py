@@ -30,6 +30,7 @@ import time
 from typing import Any
 
 from rclpy.context import Context
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -45,6 +46,8 @@ class NodeSpec:
     executable: str
     namespace: str = ""
     parameters: Mapping[str, Any] = field(default_factory=dict)
+    remaps: tuple[tuple[str, str], ...] = ()  # (from, to) topic or service names
+    name: str = ""  # the node's name, when not its own default
 
     @property
     def label(self) -> str:
@@ -53,11 +56,20 @@ class NodeSpec:
 
     def ros_args(self, params_file: Path | None) -> list[str]:
         """The ``--ros-args`` part of the command line."""
-        args = ["--ros-args"]
-        if self.namespace:
-            args += ["-r", f"__ns:={self.namespace}"]
+        args = ["--ros-args", *self.remap_args()]
         if params_file is not None:
             args += ["--params-file", str(params_file)]
+        return args
+
+    def remap_args(self, with_namespace: bool = True) -> list[str]:
+        """``-r`` arguments: the namespace (``with_namespace``), the node name and the remaps."""
+        args = []
+        if self.namespace and with_namespace:
+            args += ["-r", f"__ns:={self.namespace}"]
+        if self.name:
+            args += ["-r", f"__node:={self.name}"]
+        for source, target in self.remaps:
+            args += ["-r", f"{source}:={target}"]
         return args
 
 
@@ -74,8 +86,24 @@ def node_class(spec: NodeSpec) -> type[Node]:
 
 
 def parameter_list(parameters: Mapping[str, Any]) -> list[Parameter]:
-    """rclpy Parameters from plain values (lists of strings stay string arrays)."""
-    return [Parameter(name, value=value) for name, value in parameters.items()]
+    """rclpy Parameters from plain values (lists of strings stay string arrays). An empty list is left out:
+    rclpy types an override by its value and cannot type an empty one (``check_empty_lists`` then makes
+    sure the node's own value is empty too)."""
+    return [Parameter(name, value=value) for name, value in parameters.items() if value != []]
+
+
+def check_empty_lists(node: Node, spec: NodeSpec) -> None:
+    """Refuse a spec whose empty-list parameter the node could not take in process (its default is not empty)."""
+    for name, value in spec.parameters.items():
+        if value != [] or not node.has_parameter(name):
+            continue
+        try:
+            own = list(node.get_parameter(name).value or [])
+        except ParameterUninitializedException:  # declared with its type and no value: empty
+            own = []
+        if own:
+            raise ValueError(f"{spec.label}: {name} = [] cannot be given to a node in one process (rclpy cannot "
+                             f"type an empty list); its default is {own}")
 
 
 class InProcessGraph:
@@ -88,12 +116,15 @@ class InProcessGraph:
         try:
             for spec in specs:
                 cls = node_class(spec)
+                remaps = spec.remap_args(with_namespace=False)
                 node = cls(
                     context=context,
                     namespace=spec.namespace or None,
                     parameter_overrides=parameter_list(spec.parameters),
+                    cli_args=["--ros-args", *remaps] if remaps else None,
                 )
                 self.nodes[spec.label] = node
+                check_empty_lists(node, spec)
                 self.executor.add_node(node)
         except BaseException:
             self.destroy()

@@ -1,4 +1,5 @@
-"""The standard sailing graph as NodeSpecs: sim, one perception per boat, agent, and a teacher.
+"""The standard sailing graph as NodeSpecs, read from sail_bringup's launch files: sim, one perception
+per boat, agent, and a teacher.
 
 The teacher is either the scripted tacking teacher (``autopilot``: lockstep, fast) or a human
 at the keyboard (``keyboard``: realtime; ``keyboard_node`` + ``teleop_node``).
@@ -6,11 +7,15 @@ at the keyboard (``keyboard``: realtime; ``keyboard_node`` + ``teleop_node``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 from sail_bringup.graph import NodeSpec
+from sail_bringup.launch_file import LaunchReader, package_share
 
 TEACHERS = ("autopilot", "keyboard")
+LAUNCH_FILES = {"autopilot": "lockstep.launch.xml", "keyboard": "teacher.launch.xml"}
 
 
 @dataclass(frozen=True)
@@ -42,34 +47,31 @@ class GraphConfig:
         return "realtime" if self.teacher == "keyboard" else "lockstep"
 
 
-def graph_specs(cfg: GraphConfig) -> list[NodeSpec]:
-    """The nodes of the graph, in start order (the sim first: the others read its world description).
-    The world (course, contact rule) is configured on the sim alone."""
-    if cfg.teacher not in TEACHERS:
-        raise ValueError(f"teacher must be one of {TEACHERS}, got {cfg.teacher!r}")
-    boats = list(cfg.boats)
-    mode = cfg.mode
-    specs = [
-        NodeSpec("sail_sim", "sim_node", parameters={
-            "boats": boats, "mode": mode, "course_file": cfg.course_file, "seed": cfg.seed,
-            "lockstep_timeout": cfg.lockstep_timeout_s, "contact_resets_to_start": cfg.contact_resets_to_start,
-        }),
-    ]
-    specs += [
-        NodeSpec("sail_perception", "perception_node", namespace=f"/{boat}", parameters={"mode": mode})
-        for boat in boats
-    ]
-    specs.append(NodeSpec("sail_agent", "agent_node", parameters={
-        "boats": boats, "teacher_boats": [cfg.teacher_boat], "mode": mode, "m": cfg.m, "seed": cfg.seed,
+def launch_arguments(cfg: GraphConfig) -> dict[str, object]:
+    """The launch files' arguments for ``cfg`` (three boats: the teacher's and two robots)."""
+    robots = [b for b in cfg.boats if b != cfg.teacher_boat]
+    if len(cfg.boats) != 3 or len(robots) != 2:
+        raise ValueError(f"the launch files run three boats, the teacher's among them; got {list(cfg.boats)} "
+                         f"with teacher boat {cfg.teacher_boat!r}")
+    return {
+        "boats": f"[{', '.join(cfg.boats)}]", "teacher_boat": cfg.teacher_boat, "robot1": robots[0],
+        "robot2": robots[1], "m": cfg.m, "seed": cfg.seed,
         "discretiser": cfg.discretiser, "teach_rounds": cfg.teach_rounds, "anchor_steps": cfg.anchor_steps,
         "total_steps": cfg.total_steps, "measure_every_steps": cfg.measure_every_steps,
-        "checkpoint_path": cfg.checkpoint_path, "checkpoint_interval_steps": cfg.checkpoint_interval_steps,
-        "resume": cfg.resume, "evaluate": cfg.evaluate, **dict(cfg.agent_parameters),
-    }))
-    if cfg.teacher == "autopilot":
-        specs.append(NodeSpec("sail_teleop", "autopilot_node", parameters={"boat": cfg.teacher_boat, "mode": mode}))
-    else:
-        specs.append(NodeSpec("sail_teleop", "teleop_node", parameters={
-            "cmd_vel_topic": f"/{cfg.teacher_boat}/cmd_vel",
-        }))
-    return specs
+        "checkpoint": cfg.checkpoint_path, "checkpoint_interval_steps": cfg.checkpoint_interval_steps,
+        "resume": cfg.resume, "evaluate": cfg.evaluate, "course_file": cfg.course_file,
+        "lockstep_timeout": float(cfg.lockstep_timeout_s), "contact_resets_to_start": cfg.contact_resets_to_start,
+    }
+
+
+def graph_specs(cfg: GraphConfig, package_share: Callable[[str], Path] = package_share) -> list[NodeSpec]:
+    """The nodes of the graph, in start order (the sim first: the others read its world description), as
+    sail_bringup's launch file for the teacher starts them (``lockstep.launch.xml`` for the autopilot,
+    ``teacher.launch.xml`` for the keyboard), with ``cfg``'s arguments; ``package_share`` resolves
+    ``$(find-pkg-share)`` (the source tree, or a colcon install's share folders)."""
+    if cfg.teacher not in TEACHERS:
+        raise ValueError(f"teacher must be one of {TEACHERS}, got {cfg.teacher!r}")
+    launch = package_share("sail_bringup") / "launch" / LAUNCH_FILES[cfg.teacher]
+    specs = LaunchReader(package_share).specs(launch, launch_arguments(cfg))
+    extra = dict(cfg.agent_parameters)
+    return [replace(s, parameters={**s.parameters, **extra}) if s.executable == "agent_node" else s for s in specs]

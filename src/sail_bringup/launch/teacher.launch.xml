@@ -1,0 +1,12 @@
+<!-- A human teacher: realtime, teleop_node turns the teacher boat from key names on /keyboard/key
+     (ros2 run sail_teleop keyboard_node in a terminal, or the browser console).
+     ros2 launch sail_bringup teacher.launch.xml -->
+<launch>
+  <arg name="teacher_boat" default="teacher" description="the boat the human drives"/>
+  <include file="$(find-pkg-share sail_bringup)/launch/graph.launch.xml">
+    <arg name="mode" value="realtime"/>
+  </include>
+  <node pkg="sail_teleop" exec="teleop_node" name="sail_teleop">
+    <param name="cmd_vel_topic" value="/$(var teacher_boat)/cmd_vel"/>
+  </node>
+</launch>

@@ -1,0 +1,120 @@
+"""The launch-file reader on small files, and sail_bringup's own launch files as the graph runner reads them."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from sail_bringup.launch_file import LaunchFileError, LaunchReader, package_share
+from sail_bringup.scenario import GraphConfig, graph_specs
+
+SHARE = {"demo_pkg": Path("/opt/demo_pkg_share")}
+
+
+def reader(tmp_path: Path) -> LaunchReader:
+    return LaunchReader(lambda pkg: tmp_path if pkg == "here" else SHARE[pkg])
+
+
+def write(tmp_path: Path, name: str, body: str) -> Path:
+    path = tmp_path / name
+    path.write_text(f"<launch>\n{body}\n</launch>\n")
+    return path
+
+
+def test_arguments_substitutions_and_typed_parameters(tmp_path, monkeypatch):
+    monkeypatch.setenv("SAIL_TEST_ENV", "from-env")
+    path = write(tmp_path, "a.launch.xml", """
+      <arg name="m" default="100"/>
+      <arg name="who" default="robot1"/>
+      <let name="ns" value="/$(var who)"/>
+      <node pkg="p" exec="e" name="n" namespace="$(var ns)">
+        <param name="m" value="$(var m)"/>
+        <param name="rate" value="2.0"/>
+        <param name="on" value="true"/>
+        <param name="boats" value="[a, $(var who)]"/>
+        <param name="empty" value="''"/>
+        <param name="share" value="$(find-pkg-share demo_pkg)/x"/>
+        <param name="env" value="$(env SAIL_TEST_ENV)"/>
+        <param name="env_default" value="$(env SAIL_UNSET_ENV fallback)"/>
+        <remap from="cmd_vel" to="/$(var who)/cmd_vel"/>
+      </node>""")
+    (spec,) = reader(tmp_path).specs(path, {"m": 30})
+    assert (spec.package, spec.executable, spec.name, spec.namespace) == ("p", "e", "n", "/robot1")
+    assert spec.parameters == {"m": 30, "rate": 2.0, "on": True, "boats": ["a", "robot1"], "empty": "",
+                               "share": "/opt/demo_pkg_share/x", "env": "from-env", "env_default": "fallback"}
+    assert spec.remaps == (("cmd_vel", "/robot1/cmd_vel"),)
+    assert spec.ros_args(None) == ["--ros-args", "-r", "__ns:=/robot1", "-r", "__node:=n",
+                                   "-r", "cmd_vel:=/robot1/cmd_vel"]
+
+
+def test_conditions_parameter_files_and_includes(tmp_path):
+    (tmp_path / "p.yaml").write_text("n:\n  ros__parameters:\n    a: 1\n    b: x\n/**:\n  ros__parameters:\n"
+                                     "    c: 2.5\n")
+    write(tmp_path, "inner.launch.xml", """
+      <arg name="x" default="inner"/>
+      <arg name="outer" default="unset"/>
+      <node pkg="p" exec="inner"><param name="x" value="$(var x)"/><param name="outer" value="$(var outer)"/></node>""")
+    path = write(tmp_path, "outer.launch.xml", """
+      <arg name="outer" default="seen"/>
+      <arg name="use" default="false"/>
+      <node pkg="p" exec="e" name="n" if="$(var use)"/>
+      <node pkg="p" exec="f" name="n" unless="$(var use)">
+        <param from="$(find-pkg-share here)/p.yaml"/>
+        <param name="b" value="y"/>
+      </node>
+      <include file="$(find-pkg-share here)/inner.launch.xml"><arg name="x" value="given"/></include>""")
+    f, inner = reader(tmp_path).specs(path)
+    assert f.executable == "f" and f.parameters == {"c": 2.5, "a": 1, "b": "y"}
+    assert inner.parameters == {"x": "given", "outer": "seen"}  # an include sees the launch configurations
+    (e, _inner) = reader(tmp_path).specs(path, {"use": True, "x": "cli"})
+    assert e.executable == "e"
+
+
+@pytest.mark.parametrize("body, words", [
+    ('<group><node pkg="p" exec="e"/></group>', "element <group> not supported"),
+    ('<node pkg="p" exec="e" respawn="true"/>', "attribute(s) ['respawn'] not supported"),
+    ('<node pkg="p" exec="e"><env name="A" value="1"/></node>', "<node> child <env> not supported"),
+    ('<node pkg="p" exec="e"><param name="a" value="$(eval 1 + 1)"/></node>', "substitution $(eval 1 + 1)"),
+    ('<node pkg="p" exec="e"><param name="a" value="$(var nope)"/></node>', "$(var nope) names no argument"),
+    ('<arg name="a"/>', "argument 'a' has no default"),
+    ('<arg name="a" default="maybe"/><node pkg="p" exec="e" if="$(var a)"/>', "not true or false"),
+    ('<node exec="e"/>', "lacks ['pkg']"),
+])
+def test_what_the_reader_does_not_do_is_refused_by_name(tmp_path, body, words):
+    with pytest.raises(LaunchFileError) as error:
+        reader(tmp_path).specs(write(tmp_path, "bad.launch.xml", body))
+    assert words in str(error.value)
+
+
+def test_an_argument_the_files_do_not_declare_is_refused(tmp_path):
+    path = write(tmp_path, "a.launch.xml", '<arg name="m" default="1"/>')
+    with pytest.raises(LaunchFileError, match=r"no argument \['mm'\]"):
+        reader(tmp_path).specs(path, {"mm": 3})
+
+
+def test_the_graph_runner_reads_the_shipped_launch_files():
+    launch = package_share("sail_bringup") / "launch"
+    assert {p.name for p in launch.glob("*.launch.xml")} == {"graph.launch.xml", "lockstep.launch.xml",
+                                                             "teacher.launch.xml", "sim.launch.xml"}
+    cfg = GraphConfig(m=30, seed=4, contact_resets_to_start=True, checkpoint_path="/tmp/a.npz",
+                      agent_parameters=(("learner", "dqfd"),))
+    specs = graph_specs(cfg)
+    assert [(s.executable, s.namespace) for s in specs] == [
+        ("sim_node", ""), ("perception_node", "/teacher"), ("perception_node", "/robot1"),
+        ("perception_node", "/robot2"), ("agent_node", ""), ("autopilot_node", "")]
+    sim, agent, autopilot = specs[0].parameters, specs[4].parameters, specs[5].parameters
+    assert (sim["mode"], sim["seed"], sim["contact_resets_to_start"], sim["boats"]) == \
+        ("lockstep", 4, True, ["teacher", "robot1", "robot2"])
+    assert (agent["m"], agent["checkpoint_path"], agent["learner"], agent["teacher_boats"]) == \
+        (30, "/tmp/a.npz", "dqfd", ["teacher"])
+    assert autopilot == {"boat": "teacher", "mode": "lockstep"}
+    keyboard = graph_specs(GraphConfig(teacher="keyboard", boats=("a", "b", "c"), teacher_boat="b"))
+    assert keyboard[0].parameters["mode"] == "realtime" and keyboard[0].parameters["boats"] == ["a", "b", "c"]
+    assert keyboard[-1].executable == "teleop_node" and keyboard[-1].parameters == {"cmd_vel_topic": "/b/cmd_vel"}
+    sim_alone = LaunchReader(package_share).specs(launch / "sim.launch.xml", {"mode": "lockstep"})
+    assert [s.executable for s in sim_alone] == ["sim_node"] and sim_alone[0].parameters["mode"] == "lockstep"
+
+
+def test_a_graph_the_launch_files_cannot_run_is_refused():
+    with pytest.raises(ValueError, match="three boats"):
+        graph_specs(GraphConfig(boats=("teacher", "robot1")))
