@@ -21,7 +21,11 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
-from rclpy.exceptions import InvalidParameterValueException, ParameterUninitializedException
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterUninitializedException,
+)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -139,6 +143,15 @@ def _value(node: Node, spec: ParamSpec) -> Any:
     return value
 
 
+TYPE_NAMES = {bool: "a bool (true or false)", int: "an integer", float: "a double (a number with a point: "
+              "2.0, not 2)", str: "a string", list: "a list of strings ([a, b])"}
+
+
+def _type_reason(spec: ParamSpec, value) -> str:
+    """Why a start-up value of the wrong type is refused, in one line."""
+    return f"expected {TYPE_NAMES.get(spec.kind, spec.kind.__name__)}, got {type(value).__name__} {value!r}"
+
+
 def declare(node: Node, specs: Sequence[ParamSpec], into: Callable[..., T]) -> T:
     """Declare ``specs`` on ``node`` and return ``into(**values)``.
 
@@ -150,11 +163,16 @@ def declare(node: Node, specs: Sequence[ParamSpec], into: Callable[..., T]) -> T
     by_name = {s.name: s for s in specs}
     for spec in specs:
         default = spec.default
-        if spec.kind is list and not default:
-            # An empty list has no type of its own: declare it by type.
-            node.declare_parameter(spec.name, Parameter.Type.STRING_ARRAY, spec.descriptor())
-        else:
-            node.declare_parameter(spec.name, default, spec.descriptor())
+        try:
+            if spec.kind is list and not default:
+                # An empty list has no type of its own: declare it by type.
+                node.declare_parameter(spec.name, Parameter.Type.STRING_ARRAY, spec.descriptor())
+            else:
+                node.declare_parameter(spec.name, default, spec.descriptor())
+        except InvalidParameterTypeException:
+            given = node._parameter_overrides.get(spec.name)  # rclpy keeps the start-up values there
+            value = given.value if given is not None else None
+            raise InvalidParameterValueException(spec.name, value, _type_reason(spec, value)) from None
         reason = spec.validate(_value(node, spec))
         if reason is not None:
             raise InvalidParameterValueException(spec.name, _value(node, spec), reason)

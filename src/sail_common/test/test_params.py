@@ -66,3 +66,18 @@ def test_an_empty_list_default_reads_as_empty_and_takes_an_override(ros_context)
     node = Node("s", context=ros_context, parameter_overrides=[Parameter("names", value=["a"])])
     assert declare(node, specs, Names) == Names(["a"])
     node.destroy_node()
+
+
+@pytest.mark.parametrize("name, value, words", [
+    ("rate_hz", 2, "expected a double (a number with a point: 2.0, not 2), got int 2"),
+    ("rate_hz", "abc", "expected a double (a number with a point: 2.0, not 2), got str 'abc'"),
+    ("m", 2.5, "expected an integer, got float 2.5"),
+    ("flag", "yes", "expected a bool (true or false), got str 'yes'"),
+    ("boats", 3, "expected a list of strings ([a, b]), got int 3"),
+])
+def test_a_start_up_value_of_the_wrong_type_is_refused_in_one_line(ros_context, name, value, words):
+    node = Node("t", context=ros_context, parameter_overrides=[Parameter(name, value=value)])
+    with pytest.raises(InvalidParameterValueException) as error:
+        declare(node, SPECS, Cfg)
+    assert words in str(error.value) and name in str(error.value) and "\n" not in str(error.value)
+    node.destroy_node()
