@@ -1,5 +1,7 @@
 """The colcon path that ``ros2 run`` relies on: build, install layout, a node visible to a probe."""
 
+import sys
+
 from rclpy.node import Node
 from sail_bringup.launch_file import install_share
 from sail_bringup.scenario import GraphConfig, graph_specs
@@ -47,3 +49,22 @@ def test_installed_node_is_visible_to_a_probe(colcon_install, launch, ros_contex
         what="node probe_target (sim_node) in the graph",
     )
     assert NODE_NAMES["sim_node"] not in probe.get_node_names()  # the remap took effect
+
+
+def test_ros2_run_sail_demo_processes_starts_the_installed_nodes(colcon_install, tmp_path):
+    """``ros2 run sail_bringup sail-demo --processes`` of a sourced install: each node from the install."""
+    import subprocess
+
+    env = {**colcon_install.env, "ROS_LOG_DIR": str(tmp_path / "ros_log")}
+    probe = subprocess.run([str(colcon_install.executable("sail_bringup", "sail-demo")), "--help"], env=env,
+                           capture_output=True, text=True, timeout=120)
+    assert probe.returncode == 0, probe.stderr[-2000:]
+    found = subprocess.run(
+        [sys.executable, "-c", "from sail_bringup.graph import package_prefix; print(package_prefix('sail_sim'))"],
+        env=env, capture_output=True, text=True, timeout=120)
+    assert found.stdout.strip() == str(colcon_install.install / "sail_sim"), found.stderr[-2000:]
+    run = subprocess.run([str(colcon_install.executable("sail_bringup", "sail-demo")), "--processes", "--learner",
+                          "paper", "--frames", "300", "--out", str(tmp_path / "run")], env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, (run.stdout + run.stderr)[-3000:]
+    assert (tmp_path / "run" / "agent_checkpoint.npz").is_file()

@@ -161,6 +161,17 @@ def venv_prefix() -> Path:
     return Path(sys.prefix)
 
 
+def package_prefix(package: str) -> Path:
+    """The install prefix of ``package`` as ``ros2 run`` finds it: the ament index of the sourced workspace
+    (``AMENT_PREFIX_PATH``), else the venv's (``make setup``)."""
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+        return Path(get_package_prefix(package))
+    except (ImportError, LookupError, OSError, ValueError, PackageNotFoundError):
+        return venv_prefix()
+
+
 class ProcessGraph:
     """Each node of the graph as its own process, started from an install prefix."""
 
@@ -189,7 +200,7 @@ class ProcessGraph:
 
     def executable(self, spec: NodeSpec) -> Path:
         """What ``ros2 run`` would run for ``spec``."""
-        prefix = self.prefix_of.get(spec.package, venv_prefix())
+        prefix = self.prefix_of.get(spec.package) or package_prefix(spec.package)
         path = Path(prefix) / "lib" / spec.package / spec.executable
         if not path.is_file():
             raise FileNotFoundError(f"no executable {path} (is the package built and installed?)")
