@@ -325,3 +325,16 @@ def test_forget_pending_makes_no_q_update_across_a_break():
     np.testing.assert_array_equal(agent.q, q)
     run(agent, world, 1)
     assert not np.array_equal(agent.q, q)
+
+
+@pytest.mark.parametrize("learner", ["paper", "dqfd"])
+def test_compile_kernels_runs_a_scratch_agent_through_recording_into_learning(learner):
+    from sail_agent.core.warm import compile_kernels
+
+    config = in_paper_world(AgentConfig(learner=learner, m=100))
+    scratch = compile_kernels(config, ["teacher", "robot1", "robot2"], ["teacher"], 72)
+    assert scratch.phase is not Phase.RECORD and scratch.step_count > 10
+    if learner == "dqfd":
+        assert scratch.network.updates > scratch.config.pretrain_updates  # pre-trained, then trained on
+    else:
+        assert scratch.discretiser is not None and np.any(scratch.q != 0.0)  # a partition, and Q updated

@@ -35,6 +35,7 @@ from std_srvs.srv import Trigger
 from sail_agent.core import STRAIGHT, CheckpointError, Decision, yaw_rate_of_action
 from sail_agent.core.checkpointing import Checkpoints
 from sail_agent.core.frame_inputs import FrameInput, FrameInputs
+from sail_agent.core.warm import compile_kernels
 from sail_agent.nodes.agent_params import SPECS, AgentNodeParams
 from sail_agent.nodes.anchoring import Anchoring
 
@@ -93,6 +94,7 @@ class AgentNode(Node):
                                                 p.state_size)
         except (CheckpointError, OSError) as exc:
             raise InvalidParameterValueException("checkpoint_path", p.checkpoint_path, str(exc)) from exc
+        compile_kernels(self.agent.config, self.boats, p.teacher_boats, p.state_size)  # before it listens
         self.inputs = FrameInputs(self.boats, p.state_size, self.agent.config.turn_rate_radps, time.monotonic,
                                   p.missing_boat_timeout_s, self.faults.drop)
         self.anchoring = Anchoring(self, self.boats)

@@ -8,9 +8,10 @@ from sail_sim.core.config import WorldConfig
 from sail_sim.core.course import MIN_START_CLEARANCE_M, Course, CourseError, default_course, shipped_course
 from sail_sim.core.description import describe, world_of
 from sail_sim.core.stepping import Lockstep, RealtimeSchedule
-from sail_sim.core.world import EVENT_NAMES, Observation, StepResult, World, steady_state_polar
+from sail_sim.core.world import EVENT_NAMES, Observation, StepResult, World, compile_kernels, steady_state_polar
 
 __all__ = [
+    "compile_kernels",
     "EVENT_NAMES",
     "Answers",
     "MIN_START_CLEARANCE_M",

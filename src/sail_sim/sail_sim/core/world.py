@@ -257,6 +257,15 @@ class World:
         self._wind = cfg.true_wind_map(speed, cfg.true_wind_from_deg + math.degrees(self._wind_shift_rad))
 
 
+def compile_kernels(world: World) -> None:
+    """Compile (or load from numba's cache) every kernel a frame of ``world`` runs, on a scratch copy of it,
+    so that a node's first frame does not wait for the compiler (seconds with an empty cache)."""
+    scratch = World(world.config, world.course, world.boat_names, seed=0)
+    scratch.observe()
+    scratch.step(np.zeros(len(world.boat_names)))
+    scratch.observe()
+
+
 def world_state(world: World) -> tuple[dict, dict[str, np.ndarray]]:
     """What a World holds beyond its constructor's arguments, as JSON values (frame, generator state, wind
     variation) and arrays (per-boat float and int state, the wind now), for ``restore_world_state``."""

@@ -25,7 +25,17 @@ from sail_common.runtime import run
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
-from sail_sim.core import Answers, Course, CourseError, Lockstep, RealtimeSchedule, World, default_course, describe
+from sail_sim.core import (
+    Answers,
+    Course,
+    CourseError,
+    Lockstep,
+    RealtimeSchedule,
+    World,
+    compile_kernels,
+    default_course,
+    describe,
+)
 from sail_sim.core.answers import LATE, UNKNOWN
 from sail_sim.nodes.diagnostics import SteppingDiagnostics, stepping_counts
 from sail_sim.nodes.frame_outputs import FrameOutputs
@@ -64,6 +74,7 @@ class SimNode(Node):
         super().__init__("sail_sim", **kwargs)
         self.params = p = declare(self, SPECS, SimParams)
         self.world = _world(p)
+        compile_kernels(self.world)  # before frame 0 and the realtime schedule: no frame waits for numba
         self._world_pub = publish_world(self, describe(self.world.config, self.world.course, p.boats))
         self.faults = FaultCounter(self)
         self.answers = Answers(len(p.boats), [p.boats.index(b) for b in p.lockstep], time.monotonic,

@@ -78,6 +78,9 @@ class AutopilotNode(Node):
             self.autopilot = Autopilot(course, world_config, self.pilot_config)
         except ValueError as exc:
             raise WorldMismatch(f"autopilot_node cannot sail the world described: {exc}") from None
+        # Compile (or load from numba's cache) its kernels now, before it listens: one decision at its start.
+        self.autopilot.act(course.starts[world.boats.index(boat)], np.zeros(2), world_config.true_wind_map())
+        self.autopilot.reset()
         qos = stream_qos(self.settings.mode)
         self._odom_topic = f"{boat}/odom"
         self._frame_id = f"{boat}/base_link"
