@@ -8,6 +8,13 @@
   things a late joiner must still see (course markers, fault counts).
 - ``COMMAND``: reliable, keep-last 1: only the newest command matters, and it
   must not be dropped (a zero command on shutdown is a safety message).
+- ``SERVICE``: reliable, keep-last 1000, for both ends of every service (the
+  sim's ``set_anchored`` and ``reset``, the agent's clients). A service's
+  request reader and response writer keep its history depth: with ROS's
+  default of 10, the eleventh request queued before the executor takes one
+  (rclpy takes one request per service per wait, and a lockstep sim waits
+  with dozens of messages ready) replaces the oldest, whose caller never gets
+  a reply; a client's response reader loses replies the same way.
 """
 
 from rclpy.qos import (
@@ -34,6 +41,13 @@ LATCHED = QoSProfile(
 COMMAND = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+SERVICE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
