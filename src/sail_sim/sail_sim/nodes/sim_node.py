@@ -20,8 +20,9 @@ from sail_common.clock import frame_stamp, stamp_ns
 from sail_common.description import publish_world
 from sail_common.faults import FaultCounter
 from sail_common.params import declare
-from sail_common.qos import COMMAND, LATCHED, stream_qos
+from sail_common.qos import COMMAND, LATCHED, SERVICE, stream_qos
 from sail_common.runtime import run
+from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -84,9 +85,13 @@ class SimNode(Node):
         self.rivals = RivalWatch(self, self.outputs.clock_pub, [b.odom_pub for b in self.outputs.boats])
         self._held = False  # lockstep: a frame is due but another sim publishes the clock too
         self._cmd_subs = [self._subscribe_cmd(i, b) for i, b in enumerate(p.boats)]
+        # Each boat's anchoring, latched and published on every change: a client sees changes made by others.
+        self._anchored_pubs = [self.create_publisher(Bool, f"{b}/anchored", LATCHED) for b in p.boats]
         for i, b in enumerate(p.boats):
-            self.create_service(SetBool, f"{b}/set_anchored", lambda req, res, i=i: self._on_anchor(i, req, res))
-        self.create_service(Trigger, "~/reset", self._on_reset)
+            self.create_service(SetBool, f"{b}/set_anchored", lambda req, res, i=i: self._on_anchor(i, req, res),
+                                qos_profile=SERVICE)
+            self._anchored_pubs[i].publish(Bool(data=bool(self.world.anchored[i])))
+        self.create_service(Trigger, "~/reset", self._on_reset, qos_profile=SERVICE)
         self._diagnostics = SteppingDiagnostics(self, p.mode)
         self._markers_pub = self.create_publisher(MarkerArray, "course/markers", LATCHED)
         self.frames_published = 0
@@ -142,7 +147,10 @@ class SimNode(Node):
             self._step()
 
     def _on_anchor(self, i: int, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        changed = bool(self.world.anchored[i]) != bool(request.data)
         self.world.set_anchored(i, bool(request.data))
+        if changed:
+            self._anchored_pubs[i].publish(Bool(data=bool(request.data)))
         response.success = True
         response.message = f"{self.params.boats[i]} {'anchored' if request.data else 'released'}"
         return response
