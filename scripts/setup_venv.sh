@@ -36,6 +36,28 @@ fi
 pip=(.venv/bin/python -m pip --disable-pip-version-check -q)
 say "installing pinned requirements from requirements.txt"
 "${pip[@]}" install -r requirements.txt 2>&1 | { grep -v -E "^WARNING: Location '.*' is ignored" || true; }
+
+install_browser() {
+  # The web console's browser test: Debian's chromium and its driver (/usr/bin/chromium, /usr/bin/chromedriver).
+  [ -x /usr/bin/chromium ] && [ -x /usr/bin/chromedriver ] && return 0
+  if [ "$(id -u)" != 0 ] || ! command -v apt-get >/dev/null 2>&1; then
+    echo "[setup] warning: chromium and chromium-driver are missing and this is not root with apt-get;" \
+      "install them for the web console's browser test" >&2
+    return 0
+  fi
+  say "installing Debian's chromium and chromium-driver (the web console's browser test)"
+  local log
+  log=$(mktemp)
+  local apt=(env DEBIAN_FRONTEND=noninteractive apt-get -y -q -o Dpkg::Use-Pty=0)
+  # A machine whose package lists are empty or stale needs an update first.
+  if ! "${apt[@]}" install chromium chromium-driver >"$log" 2>&1; then
+    "${apt[@]}" update >>"$log" 2>&1 && "${apt[@]}" install chromium chromium-driver >>"$log" 2>&1 \
+      || { tail -n 20 "$log" >&2; rm -f "$log"; echo "[setup] error: apt-get could not install chromium" >&2; exit 1; }
+  fi
+  rm -f "$log"
+}
+install_browser
+
 say "installing the project's packages (editable) from src/"
 packages=(src/sail_common src/sail_sim src/sail_perception src/sail_agent src/sail_teleop src/sail_bringup)
 editable=()

@@ -6,6 +6,7 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    package_data={package_name: ['web/*.html', 'web/*.js']},  # the web console's page
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -21,6 +22,7 @@ setup(
             'keyboard_node = sail_teleop.nodes.keyboard_node:main',
             'teleop_node = sail_teleop.nodes.teleop_node:main',
             'autopilot_node = sail_teleop.nodes.autopilot_node:main',
+            'web_console_node = sail_teleop.nodes.web_console_node:main',
         ],
     },
 )
