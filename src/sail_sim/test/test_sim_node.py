@@ -11,6 +11,7 @@ from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
+import rclpy
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -528,3 +529,28 @@ def test_another_odom_publisher_is_an_error_but_lockstep_goes_on(lockstep):
         h.wait_frames(k + 1)
     assert not h.sim._held
     h.peer.destroy_publisher(rival)
+
+
+def test_a_command_publisher_of_the_wrong_type_is_an_error_and_diagnostics_carry_sim_time(lockstep):
+    h = lockstep
+    reports, _ = h.diagnostics()
+    h.wait_frames(1)
+    other = rclpy.Context()  # a participant of its own: one participant cannot hold a topic with two types
+    rclpy.init(context=other)
+    tool = Node("plain_twist_tool", context=other)
+    plain = tool.create_publisher(Twist, "a/cmd_vel", COMMAND)  # boat a takes TwistStamped
+
+    def wrong_types():
+        return {kv.key: kv.value for kv in reports[-1].status[0].values if kv.key.startswith("wrong_type:")} \
+            if reports else {}
+
+    topic = h.sim._cmd_subs[0].topic_name
+    spin_until(h.executor, lambda: wrong_types() == {f"wrong_type:{topic}": "geometry_msgs/msg/Twist"}, 10.0,
+               "the wrong type on /diagnostics")
+    assert reports[-1].status[0].level == DiagnosticStatus.ERROR
+    assert stamp_ns(reports[-1].header.stamp) == stamp_ns(frame_stamp(h.sim.world.frame, RATE))  # sim time
+    tool.destroy_publisher(plain)
+    tool.destroy_node()
+    rclpy.shutdown(context=other)
+    spin_until(h.executor, lambda: reports[-1].status[0].level == DiagnosticStatus.OK and not wrong_types(), 10.0,
+               "the error cleared")

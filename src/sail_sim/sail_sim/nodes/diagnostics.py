@@ -33,9 +33,12 @@ class SteppingDiagnostics:
         self._publisher = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._reported_misses = 0  # the sum of the miss counts in the last report
 
-    def publish(self, counts: list[tuple[str, int]], rivals: dict[str, int] | None = None) -> None:
+    def publish(self, counts: list[tuple[str, int]], rivals: dict[str, int] | None = None,
+                wrong_types: dict[str, list[str]] | None = None, stamp=None) -> None:
         """Report ``counts`` (the first is the frame count, the others misses): WARN if the misses grew,
-        ERROR while ``rivals`` (topic -> publishers) names topics this sim should publish alone."""
+        ERROR while ``rivals`` (topic -> publishers) names topics this sim should publish alone or
+        ``wrong_types`` (topic -> types) command topics published with a type the sim does not take.
+        ``stamp``: the newest frame's (sim time, as every other output of the sim)."""
         misses = sum(v for _, v in counts[1:])
         growing = misses > self._reported_misses
         self._reported_misses = misses
@@ -49,6 +52,11 @@ class SteppingDiagnostics:
         status.values = [KeyValue(key=k, value=str(v)) for k, v in counts]
         status.values += [KeyValue(key=f"publishers:{topic}", value=str(n))
                           for topic, n in sorted((rivals or {}).items())]
+        if wrong_types:
+            status.level = DiagnosticStatus.ERROR
+            status.message = f"commands of the wrong type on {', '.join(sorted(wrong_types))}"
+            status.values += [KeyValue(key=f"wrong_type:{topic}", value=",".join(types))
+                              for topic, types in sorted(wrong_types.items())]
         msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self._node.get_clock().now().to_msg()
+        msg.header.stamp = stamp if stamp is not None else self._node.get_clock().now().to_msg()
         self._publisher.publish(msg)

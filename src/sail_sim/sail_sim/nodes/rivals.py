@@ -40,3 +40,36 @@ class RivalWatch:
                 + (" (lockstep holds its next frame while the clock has two)" if self.two_clocks else ""),
                 throttle_duration_sec=5.0)
         return self.rivals
+
+
+class CommandTypeWatch:
+    """Publishers of a boat's ``cmd_vel`` whose message type is not the one the sim subscribes with.
+
+    DDS matches a publisher only with subscriptions of its own type: a plain ``Twist`` sent to a boat
+    that takes ``TwistStamped`` (or the other way round) would be ignored without a word. The sim
+    looks at the types of its command topics' publishers and reports every mismatch."""
+
+    def __init__(self, node: Node, subscriptions: Sequence):
+        self._node = node
+        self._wanted = {sub.topic_name: _type_name(sub.msg_type) for sub in subscriptions}
+        self.mismatches: dict[str, list[str]] = {}  # topic -> the other types published on it
+
+    def check(self) -> dict[str, list[str]]:
+        found = {}
+        for topic, wanted in self._wanted.items():
+            others = sorted({info.topic_type for info in self._node.get_publishers_info_by_topic(topic)} - {wanted})
+            if others:
+                found[topic] = others
+        self.mismatches = found
+        for topic, others in found.items():
+            self._node.get_logger().error(
+                f"{topic} is published as {', '.join(others)}, but this boat takes {self._wanted[topic]}: those "
+                "commands never arrive (a stamped command answers a frame; plain Twist boats are set by "
+                "twist_boats)", throttle_duration_sec=5.0)
+        return found
+
+
+def _type_name(msg_type) -> str:
+    """'geometry_msgs/msg/TwistStamped' of a message class, as the graph names types."""
+    module = msg_type.__module__.split(".")
+    return f"{module[0]}/{module[1]}/{msg_type.__name__}"

@@ -41,7 +41,7 @@ from sail_sim.core.answers import LATE, UNKNOWN
 from sail_sim.nodes.diagnostics import SteppingDiagnostics, stepping_counts
 from sail_sim.nodes.frame_outputs import FrameOutputs
 from sail_sim.nodes.markers import course_markers
-from sail_sim.nodes.rivals import RivalWatch
+from sail_sim.nodes.rivals import CommandTypeWatch, RivalWatch
 from sail_sim.nodes.sim_params import SPECS, WORLD_FIELDS, SimParams
 
 # ~/input_faults key (after "<boat>/cmd_vel:") of each dropped answer
@@ -85,6 +85,7 @@ class SimNode(Node):
         self.rivals = RivalWatch(self, self.outputs.clock_pub, [b.odom_pub for b in self.outputs.boats])
         self._held = False  # lockstep: a frame is due but another sim publishes the clock too
         self._cmd_subs = [self._subscribe_cmd(i, b) for i, b in enumerate(p.boats)]
+        self.command_types = CommandTypeWatch(self, self._cmd_subs)
         # Each boat's anchoring, latched and published on every change: a client sees changes made by others.
         self._anchored_pubs = [self.create_publisher(Bool, f"{b}/anchored", LATCHED) for b in p.boats]
         for i, b in enumerate(p.boats):
@@ -218,7 +219,8 @@ class SimNode(Node):
     def _publish_diagnostics(self) -> None:
         self._diagnostics.publish(stepping_counts(
             self.world.frame, self.lockstep.timeouts, self.schedule.late_frames, self.schedule.given_up_frames,
-            self.answers, self.params.boats), self.rivals.check())
+            self.answers, self.params.boats), self.rivals.check(), self.command_types.check(),
+            frame_stamp(self.world.frame, self.params.frame_rate_hz))
 
     def _publish_markers(self) -> None:
         self._markers_pub.publish(course_markers(self.world, frame_stamp(self.world.frame, self.params.frame_rate_hz)))
