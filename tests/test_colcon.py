@@ -68,3 +68,25 @@ def test_ros2_run_sail_demo_processes_starts_the_installed_nodes(colcon_install,
                          capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, (run.stdout + run.stderr)[-3000:]
     assert (tmp_path / "run" / "agent_checkpoint.npz").is_file()
+
+
+def test_nodes_log_each_frame_at_log_level_debug(colcon_install, tmp_path):
+    """``ros2 run sail_sim sim_node --ros-args --log-level debug``: a line per frame; none at the default level."""
+    import subprocess
+
+    env = {**colcon_install.env, "ROS_LOG_DIR": str(tmp_path / "ros_log")}
+    exe = str(colcon_install.executable("sail_sim", "sim_node"))
+    outputs = {}
+    for level in ("debug", "info"):
+        proc = subprocess.Popen([exe, "--ros-args", "-p", "mode:=realtime", "--log-level", level], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        lines = []
+        for line in proc.stdout:  # the node logs its start, then (at debug) every frame it publishes
+            lines.append(line)
+            if "frame 5 published" in line or len(lines) > 2000 or ("realtime world" in line and level == "info"):
+                break
+        proc.terminate()
+        proc.wait(timeout=30)
+        outputs[level] = "".join(lines)
+    assert "[DEBUG]" in outputs["debug"] and "frame 5 published" in outputs["debug"]
+    assert "[DEBUG]" not in outputs["info"]

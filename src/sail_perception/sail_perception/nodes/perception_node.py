@@ -198,6 +198,7 @@ class PerceptionNode(Node):
             self.record.fill(self._state_msg, state, header.stamp).header.frame_id = header.frame_id
         self.publisher.publish(self._state_msg)
         self.states_published += 1
+        self.get_logger().debug(f"state of the frame stamped {frame.stamp} ns published")
 
 
 def main(args=None):

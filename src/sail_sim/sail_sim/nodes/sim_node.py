@@ -213,6 +213,7 @@ class SimNode(Node):
         self.answers.open(self._stamp_ns)  # before publishing: no answer can come before its frame is open
         self.outputs.publish(stamp, result)
         self.frames_published += 1
+        self.get_logger().debug(f"frame {self.world.frame} published, stamp {self._stamp_ns} ns")
 
     # --- reports -------------------------------------------------------------------------
 

@@ -137,6 +137,8 @@ class AutopilotNode(Node):
         msg.header.frame_id = self._frame_id
         msg.twist.angular.z = float(yaw_rate_radps)
         self.publisher.publish(msg)
+        self.get_logger().debug(f"frame stamped {stamp_ns(odom.header.stamp)} ns answered with "
+                                f"{yaw_rate_radps:+.4f} rad/s")
         self.commands_sent += 1
 
 
