@@ -103,8 +103,8 @@ def test_core_imports_without_rclpy(package):
     else:
         core_files = [p for p in (REPO / "src" / package / package).rglob("*.py")
                       if "nodes" not in p.relative_to(REPO / "src" / package).parts]
-    if package == "sail_bringup":  # the graph runner is ROS glue; the headless experiment is not
-        core_files = [p for p in core_files if p.name.startswith(("experiment", "report", "exp_"))]
+    if package == "sail_bringup":  # the graph runner is ROS glue; the headless experiment and the envs are not
+        core_files = [p for p in core_files if p.name.startswith(("experiment", "report", "exp_")) or "envs" in p.parts]
     assert core_files
     for path in core_files:
         assert not _ros_imports(path), f"{path} imports {_ros_imports(path)}"
