@@ -9,7 +9,7 @@ EXECUTABLES = {
     "sail_sim": ["sim_node"],
     "sail_perception": ["perception_node"],
     "sail_agent": ["agent_node"],
-    "sail_teleop": ["keyboard_node", "teleop_node", "autopilot_node"],
+    "sail_teleop": ["keyboard_node", "teleop_node", "autopilot_node", "web_console_node"],
 }
 # executable -> node name it must take
 NODE_NAMES = {
@@ -19,5 +19,6 @@ NODE_NAMES = {
     "keyboard_node": "sail_keyboard",
     "teleop_node": "sail_teleop",
     "autopilot_node": "sail_autopilot",
+    "web_console_node": "sail_web_console",
 }
 

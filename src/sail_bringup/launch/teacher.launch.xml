@@ -3,9 +3,15 @@
      ros2 launch sail_bringup teacher.launch.xml -->
 <launch>
   <arg name="teacher_boat" default="teacher" description="the boat the human drives"/>
+  <arg name="console_port" default="0"
+       description="the port of the teacher's web console (0 = any free port; its URL is on /sail_web_console/url)"/>
   <include file="$(find-pkg-share sail_bringup)/launch/graph.launch.xml">
     <arg name="mode" value="realtime"/>
   </include>
+  <node pkg="sail_teleop" exec="web_console_node" name="sail_web_console">
+    <param name="teacher_boat" value="$(var teacher_boat)"/>
+    <param name="port" value="$(var console_port)"/>
+  </node>
   <node pkg="sail_teleop" exec="teleop_node" name="sail_teleop">
     <param name="cmd_vel_topic" value="/$(var teacher_boat)/cmd_vel"/>
   </node>

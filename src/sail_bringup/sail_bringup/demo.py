@@ -2,8 +2,9 @@
 
 Starts ``sim_node`` (lockstep), one ``perception_node`` per boat, ``agent_node`` and the scripted
 teacher ``autopilot_node`` (or, with ``--teacher keyboard``, realtime mode with ``keyboard_node``
-in this terminal and ``teleop_node``), composed in this process on one executor (default) or
-each as its own process (``--processes``, the executables ``ros2 run`` runs). A progress line
+in this terminal, ``teleop_node`` and ``web_console_node``, whose URL it prints), composed in this
+process on one executor (default) or each as its own process (``--processes``, the executables
+``ros2 run`` runs). A progress line
 every few seconds gives frames/s, the schedule phase, rounds and boundary contacts per boat and
 the last summed reward. At the end (the frame budget, the schedule's end, or Ctrl-C) it writes
 the run folder: the agent checkpoint, ``scene.png`` (the boats' tracks on the course),
@@ -36,6 +37,8 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from sail_agent.core import WORLD_FIELDS, AgentConfig, CheckpointError, SharedAgent
 from sail_common.domain import claim_domain
+from sail_common.qos import LATCHED
+from std_msgs.msg import String
 
 from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
 from sail_bringup.graph import InProcessGraph, ProcessGraph, venv_prefix
@@ -164,6 +167,9 @@ def run(args: argparse.Namespace) -> int:
         else:
             graph = InProcessGraph(specs, context, executor)
         if cfg.teacher == "keyboard":
+            url = console_url(monitor, executor)
+            print(f"[demo] the teacher's console: {url or 'not heard yet (its URL is in the web_console_node log)'}"
+                  " (its arrow keys steer too)")
             keyboard = start_keyboard(run_dir)
         code = supervise(args, monitor, executor, stop, processes, keyboard)
     finally:
@@ -213,6 +219,17 @@ def wait_for_world(monitor: Monitor, executor, timeout_s: float = 5.0) -> None:
     deadline = time.monotonic() + timeout_s
     while monitor.world.description is None and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
+
+
+def console_url(monitor: Monitor, executor, timeout_s: float = 15.0) -> str | None:
+    """The web console's URL as web_console_node publishes it (latched on ``~/url``), in either graph mode."""
+    urls: list[str] = []
+    subscription = monitor.create_subscription(String, "/sail_web_console/url", lambda m: urls.append(m.data), LATCHED)
+    deadline = time.monotonic() + timeout_s
+    while not urls and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    monitor.destroy_subscription(subscription)
+    return urls[0] if urls else None
 
 
 def start_keyboard(run_dir: Path) -> subprocess.Popen:

@@ -2,7 +2,8 @@
 per boat, agent, and a teacher.
 
 The teacher is either the scripted tacking teacher (``autopilot``: lockstep, fast) or a human
-at the keyboard (``keyboard``: realtime; ``keyboard_node`` + ``teleop_node``).
+at the keyboard (``keyboard``: realtime; ``keyboard_node`` + ``teleop_node``, and ``web_console_node``,
+the teacher's console in the browser, whose keys steer too).
 """
 
 from __future__ import annotations
