@@ -101,13 +101,13 @@ class Harness:
         self.frame += 1
 
 
-def start(ros_context, executor, params=NODE_PARAMS, world=PAPER_WORLD, qos=LOCKSTEP):
-    """An agent_node and a harness in ``executor``, matched, the agent in ``world``."""
+def start(ros_context, executor, params=NODE_PARAMS, world=PAPER_WORLD, qos=LOCKSTEP, harness=Harness):
+    """An agent_node and a ``harness`` (a Harness class) in ``executor``, matched, the agent in ``world``."""
     node = Node("agent_test_harness", context=ros_context)
     agent = AgentNode(context=ros_context, parameter_overrides=params)
     executor.add_node(agent)
     executor.add_node(node)
-    harness = Harness(node, executor, world, qos)
+    harness = harness(node, executor, world, qos)
     spin_until(executor, lambda: agent.agent is not None, 10.0, "the world description")
     for b in BOATS:
         for kind in ("state", "reward", "odom"):

@@ -3,7 +3,9 @@
 Every node that validates input owns one ``FaultCounter``. ``drop(topic, fault)``
 logs a throttled warning naming the topic and the fault, adds one to its count,
 and publishes all counts as JSON on ``~/input_faults`` (std_msgs/String,
-transient-local, so a late subscriber sees the current totals).
+transient-local, so a late subscriber sees the current totals). ``count`` does the
+same for a fault of an input that is not a dropped message (a service reply that
+never came, a state another node changed).
 """
 
 from __future__ import annotations
@@ -41,12 +43,14 @@ class FaultCounter:
 
     def drop(self, topic: str, fault: str) -> None:
         """Record one dropped message on ``topic`` for ``fault`` (a short phrase)."""
+        self.count(topic, fault, f"dropped a message on {topic}: {fault}")
+
+    def count(self, topic: str, fault: str, warning: str) -> None:
+        """Record one ``topic:fault`` that is not a dropped message (a lost reply, a change made by another
+        node), logging ``warning``, throttled, with the count so far."""
         key = f"{topic}:{fault}"
         self._counts[key] += 1
-        self._node.get_logger().warning(
-            f"dropped a message on {topic}: {fault} ({self._counts[key]} so far)",
-            throttle_duration_sec=WARN_EVERY_S,
-        )
+        self._node.get_logger().warning(f"{warning} ({self._counts[key]} so far)", throttle_duration_sec=WARN_EVERY_S)
         if self.total % self._publish_every == 0:
             self.publish()
 

@@ -97,7 +97,7 @@ class AgentNode(Node):
         compile_kernels(self.agent.config, self.boats, p.teacher_boats, p.state_size)  # before it listens
         self.inputs = FrameInputs(self.boats, p.state_size, self.agent.config.turn_rate_radps, time.monotonic,
                                   p.missing_boat_timeout_s, self.faults.drop)
-        self.anchoring = Anchoring(self, self.boats)
+        self.anchoring = Anchoring(self, self.boats, self.faults, p.service_timeout_s, p.service_retries)
         qos = stream_qos(p.mode)
         for i, boat in enumerate(self.boats):
             self.create_subscription(PointCloud2, f"{boat}/state", lambda m, i=i: self._on_state(i, m), qos)

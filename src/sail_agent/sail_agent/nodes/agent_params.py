@@ -68,6 +68,10 @@ NODE_SPECS = [
               "and the world)", read_only=True),
     ParamSpec("missing_boat_timeout_s", 0.5, "steady-clock time after a frame's first message after which it "
               "goes on without the boats still missing", low=0.001, high=60.0, read_only=True),
+    ParamSpec("service_timeout_s", 1.0, "steady-clock time a set_anchored call waits for its reply before it is "
+              "sent again", low=0.01, high=60.0, read_only=True),
+    ParamSpec("service_retries", 2, "times a set_anchored call without a reply is sent again before its frame "
+              "goes on without it (the next frame asks again)", low=0, high=100, read_only=True),
 ]
 if set(LEARNER_SPECS) != {f.name for f in fields(AgentConfig)} - set(WORLD_FIELDS):
     raise ImportError("agent_params.LEARNER_SPECS must list every AgentConfig field but the world's")
@@ -85,6 +89,8 @@ class AgentNodeParams:
     checkpoint_interval_steps: int
     resume: bool
     missing_boat_timeout_s: float
+    service_timeout_s: float
+    service_retries: int
     learner: dict  # every LEARNER_SPECS value, by name
 
     @classmethod
