@@ -19,7 +19,8 @@ import time
 import numpy as np
 from sail_agent.core import SharedAgent
 from sail_perception.core import NearnessFourier
-from sail_sim.core import MIN_START_CLEARANCE_M, Course, World, shipped_course
+from sail_sim.core import Course, World, shipped_course
+from sail_sim.core.starts import jittered_start
 
 from sail_bringup.exp_config import ExperimentConfig
 from sail_bringup.exp_files import CHECKPOINT_NAME
@@ -171,18 +172,5 @@ def varied_starts(config: ExperimentConfig, course, rng: np.random.Generator) ->
     """(B, 3) start poses: each boat's course start moved uniformly within a disc and turned within
     +- the heading jitter, kept inside the area, clear of the boundary and outside every target."""
     t = config.trainer
-    out = np.empty((len(t.boats), 3))
-    for b in range(len(t.boats)):
-        x0, y0, yaw0 = course.starts[b % len(course.starts)]
-        x, y, yaw = x0, y0, yaw0
-        for _ in range(1000):
-            r = t.evaluate_start_jitter_m * math.sqrt(rng.random())
-            a = 2.0 * math.pi * rng.random()
-            xy = np.array([[x0 + r * math.cos(a), y0 + r * math.sin(a)]])
-            heading = yaw0 + math.radians(t.evaluate_heading_jitter_deg) * (2.0 * rng.random() - 1.0)
-            if (course.inside_area(xy)[0] and course.distance_to_boundary(xy)[0] >= MIN_START_CLEARANCE_M
-                    and not any(course.inside_target(i, xy)[0] for i in range(len(course.targets)))):
-                x, y, yaw = xy[0, 0], xy[0, 1], heading
-                break
-        out[b] = (x, y, yaw)
-    return out
+    return np.array([jittered_start(course, course.starts[b % len(course.starts)], t.evaluate_start_jitter_m,
+                                    t.evaluate_heading_jitter_deg, rng) for b in range(len(t.boats))])

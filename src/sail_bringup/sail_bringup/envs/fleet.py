@@ -15,9 +15,8 @@ import os
 import numpy as np
 from sail_agent.core import yaw_rate_of_action
 from sail_perception.core import NearnessFourier, PerceptionConfig
-from sail_sim.core import MIN_START_CLEARANCE_M, Course, StepResult, World, WorldConfig, default_course
-
-START_ATTEMPTS = 1000  # draws of a jittered start before keeping the course's own
+from sail_sim.core import Course, StepResult, World, WorldConfig, default_course
+from sail_sim.core.starts import jittered_start
 
 
 @dataclass(frozen=True)
@@ -33,22 +32,6 @@ class StartJitter:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"StartJitter.{name} must be finite and >= 0, got {value}")
-
-
-def jittered_start(course: Course, pose: np.ndarray, jitter: StartJitter, rng: np.random.Generator) -> np.ndarray:
-    """``pose`` (x m, y m, yaw rad) moved by ``jitter``: the first draw inside the area, at least
-    MIN_START_CLEARANCE_M from the boundary and outside every target (as the trainer's evaluation
-    starts); the course's pose if none of START_ATTEMPTS draws is."""
-    x0, y0, yaw0 = (float(v) for v in pose)
-    for _ in range(START_ATTEMPTS):
-        r = jitter.radius_m * math.sqrt(rng.random())
-        a = 2.0 * math.pi * rng.random()
-        xy = np.array([[x0 + r * math.cos(a), y0 + r * math.sin(a)]])
-        yaw = yaw0 + math.radians(jitter.heading_deg) * (2.0 * rng.random() - 1.0)
-        if (course.inside_area(xy)[0] and course.distance_to_boundary(xy)[0] >= MIN_START_CLEARANCE_M
-                and not any(course.inside_target(i, xy)[0] for i in range(len(course.targets)))):
-            return np.array([xy[0, 0], xy[0, 1], yaw])
-    return np.array([x0, y0, yaw0])
 
 
 def course_of(course: Course | str | os.PathLike | None) -> Course:
@@ -98,7 +81,8 @@ class Fleet:
         world.reset()
         if self.start_jitter is not None:
             for b in range(world.n_boats):
-                x, y, yaw = jittered_start(self.course, world.start_poses[b], self.start_jitter, rng)
+                x, y, yaw = jittered_start(self.course, world.start_poses[b], self.start_jitter.radius_m,
+                                           self.start_jitter.heading_deg, rng)
                 world.place_boat(b, x, y, yaw)
         for teacher in self.teachers or ():
             teacher.reset()
