@@ -1,13 +1,16 @@
 """agent_node's anchoring against the scripted frame source of test_agent_node: lost set_anchored replies are
 timed out, sent again and counted; anchoring changed by another node is noticed on the sim's `<boat>/anchored`
-reports and restored."""
+reports and restored, there and in the graph of test_agent_graph with the real sim."""
 
+import pytest
 from rclpy.parameter import Parameter
 from sail_agent.core import Phase
 from sail_agent.nodes.anchoring import LOST_REPLY, OUTSIDE_CHANGE
-from sail_common.qos import LATCHED
+from sail_common.qos import LATCHED, SERVICE
 from sail_common.testing import spin_until, wait_for_count
 from std_msgs.msg import Bool
+from std_srvs.srv import SetBool
+from test_agent_graph import graph  # noqa: F401 - the fixture, by name
 from test_agent_node import BOATS, NODE_PARAMS, Harness, start
 
 TIMEOUT = 1.0  # far above an in-process reply's time even on a stalling machine: only a lost reply times out
@@ -108,3 +111,21 @@ def test_the_teacher_anchored_from_outside_during_record_is_released_again(ros_c
     assert agent.agent.phase is Phase.TEACH
     assert agent.anchoring.outside_changes == 1
     assert harness.anchored == dict.fromkeys(BOATS, False)  # the robots released at the end of recording
+
+
+@pytest.mark.slow
+def test_on_the_real_sim_the_teacher_anchored_from_outside_is_released_and_recording_ends(graph, executor):  # noqa: F811
+    sim, agent, probe = graph
+    spin_until(executor, lambda: agent.agent is not None and agent.agent.step_count >= 50, 60.0, "50 frames")
+    assert agent.agent.phase is Phase.RECORD
+    outside = probe.create_client(SetBool, "/teacher/set_anchored", qos_profile=SERVICE)
+    spin_until(executor, outside.service_is_ready, 10.0, "/teacher/set_anchored")
+    future = outside.call_async(SetBool.Request(data=True))
+    spin_until(executor, future.done, 10.0, "the outside call's reply")
+    assert future.result().success
+    spin_until(executor, lambda: agent.anchoring.outside_changes == 1 and not sim.world.anchored[0], 10.0,
+               "the agent to release the teacher again")
+    spin_until(executor, lambda: agent.agent.phase is Phase.TEACH, 240.0, "the teacher's first round")
+    assert agent.anchoring.outside_changes == 1 and agent.anchoring.timeouts == 0
+    assert {k: n for k, n in agent.faults.counts.items() if "anchored" in k} == {
+        f"/teacher/anchored:{OUTSIDE_CHANGE}": 1}
