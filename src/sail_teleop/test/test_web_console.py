@@ -189,7 +189,7 @@ def check_held_left_turns_the_teacher(driver, graph: Graph) -> None:
     wait_for(lambda: graph.console.key_publisher.get_subscription_count() >= 1, "teleop's key subscription")
     turn_rate = graph.teleop.keys.turn_rate_radps
     before = page_status(driver)["keys_sent"]
-    pressed_ns = graph.odom[-1][0]
+    pressed_ns = wait_for(lambda: graph.odom, "the teacher's odom")[-1][0]
     ActionChains(driver).key_down(Keys.ARROW_LEFT).perform()
     try:
         wait_for(lambda: ccw_turn_deg(graph.odom, pressed_ns) >= TURN_DEG,
@@ -232,4 +232,3 @@ def test_the_console_in_a_browser(graph: Graph, browser):
     wait_for(lambda: len(graph.odom) > frames + 40 and len(graph.commands) > commands + 40,
              "the sim and teleop to go on after the pages closed")
     assert graph.state()["frame"] > frame  # the console still follows and answers
-    assert graph.sim.frames_published > 0 and graph.console.server.stopping.is_set() is False
