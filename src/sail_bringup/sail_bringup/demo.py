@@ -47,7 +47,7 @@ from sail_bringup.scenario import TEACHERS, GraphConfig, graph_specs
 
 DEFAULT_FRAMES = 24_000  # the first round, ten teaching rounds and the start of anchor mode
 DEFAULT_LEARNER = "bc"  # the learner variant that sails (sail_bringup README, learners)
-DEFAULT_TRAIN_STEPS = 100_000
+DEFAULT_TRAIN_STEPS = 300_000  # the learners grid's budget, in which bc meets its target on every seed
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:

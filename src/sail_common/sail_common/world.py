@@ -66,9 +66,10 @@ class WorldDescription:
         return 1.0 / self.frame_rate_hz
 
     def to_json(self) -> str:
+        """The JSON text, keys in their order: a course's targets are a mapping whose order is the course's."""
         data = asdict(self)
         data["boats"] = list(self.boats)
-        return json.dumps({"format": FORMAT, "version": VERSION, **data}, sort_keys=True)
+        return json.dumps({"format": FORMAT, "version": VERSION, **data})
 
     @classmethod
     def from_json(cls, text: str) -> WorldDescription:

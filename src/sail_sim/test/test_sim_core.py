@@ -396,3 +396,18 @@ def test_a_turned_course_still_validates(angle_deg):
     starts[:, :2] = starts[:, :2] @ rot.T
     Course(boundary=course.boundary @ rot.T, targets=tuple(t @ rot.T for t in course.targets),
            starts=starts, target_names=course.target_names).validate()
+
+
+def test_the_world_description_keeps_the_courses_target_order():
+    from sail_common.world import WorldDescription
+    from sail_sim.core import describe, world_of
+
+    course = default_course()
+    reversed_course = Course(boundary=course.boundary, targets=tuple(reversed(course.targets)),
+                             starts=course.starts, target_names=tuple(reversed(course.target_names))).validate()
+    assert reversed_course.target_names[0] > reversed_course.target_names[1]  # not in alphabetical order
+    text = describe(WorldConfig(), reversed_course, ("teacher",)).to_json()
+    _, received = world_of(WorldDescription.from_json(text))
+    assert received.target_names == reversed_course.target_names
+    for got, sent in zip(received.targets, reversed_course.targets, strict=True):
+        np.testing.assert_array_equal(got, sent)
