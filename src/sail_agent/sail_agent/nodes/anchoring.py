@@ -107,7 +107,8 @@ class Anchoring:
                 self._outside_change(i, heard)
         else:
             self._known[i] = None
-            self._node.get_logger().warning(f"set_anchored({call.want}) for {self.boats[i]} failed: {response}")
+            self._node.get_logger().warning(f"set_anchored({call.want}) for {self.boats[i]} failed: {response}",
+                                            throttle_duration_sec=2.0)
         self._finish()
 
     def _expire(self) -> None:
