@@ -13,6 +13,7 @@ KNOWN_DEPENDENCIES = {
     "rosgraph_msgs", "std_srvs", "diagnostic_msgs", "builtin_interfaces", "rcl_interfaces",
     "python3-numpy", "python3-scipy", "python3-yaml", "python3-matplotlib", "python3-tqdm",
     "python3-numba", "python3-shapely", "python3-pytest", "python3-hypothesis",
+    "python3-pymap3d", "python3-pynmea2", "python3-serial",
 } | set(PACKAGES)
 
 
@@ -46,7 +47,8 @@ def _imported_top_modules(package: str) -> set[str]:
 ROS_MODULE_TO_KEY = {
     "numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
     "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm", "numba": "python3-numba",
-    "shapely": "python3-shapely",
+    "shapely": "python3-shapely", "pymap3d": "python3-pymap3d", "pynmea2": "python3-pynmea2",
+    "serial": "python3-serial",
 }
 
 

@@ -4,11 +4,14 @@ A course file is read only when it is a regular file of at most ``MAX_COURSE_FIL
 UTF-8 and parsed by a safe YAML loader that refuses a document whose aliases repeat more than
 ``MAX_YAML_ALIAS_NODES`` nodes (a few hundred bytes of nested aliases can stand for billions of them).
 Polygons are checked with GEOS (shapely): exact predicates, O(k log k) in the number of vertices.
+A file named ``*.geojson`` or ``*.json`` is read as JSON: a course charted in latitude/longitude
+(``sail_sim.core.geo_course``), converted to map metres about its datum and validated the same way.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import json
 import math
 import os
 from pathlib import Path
@@ -20,10 +23,12 @@ import numpy as np
 import shapely
 
 from sail_sim.core import kernels
+from sail_sim.core.geo_course import GeoCourseError, geojson_course_dict, parse_datum
 
 MIN_START_CLEARANCE_M = 2.0
 MAX_COURSE_FILE_BYTES = 1 << 20  # a course of thousands of vertices is a few hundred kB
 MAX_YAML_ALIAS_NODES = 10_000  # nodes that the aliases of one course file may repeat in all
+JSON_SUFFIXES = (".geojson", ".json")  # course files read as JSON (a GeoJSON chart); any other is YAML
 _QUERY_CHUNK = 256  # edges queried against the index at a time when naming the edges that touch
 
 
@@ -120,13 +125,15 @@ class Course:
 
     ``targets`` are sailed in order and cyclically: entering the current one makes the next one
     current; entering the last one completes a round. Boat b starts at ``starts[b % len(starts)]``.
-    Polygons are implicitly closed and may be concave; orientation does not matter.
+    Polygons are implicitly closed and may be concave; orientation does not matter. ``datum``
+    (lat_deg, lon_deg), when given, is the geodetic origin of the map frame (``geo_course``).
     """
 
     boundary: np.ndarray
     targets: tuple[np.ndarray, ...]
     starts: np.ndarray
     target_names: tuple[str, ...] = ("east", "west")
+    datum: tuple[float, float] | None = None
     _packed: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
     _polygons: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
 
@@ -142,6 +149,12 @@ class Course:
         object.__setattr__(self, "targets", targets)
         object.__setattr__(self, "starts", _frozen(starts))
         object.__setattr__(self, "target_names", tuple(str(n) for n in self.target_names))
+        if self.datum is not None:
+            try:
+                datum = parse_datum({"lat_deg": self.datum[0], "lon_deg": self.datum[1]})
+            except (GeoCourseError, TypeError, IndexError, KeyError) as exc:
+                raise CourseError(f"datum: expected (lat_deg, lon_deg) ({exc})") from None
+            object.__setattr__(self, "datum", datum)
         if len(targets) < 2:
             raise CourseError(f"targets: the course needs at least two target areas, got {len(targets)}")
         for name, polygons in (("_packed", targets), ("_polygons", (boundary, *targets))):
@@ -154,7 +167,8 @@ class Course:
         if not isinstance(other, Course):
             return NotImplemented
         return (np.array_equal(self.boundary, other.boundary) and np.array_equal(self.starts, other.starts)
-                and self.target_names == other.target_names and len(self.targets) == len(other.targets)
+                and self.target_names == other.target_names and self.datum == other.datum
+                and len(self.targets) == len(other.targets)
                 and all(np.array_equal(a, b) for a, b in zip(self.targets, other.targets, strict=True)))
 
     __hash__ = None  # type: ignore[assignment]
@@ -208,24 +222,20 @@ class Course:
         return np.array([kernels.distance_to_edges(x, y, self.boundary, 0, len(self.boundary)) for x, y in xy])
 
     def to_dict(self) -> dict:
-        """The YAML form: lists of [x, y] in m, starts as [x m, y m, yaw deg]."""
-        return {
+        """The YAML form: lists of [x, y] in m, starts as [x m, y m, yaw deg], and the datum if there is one."""
+        data = {
             "boundary": self.boundary.tolist(),
             "targets": {name: t.tolist() for name, t in zip(self.target_names, self.targets, strict=True)},
             "starts": [[float(x), float(y), math.degrees(yaw)] for x, y, yaw in self.starts],
         }
+        if self.datum is not None:
+            data["datum"] = {"lat_deg": self.datum[0], "lon_deg": self.datum[1]}
+        return data
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "course") -> Course:
-        """Build and validate a course from its YAML form (see ``to_dict``)."""
-        if not isinstance(data, dict):
-            raise CourseError(f"{source}: expected a mapping with boundary, targets, starts")
-        missing = [k for k in ("boundary", "targets", "starts") if k not in data]
-        if missing:
-            raise CourseError(f"{source}: missing {', '.join(missing)}")
-        unknown = set(data) - {"boundary", "targets", "starts"}
-        if unknown:
-            raise CourseError(f"{source}: unknown keys {sorted(unknown)}")
+        """Build and validate a course from its YAML form (see ``to_dict``) or a GeoJSON FeatureCollection."""
+        data, datum = _yaml_form(data, source)
         targets = data["targets"]
         if not isinstance(targets, dict):
             raise CourseError(f"{source}: targets must map a name to a polygon, in sailing order")
@@ -237,17 +247,19 @@ class Course:
             raise CourseError(f"{source}: starts must be [x, y, yaw_deg] rows, got shape {starts.shape}")
         starts[:, 2] = np.deg2rad(starts[:, 2])
         course = cls(boundary=data["boundary"], targets=tuple(targets.values()), starts=starts,
-                     target_names=tuple(targets.keys()))
+                     target_names=tuple(targets.keys()), datum=datum)
         return course.validate()
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> Course:
-        """Load and validate a course file; CourseError names the file and the problem."""
+        """Load and validate a course file (YAML, or JSON when named ``*.geojson``/``*.json``); CourseError names
+        the file and the problem."""
         import yaml
 
         text = _read_course_text(path)
         try:
-            data = yaml.load(text, Loader=_course_loader())
+            data = _read_json(text) if Path(path).suffix.lower() in JSON_SUFFIXES else \
+                yaml.load(text, Loader=_course_loader())
         except yaml.YAMLError as exc:
             raise CourseError(f"{path}: cannot read the course ({exc})") from None
         except RecursionError:
@@ -259,6 +271,24 @@ class Course:
         except CourseError as exc:
             msg = str(exc)
             raise CourseError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
+
+
+def _yaml_form(data: Any, source: str) -> tuple[dict, tuple[float, float] | None]:
+    """The YAML form of a course's data (a GeoJSON chart converted) with its keys checked, and its datum."""
+    try:
+        if isinstance(data, dict) and data.get("type") == "FeatureCollection":
+            data = geojson_course_dict(data, source)
+        if not isinstance(data, dict):
+            raise CourseError(f"{source}: expected a mapping with boundary, targets, starts")
+        missing = [k for k in ("boundary", "targets", "starts") if k not in data]
+        if missing:
+            raise CourseError(f"{source}: missing {', '.join(missing)}")
+        unknown = set(data) - {"boundary", "targets", "starts", "datum"}
+        if unknown:
+            raise CourseError(f"{source}: unknown keys {sorted(unknown)}")
+        return data, (parse_datum(data["datum"], f"{source}: datum") if "datum" in data else None)
+    except GeoCourseError as exc:
+        raise CourseError(str(exc)) from None
 
 
 def _read_course_text(path: str | Path) -> str:
@@ -282,6 +312,13 @@ def _read_course_text(path: str | Path) -> str:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise CourseError(f"{path}: not UTF-8 text (byte {exc.start} cannot be decoded)") from None
+
+
+def _read_json(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except ValueError as exc:
+        raise CourseError(f"cannot read the course ({exc})") from None
 
 
 def _expanded_size(node, sizes: dict[int, int]) -> int:
@@ -367,11 +404,11 @@ def default_course() -> Course:
 
 
 def shipped_course(name: str) -> Path:
-    """The path of a course file shipped in sail_sim's ``config/`` (``name`` without ``.yaml``): the source
-    tree's when run from it, else the installed ``share/sail_sim/config/``."""
-    candidates = [Path(__file__).resolve().parents[2] / "config" / f"{name}.yaml",
-                  Path(sys.prefix) / "share" / "sail_sim" / "config" / f"{name}.yaml"]
+    """The path of a course file shipped in sail_sim's ``config/`` (``name`` without ``.yaml`` or ``.geojson``):
+    the source tree's when run from it, else the installed ``share/sail_sim/config/``."""
+    folders = [Path(__file__).resolve().parents[2] / "config", Path(sys.prefix) / "share" / "sail_sim" / "config"]
+    candidates = [folder / f"{name}{suffix}" for folder in folders for suffix in (".yaml", ".geojson")]
     for path in candidates:
         if path.is_file():
             return path
-    raise CourseError(f"no shipped course {name!r} (looked in {', '.join(str(p.parent) for p in candidates)})")
+    raise CourseError(f"no shipped course {name!r} (looked in {', '.join(str(f) for f in folders)})")
