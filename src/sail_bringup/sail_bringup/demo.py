@@ -71,9 +71,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--evaluate", action="store_true", help="robots act greedily without learning (needs --checkpoint)")
     p.add_argument("--progress-every", type=float, default=3.0, help="seconds between progress lines")
     p.add_argument("--course", default="", help="course YAML file (default: the built-in course)")
-    p.add_argument("--contact-resets", action="store_true",
-                   help="a boat that touches the boundary restarts at its start (as the paper grid in the README "
-                        "was run) instead of keeping its place, where a lee shore can pin it")
+    p.add_argument("--contact-resets", action=argparse.BooleanOptionalAction, default=True,
+                   help="a boat that touches the boundary restarts at its start (as the learners and the paper grid "
+                        "in sail_bringup's README were run; the default), or with --no-contact-resets keeps its "
+                        "place, where a lee shore can pin it")
     args = p.parse_args(argv)
     if args.frames < 1 or args.train_steps < 1:
         p.error("--frames and --train-steps must be at least 1")
