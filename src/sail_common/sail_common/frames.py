@@ -57,6 +57,12 @@ FRAME_WINDOW_NS = 2_000_000_000  # the nodes' frame window: 2 s of sim time eith
 FOLLOW_AFTER = 3  # frames outside the window that must complete in a row before the assembler follows them
 
 
+def jump_message(assembler: FrameAssembler) -> str:
+    """The log line of the assembler's last jump of the stamps."""
+    before, after = assembler.jumps[-1]
+    return f"frame stamps jumped from {before} ns to {after} ns (a restarted sim?): following the new frames"
+
+
 @dataclass(frozen=True)
 class Frame:
     """A released frame: its stamp (integer ns), the parts that came, and whether that is all."""

@@ -22,6 +22,7 @@ from rclpy.node import Node
 from sail_common.clock import NS_PER_S, stamp_ns
 from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
+from sail_common.frames import jump_message
 from sail_common.messages import pose_fault
 from sail_common.params import declare
 from sail_common.qos import COMMAND, LATCHED, stream_qos
@@ -162,10 +163,8 @@ class AgentNode(Node):
             self.agent.forget_pending()
 
     def _step(self, frame: FrameInput) -> None:
-        if frame.after_jump:
-            before, after = self.inputs.assembler.jumps[-1]
-            self.get_logger().warning(f"frame stamps jumped from {before} ns to {after} ns (a restarted sim?): "
-                                      "following the new frames; no transition spans the break")
+        if frame.after_jump:  # no transition spans the break
+            self.get_logger().warning(jump_message(self.inputs.assembler))
             self.agent.forget_pending()
         decision = self.agent.step(frame.states, frame.rewards, frame.applied, frame.present)
         self._report(decision)

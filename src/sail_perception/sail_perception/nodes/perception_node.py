@@ -27,6 +27,7 @@ from sail_common.frames import (
     SUPERSEDED,
     Frame,
     FrameAssembler,
+    jump_message,
 )
 from sail_common.params import ParamSpec, declare
 from sail_common.qos import STEPPING_MODES, stream_qos
@@ -174,9 +175,7 @@ class PerceptionNode(Node):
             self._count_pairing_faults(TOPICS[part])
         for frame in released:  # complete frames only (keep_incomplete=False), oldest first
             if frame.after_jump:
-                before, after = self.pairing.jumps[-1]
-                self.get_logger().warning(f"frame stamps jumped from {before} ns to {after} ns (a restarted "
-                                          "sim?): following the new frames")
+                self.get_logger().warning(jump_message(self.pairing))
             self._publish(frame)
 
     def _count_pairing_faults(self, topic: str) -> None:
