@@ -1,0 +1,86 @@
+"""Lines out of byte streams, and the pace at which a recorded log's lines are replayed.
+
+``LineSplitter`` cuts a stream (a serial port) into lines at LF, a CR before it dropped; a line
+longer than its limit is dropped whole, up to its LF, so a stream without line ends never grows
+the buffer. ``ReplayPacer`` says when
+each line of a log is due: at the pace its sentences' UTC times were recorded at, or at once.
+"""
+
+from __future__ import annotations
+
+import math
+
+SECONDS_PER_DAY = 86_400.0
+
+
+class LineSplitter:
+    """Feeds bytes, returns the lines completed so far (None for each line dropped as too long)."""
+
+    def __init__(self, max_line_bytes: int):
+        self.max_line_bytes = max_line_bytes
+        self._buffer = bytearray()
+        self._discarding = False  # inside a line already dropped as too long, until its LF
+
+    def feed(self, data: bytes) -> list[bytes | None]:
+        lines: list[bytes | None] = []
+        start = 0
+        while True:
+            end = data.find(b"\n", start)
+            if end < 0:
+                break
+            lines.append(self._finish(data[start:end]))
+            start = end + 1
+        self._append(data[start:])
+        return lines
+
+    def _finish(self, tail: bytes) -> bytes | None:
+        line = None if self._discarding else (bytes(self._buffer) + tail).removesuffix(b"\r")
+        self._buffer.clear()
+        self._discarding = False
+        return None if line is None or len(line) > self.max_line_bytes else line
+
+    def _append(self, rest: bytes) -> None:
+        if self._discarding:
+            return
+        if len(self._buffer) + len(rest) > self.max_line_bytes + 1:  # + 1: room for the CR before the LF
+            self._buffer.clear()
+            self._discarding = True  # the line is too long already: drop it when its LF comes
+            return
+        self._buffer += rest
+
+
+class ReplayPacer:
+    """When each line of a recorded log is due, on the caller's clock (seconds, any origin).
+
+    Paced, a line is due as long after the first timed line as its sentence's UTC time of day is after
+    that line's (midnight wrapping); a line without a time is due with the line before it. A time that
+    goes back, or jumps ahead by more than ``max_gap_s`` (a log of several sessions), restarts the pace
+    there instead of waiting. Unpaced, every line is due at once.
+    """
+
+    def __init__(self, paced: bool, max_gap_s: float = 10.0):
+        self.paced = paced
+        self.max_gap_s = max_gap_s
+        self._anchor: tuple[float, float] | None = None  # (clock time, recorded time of day) of the pace's start
+        self._last_due: float | None = None
+
+    def due(self, time_of_day_s: float | None, now_s: float) -> float:
+        """The clock time at which the next line of the log, recorded at ``time_of_day_s``, is due; call once
+        per line, in the log's order (``now_s``: the clock when it was read)."""
+        if not self.paced:
+            return -math.inf
+        if self._last_due is None:
+            self._last_due = now_s
+        if time_of_day_s is None:
+            return self._last_due
+        if self._anchor is None:
+            self._anchor = (self._last_due, time_of_day_s)
+            return self._last_due
+        wall, recorded = self._anchor
+        elapsed = (time_of_day_s - recorded + SECONDS_PER_DAY / 2) % SECONDS_PER_DAY - SECONDS_PER_DAY / 2
+        due = wall + elapsed
+        if due < self._last_due or due - self._last_due > self.max_gap_s:
+            self._anchor = (self._last_due, time_of_day_s)
+            due = self._last_due
+        self._last_due = due
+        return due

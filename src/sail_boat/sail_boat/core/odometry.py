@@ -1,0 +1,104 @@
+"""A boat's odometry in the course's map frame from its GNSS fixes, heading and ground velocity.
+
+Each fix is one odometry: its position converted to the map's ENU metres about the course's datum
+(``sail_sim.core.geo_course.enu_of_geodetic``: pymap3d, height 0), the newest heading within
+``max_heading_age_s`` of it (no heading, no odometry), the velocity over ground rotated into the
+boat's frame (x surge, y sway) and the yaw rate. The velocity is the newest ground velocity within
+``max_velocity_age_s`` of the fix; without one, the change from the previous fix if that is recent
+enough; else zero. The yaw rate is a gyro's when the heading carries one, else the headings'
+(``YawRateEstimator``), else zero. Stamps are seconds on the drivers' clock; the fix's is the
+odometry's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+from sail_sim.core.geo_course import enu_of_geodetic, parse_datum
+
+from sail_boat.core.yaw_rate import YawRateEstimator
+
+VELOCITY_SOURCES = ("ground velocity", "fixes", "none")
+
+
+@dataclass(frozen=True)
+class OdomConfig:
+    datum_lat_deg: float
+    datum_lon_deg: float
+    max_heading_age_s: float = 1.0
+    max_velocity_age_s: float = 2.0
+    max_distance_from_datum_m: float = 50_000.0
+    yaw_rate_window_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        parse_datum({"lat_deg": self.datum_lat_deg, "lon_deg": self.datum_lon_deg})  # ValueError names the fault
+        for name in ("max_heading_age_s", "max_velocity_age_s", "max_distance_from_datum_m", "yaw_rate_window_s"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+
+    @property
+    def datum(self) -> tuple[float, float]:
+        return self.datum_lat_deg, self.datum_lon_deg
+
+
+@dataclass(frozen=True)
+class BoatOdometry:
+    stamp_s: float
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    surge_mps: float
+    sway_mps: float
+    yaw_rate_radps: float
+    velocity_from: str  # one of VELOCITY_SOURCES
+
+
+class OdomAssembler:
+    """Takes headings, ground velocities and fixes as they come; each valid fix gives a ``BoatOdometry``."""
+
+    def __init__(self, config: OdomConfig):
+        self.config = config
+        self._heading: tuple[float, float] | None = None  # (stamp s, yaw rad)
+        self._gyro: tuple[float, float] | None = None  # (stamp s, yaw rate rad/s) of a heading that carried one
+        self._velocity: tuple[float, float, float] | None = None  # (stamp s, east m/s, north m/s)
+        self._fix: tuple[float, float, float] | None = None  # (stamp s, x m, y m) of the previous fix
+        self._yaw_rate = YawRateEstimator(config.yaw_rate_window_s, config.max_heading_age_s)
+
+    def heading(self, stamp_s: float, yaw_rad: float, yaw_rate_radps: float | None = None) -> None:
+        """A heading (ENU yaw) and, from a sensor that measures it, its yaw rate."""
+        self._heading = (stamp_s, yaw_rad)
+        self._yaw_rate.add(stamp_s, yaw_rad)
+        self._gyro = None if yaw_rate_radps is None else (stamp_s, yaw_rate_radps)
+
+    def velocity(self, stamp_s: float, east_mps: float, north_mps: float) -> None:
+        self._velocity = (stamp_s, east_mps, north_mps)
+
+    def fix(self, stamp_s: float, lat_deg: float, lon_deg: float) -> BoatOdometry | str:
+        """The odometry of a fix, or why there is none (a short phrase)."""
+        x, y = (float(v) for v in enu_of_geodetic(lat_deg, lon_deg, self.config.datum)[0])
+        if math.hypot(x, y) > self.config.max_distance_from_datum_m:
+            return "farther from the datum than max_distance_from_datum_m"
+        previous, self._fix = self._fix, (stamp_s, x, y)
+        if self._heading is None or abs(stamp_s - self._heading[0]) > self.config.max_heading_age_s:
+            return "no heading within max_heading_age_s"
+        yaw = self._heading[1]
+        east, north, source = self._ground_velocity(stamp_s, x, y, previous)
+        cos, sin = math.cos(yaw), math.sin(yaw)
+        return BoatOdometry(stamp_s, x, y, yaw, cos * east + sin * north, -sin * east + cos * north,
+                            self._current_yaw_rate(), source)
+
+    def _ground_velocity(self, stamp_s: float, x: float, y: float, previous) -> tuple[float, float, str]:
+        max_age = self.config.max_velocity_age_s
+        if self._velocity is not None and abs(stamp_s - self._velocity[0]) <= max_age:
+            return self._velocity[1], self._velocity[2], "ground velocity"
+        if previous is not None and 0.0 < stamp_s - previous[0] <= max_age:
+            dt = stamp_s - previous[0]
+            return (x - previous[1]) / dt, (y - previous[2]) / dt, "fixes"
+        return 0.0, 0.0, "none"
+
+    def _current_yaw_rate(self) -> float:
+        if self._gyro is not None:
+            return self._gyro[1]
+        rate = self._yaw_rate.rate()
+        return 0.0 if rate is None else rate
