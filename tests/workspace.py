@@ -10,6 +10,7 @@ EXECUTABLES = {
     "sail_perception": ["perception_node"],
     "sail_agent": ["agent_node"],
     "sail_teleop": ["keyboard_node", "teleop_node", "autopilot_node", "web_console_node"],
+    "sail_bringup": ["bag_recorder_node"],
 }
 # executable -> node name it must take
 NODE_NAMES = {
@@ -20,5 +21,6 @@ NODE_NAMES = {
     "teleop_node": "sail_teleop",
     "autopilot_node": "sail_autopilot",
     "web_console_node": "sail_web_console",
+    "bag_recorder_node": "sail_bag_recorder",
 }
 

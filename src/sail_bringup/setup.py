@@ -24,6 +24,7 @@ setup(
             'sail-experiment = sail_bringup.experiment:main',
             'sail-report = sail_bringup.report:main',
             'sail-demo = sail_bringup.demo:main',
+            'bag_recorder_node = sail_bringup.nodes.bag_recorder_node:main',
         ],
     },
 )

@@ -16,6 +16,8 @@ with the robots acting greedily from that checkpoint, so the demo shows robots t
 ``--learner paper`` learns in the graph instead, as the paper did (the robots do not learn to
 sail in a demo's few thousand frames). ``--checkpoint FILE --evaluate`` starts the agent from a
 checkpoint (for example one written by ``sail-experiment``) with the robots acting greedily.
+``--record-bag FOLDER`` records the session's topics into a rosbag2 bag (``bag_recorder_node`` on the
+runner's executor, made before the graph).
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from sail_common.qos import LATCHED
 from std_msgs.msg import String
 
 from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
-from sail_bringup.graph import InProcessGraph, ProcessGraph, venv_prefix
+from sail_bringup.graph import InProcessGraph, ProcessGraph, parameter_list, venv_prefix
 from sail_bringup.monitor import Monitor
 from sail_bringup.scenario import TEACHERS, GraphConfig, graph_specs
 
@@ -75,7 +77,14 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                    help="a boat that touches the boundary restarts at its start (as the learners and the paper grid "
                         "in sail_bringup's README were run; the default), or with --no-contact-resets keeps its "
                         "place, where a lee shore can pin it")
+    p.add_argument("--record-bag", type=Path, default=None, metavar="FOLDER",
+                   help="record the session's topics into a new rosbag2 bag (ros2 bag info/play read it; "
+                        "sail-experiment --teacher-bag learns from it)")
+    p.add_argument("--bag-storage", choices=("mcap", "sqlite3"), default="mcap",
+                   help="the bag's storage (default %(default)s)")
     args = p.parse_args(argv)
+    if args.record_bag is not None and args.record_bag.exists():
+        p.error(f"--record-bag {args.record_bag}: exists already (a bag is written to a new folder)")
     if args.frames < 1 or args.train_steps < 1:
         p.error("--frames and --train-steps must be at least 1")
     if args.evaluate and args.checkpoint is None:
@@ -157,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
     executor = EventsExecutor(context=context)
     monitor = Monitor(list(cfg.boats), cfg.teacher_boat, mode=cfg.mode, context=context)
     executor.add_node(monitor)
+    recorder = start_recorder(args, cfg, context, executor)  # before the graph, so it hears frame 0
     graph = processes = keyboard = None
     print(f"[demo] run folder {run_dir}; {len(specs)} nodes "
           f"({'one process each' if args.processes else 'one executor'}), {cfg.mode} mode, "
@@ -181,6 +191,8 @@ def run(args: argparse.Namespace) -> int:
             graph.destroy()
         if processes is not None:
             processes.stop()
+        if recorder is not None:
+            stop_recorder(recorder, executor, drain=processes is not None)
         write_outputs(run_dir, monitor, cfg)
         executor.remove_node(monitor)
         monitor.destroy_node()
@@ -188,6 +200,36 @@ def run(args: argparse.Namespace) -> int:
         rclpy.try_shutdown(context=context)
     print(f"[demo] wrote {run_dir}: agent_checkpoint.npz, scene.png, summed_reward.csv, summed_reward.png")
     return code
+
+
+def start_recorder(args: argparse.Namespace, cfg: GraphConfig, context: Context, executor):
+    """bag_recorder_node on the runner's executor for ``--record-bag`` (None without it)."""
+    if args.record_bag is None:
+        return None
+    from sail_bringup.nodes.bag_recorder_node import BagRecorderNode
+
+    parameters = {"path": str(args.record_bag), "storage": args.bag_storage, "boats": list(cfg.boats),
+                  "mode": cfg.mode}
+    recorder = BagRecorderNode(context=context, parameter_overrides=parameter_list(parameters))
+    executor.add_node(recorder)
+    print(f"[demo] recording the session to {args.record_bag} ({args.bag_storage})")
+    return recorder
+
+
+def stop_recorder(recorder, executor, drain: bool, idle_spins: int = 10) -> None:
+    """Finish the bag; with ``drain`` (the nodes ran as processes, now stopped) first take the messages the
+    recorder's queues still hold, until ``idle_spins`` spins add none. An in-process graph is not spun once
+    destroyed (its queued callbacks would run on destroyed nodes), so its last frame's messages may be missing."""
+    idle = 0 if drain else idle_spins
+    while idle < idle_spins:
+        before = recorder.message_count
+        executor.spin_once(timeout_sec=0.02)
+        idle = idle + 1 if recorder.message_count == before else 0
+    recorder.close()
+    executor.remove_node(recorder)
+    recorder.destroy_node()
+    print(f"[demo] recorded {recorder.message_count:,} messages to {recorder.settings.path} "
+          f"(ros2 bag info {recorder.settings.path})")
 
 
 def supervise(args, monitor: Monitor, executor, stop: StopFlag, processes, keyboard) -> int:

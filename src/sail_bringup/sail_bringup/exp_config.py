@@ -23,6 +23,7 @@ from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field, fields
 import json
 import math
+from pathlib import Path
 from typing import Any
 
 from sail_agent.core import DISCRETISERS, AgentConfig
@@ -78,6 +79,9 @@ class TrainerConfig:
     curve_every_steps: int = 250_000  # frames between the learning curve's points
     curve_rounds: int = 0  # greedy rounds per point, on a copy of the agent that does not learn (0 = no curve)
     label: str = ""  # a name for the run's configuration (a learner variant), the start of its folder name
+    # A rosbag2 file of a recorded session whose teacher's frames replace the scripted teacher ('' = none);
+    # see exp_teacher_bag. An absolute path, so a resumed run finds it from anywhere.
+    teacher_bag: str = ""
 
     def __post_init__(self):
         problems = []
@@ -225,8 +229,11 @@ def add_flags(parser: argparse.ArgumentParser) -> None:
                          help="round ranges, state and reward to float32 as the ROS messages do")
     trainer.add_argument("--evaluate", type=int, default=None, metavar="K",
                          help="after training, K greedy rounds without updates from varied starts")
+    trainer.add_argument("--teacher-bag", dest="trainer.teacher_bag", default=None, metavar="BAG",
+                         help="learn from the teacher recorded in this rosbag2 bag (its state, reward and applied "
+                              "action per frame) instead of the scripted teacher; the robots are simulated")
     _add_dataclass_flags(trainer, TrainerConfig, "trainer.", "",
-                         skip=("wire_exact", "evaluate_rounds", "boats", "teacher_boats"))
+                         skip=("wire_exact", "evaluate_rounds", "boats", "teacher_boats", "teacher_bag"))
 
 
 def _section_values(args: argparse.Namespace, prefix: str) -> dict:
@@ -247,6 +254,8 @@ def config_from_args(args: argparse.Namespace, m: int, seed: int, discretiser: s
         teacher_values["seed"] = seed
     teacher = teacher_cls(**teacher_values)
     trainer_values = _section_values(args, "trainer.")
+    if trainer_values.get("teacher_bag"):
+        trainer_values["teacher_bag"] = str(Path(trainer_values["teacher_bag"]).resolve())
     if args.learner not in (None, "paper"):
         trainer_values.setdefault("label", args.learner)
     trainer = TrainerConfig(**trainer_values, wire_exact=bool(args.wire_exact),

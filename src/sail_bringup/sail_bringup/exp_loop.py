@@ -17,6 +17,11 @@ results are memoised per distinct input (the cores are still what computes them)
 depends on the phase alone, so it is re-applied only when the phase changes. The turn rate is
 the world's (``WorldConfig.max_yaw_rate_radps``), as the nodes read it from the world description.
 
+With a recorded teacher (``teacher_bag``, ``sail-experiment --teacher-bag``; exp_teacher_bag) the
+teacher's state, reward and applied yaw rate of each frame come from the bag instead, before the agent's
+step; its boat in the World stays anchored, the scripted teacher is not called, and the bag's events of
+the teacher's step are counted in the World's place.
+
 Wire-exact mode rounds what the messages round: LaserScan ranges to float32 (perception then
 returns the state rounded to float32, as the state record carries it) and the reward to
 float32 (the reward record); yaw rates (TwistStamped, Odometry) and the apparent wind (Vector3)
@@ -83,6 +88,8 @@ class FrameLoop:
         self.anchoring_known = False
         self._applied_of_rates: dict[bytes, np.ndarray] = {}
         self._rates_of_actions: dict[bytes, np.ndarray] = {}
+        # A recorded teacher (exp_teacher_bag.TeacherBag) in the scripted teacher's place, or None.
+        self.teacher_bag = None
 
     def _applied(self, yaw_rates: np.ndarray) -> np.ndarray:
         key = yaw_rates.tobytes()
@@ -103,7 +110,11 @@ class FrameLoop:
         return rates
 
     def apply_anchoring(self, wanted: np.ndarray) -> None:
-        """set_anchored for every boat whose anchoring differs from what the decision wants."""
+        """set_anchored for every boat whose anchoring differs from what the decision wants (a recorded
+        teacher's boat stays anchored: the bag sails it)."""
+        if self.teacher_bag is not None:
+            wanted = wanted.copy()
+            wanted[self.teacher] = True
         current = self.world.anchored
         for b in np.flatnonzero(current != wanted):
             self.world.set_anchored(int(b), bool(wanted[b]))
@@ -123,6 +134,8 @@ class FrameLoop:
         rewards = self.rewards
         n_track = 0 if track is None else track.shape[0]
         kept = 0
+        bag = None if self.teacher_bag is None else \
+            self.teacher_bag.frames(self.frame, n_frames, int(counts[C_TARGETS, teacher]))
         for k in range(n_frames):
             obs = observe()
             if wire:
@@ -131,12 +144,17 @@ class FrameLoop:
                 rewards = rewards.astype(f32)
             else:
                 x = state(obs.target_ranges, obs.boundary_ranges, obs.apparent_wind_body)
+            if bag is not None:
+                bag.inputs(k, obs, x, rewards)
             decision = agent_step(x, rewards, applied_of(obs.applied_yaw_rate_radps))
             if decision.phase_change is not None or not self.anchoring_known:
                 self.apply_anchoring(decision.anchored)
             actions = decision.actions  # a fresh array: the teacher's entry is replaced by its command
-            actions[teacher] = act(obs, teacher)
+            if bag is None:
+                actions[teacher] = act(obs, teacher)
             result = step_world(rates_of(actions))
+            if bag is not None:
+                bag.after_step(k, decision, result)
             rewards = result.reward
             if kept < n_track and k % track_every == 0:
                 track[kept] = obs.pose

@@ -5,7 +5,8 @@
 (``exp_files``), and resumes from one bit for bit; ``write_results`` writes the run folder
 (checkpoint, summed-reward CSV, tracks, summary.json last, since it marks the run trained). With
 ``curve_rounds``, every ``curve_every_steps`` frames a copy of the agent that does not learn sails
-that many greedy rounds: the learning curve in summary.json.
+that many greedy rounds: the learning curve in summary.json. With ``teacher_bag`` the teacher's frames come
+from that bag (exp_teacher_bag); ``close`` closes it.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from sail_bringup.exp_files import (
 from sail_bringup.exp_loop import FrameLoop, make_autopilot
 from sail_bringup.exp_results import run_summary
 from sail_bringup.exp_resume import load_run_state, save_run_state
+from sail_bringup.exp_teacher_bag import open_teacher_bag
 
 PROGRESS_EVERY_STEPS = 10_000
 
@@ -69,6 +71,12 @@ class Trainer:
             world = World(config.world, course, t.boats)
             agent = SharedAgent(config.agent, t.boats, t.teacher_boats, state_size)
             self.loop = FrameLoop(config, world, agent, make_autopilot(config, course))
+        self.loop.teacher_bag = open_teacher_bag(config)
+
+    def close(self) -> None:
+        """Close the teacher's bag, if the run has one."""
+        if self.loop.teacher_bag is not None:
+            self.loop.teacher_bag.close()
 
     @property
     def step(self) -> int:
@@ -152,6 +160,8 @@ class Trainer:
                   training_first_step=max(0, self.config.agent.total_steps - t.track_last_steps))
         summary = run_summary(self.config, self.loop, self.wall_time_s, self.resumed_from_step)
         summary["learning_curve"] = self.curve
+        if self.loop.teacher_bag is not None:
+            summary["teacher_bag"] = self.loop.teacher_bag.summary()
         write_atomic(self.folder / SUMMARY_NAME, json.dumps(summary, indent=2).encode())
         (self.folder / RUN_STATE_NAME).unlink(missing_ok=True)
         return summary

@@ -130,12 +130,15 @@ def _run_one(config: ExperimentConfig, folder: Path, progress, should_stop) -> d
     status = "skipped"
     if summary is None:
         trainer = Trainer(config, folder)
-        if progress is not None:
-            progress(trainer.step, config.agent.total_steps)
-        outcome = trainer.train(progress, should_stop)
-        if outcome.status == "interrupted":
-            return {"status": "interrupted", "run": config.run_name, "summary": None, "step": outcome.step}
-        summary = trainer.write_results()
+        try:
+            if progress is not None:
+                progress(trainer.step, config.agent.total_steps)
+            outcome = trainer.train(progress, should_stop)
+            if outcome.status == "interrupted":
+                return {"status": "interrupted", "run": config.run_name, "summary": None, "step": outcome.step}
+            summary = trainer.write_results()
+        finally:
+            trainer.close()
         status = "trained"
     elif progress is not None:
         progress(config.agent.total_steps, config.agent.total_steps)

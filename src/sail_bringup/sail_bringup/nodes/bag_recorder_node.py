@@ -1,0 +1,126 @@
+"""bag_recorder_node (node ``sail_bag_recorder``): the session's topics into a rosbag2 file.
+
+Subscribes to every topic of ``sail_bringup.session_bag.session_topics(boats)`` with its real type and
+takes each message as the CDR bytes that were published (a raw subscription: the bytes
+``rclpy.serialization.serialize_message`` gives for the message), written to the bag at the
+message's sim-time stamp (``session_bag``). The subscriptions exist from the start, so a recorder made
+before the sim hears frame 0. On shutdown (or when the node is destroyed) the bag is closed: its
+storage file finished and metadata.yaml written. Parameters: ``path`` (a new folder), ``storage``
+(``mcap`` or ``sqlite3``), ``compress`` (zstd MCAP chunks), ``boats``, ``mode`` (the streams' QoS).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import importlib
+import os
+import sys
+
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sail_common.faults import FaultCounter
+from sail_common.params import ParamSpec, declare
+from sail_common.qos import STEPPING_MODES
+from sail_common.runtime import run
+
+from sail_bringup.session_bag import STORAGES, SessionBagWriter, SessionTopic, cdr_stamp_ns, session_topics
+
+SPECS = [
+    ParamSpec("path", "", "the bag to write: a folder that does not exist yet", read_only=True,
+              check=lambda v: None if v else "path must name the bag's folder"),
+    ParamSpec("storage", "mcap", "the bag's storage", choices=tuple(STORAGES), read_only=True),
+    ParamSpec("compress", True, "compress MCAP chunks with zstd (sqlite3 is never compressed)", read_only=True),
+    ParamSpec("boats", ["teacher", "robot1", "robot2"], "the boats whose topics are recorded", read_only=True),
+    ParamSpec("mode", "realtime", "stepping mode of the sim (the per-frame streams' QoS)", choices=STEPPING_MODES,
+              read_only=True),
+]
+# Deep reader queues: the recorder shares the executor with the graph and must not lose a message it was
+# slow to take (a reliable writer keeps only its own depth for an unacknowledged reader).
+READER_DEPTH = 1000
+
+
+@dataclass(frozen=True)
+class RecorderSettings:
+    path: str
+    storage: str
+    compress: bool
+    boats: list
+    mode: str
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of a ROS 2 type name (``nav_msgs/msg/Odometry``)."""
+    package, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def reader_qos(kind: str, mode: str) -> QoSProfile:
+    """A subscription that matches the publisher of a topic of ``kind`` (session_bag.QOS_KINDS) and queues deep."""
+    best_effort = kind == "stream" and mode == "realtime"
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=READER_DEPTH,
+        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if kind == "latched" else DurabilityPolicy.VOLATILE)
+
+
+class BagRecorderNode(Node):
+    """Raw subscriptions to the session's topics, each message into the bag at its sim-time stamp."""
+
+    def __init__(self, **kwargs):
+        super().__init__("sail_bag_recorder", **kwargs)
+        self.settings = s = declare(self, SPECS, RecorderSettings)
+        if os.path.lexists(s.path):
+            raise InvalidParameterValueException("path", s.path, "exists already: a bag is written to a new folder")
+        self.faults = FaultCounter(self)
+        self.topics = session_topics(s.boats)
+        self.bag = SessionBagWriter(s.path, s.storage, s.compress)
+        self.clock_ns = 0  # the newest /clock: the timestamp of unstamped messages
+        for topic in self.topics:
+            self.bag.add(topic, s.mode)
+            self.create_subscription(message_class(topic.msgtype), topic.name,
+                                     lambda data, t=topic: self._on_message(t, data), reader_qos(topic.qos, s.mode),
+                                     raw=True)
+        self.get_logger().info(f"recording {len(self.topics)} topics of boats {s.boats} to {s.path} "
+                               f"({s.storage}, {s.mode})")
+
+    def _on_message(self, topic: SessionTopic, data: bytes) -> None:
+        if self.bag.closed:
+            return
+        if topic.stamped:
+            try:
+                stamp = cdr_stamp_ns(data)
+            except ValueError as exc:
+                self.faults.drop(topic.name, str(exc))
+                return
+            if topic.name == "/clock":
+                self.clock_ns = stamp
+        else:
+            stamp = self.clock_ns
+        self.bag.write(topic.name, stamp, data)
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.bag.counts.values())
+
+    def close(self) -> None:
+        """Finish the bag (a second call does nothing)."""
+        if not self.bag.closed:
+            self.bag.close()
+            self.get_logger().info(f"wrote {self.message_count} messages to {self.settings.path}")
+
+    def on_shutdown(self) -> None:
+        self.close()
+
+    def destroy_node(self):
+        if hasattr(self, "bag"):
+            self.close()
+        return super().destroy_node()
+
+
+def main(args=None):
+    sys.exit(run(BagRecorderNode, args))
+
+
+if __name__ == "__main__":
+    main()

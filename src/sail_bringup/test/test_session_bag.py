@@ -1,0 +1,121 @@
+"""session_bag: every topic of a session written as a rosbag2 bag (MCAP and sqlite3) and read back with rosbags:
+each message's bytes, type and timestamp, the type's Jazzy hash and the offered QoS are what was written."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.rosbag2 import Reader
+from sail_bringup.nodes.bag_recorder_node import BagRecorderNode, message_class
+from sail_bringup.session_bag import TYPESTORE, SessionBagWriter, cdr_stamp_ns, offered_qos, session_topics
+from sail_common.clock import frame_stamp, stamp_ns
+from sail_common.records import REWARD
+import yaml
+
+BOATS = ("teacher", "robot1")
+
+
+def installed_hash(msgtype: str) -> str:
+    """The RIHS01 hash of the installed interface (share/<package>/msg/<Type>.json, as rosidl generates it)."""
+    package, kind, name = msgtype.split("/")
+    # <prefix>/lib/pythonX.Y/site-packages/<package>/__init__.py -> <prefix>/share/<package>
+    share = Path(importlib.util.find_spec(package).origin).parents[4] / "share" / package
+    hashes = json.loads((share / kind / f"{name}.json").read_text())["type_hashes"]
+    return next(h["hash_string"] for h in hashes if h["type_name"] == msgtype)
+
+
+def sample(topic, k: int):
+    """Message k of a topic, with values of its own (its stamp is frame k's when it has one)."""
+    msg = message_class(topic.msgtype)()
+    stamp = frame_stamp(k, 40.0)
+    if topic.msgtype == "rosgraph_msgs/msg/Clock":
+        msg.clock = stamp
+    elif hasattr(msg, "header"):
+        msg.header.stamp = stamp
+        msg.header.frame_id = f"{topic.name}/{k}"
+    if topic.msgtype == "sensor_msgs/msg/PointCloud2":
+        msg = REWARD.message(np.array([k - 0.5]), stamp)
+    elif topic.msgtype == "std_msgs/msg/String":
+        msg.data = f"{topic.name} {k}"
+    elif topic.msgtype == "std_msgs/msg/Bool":
+        msg.data = bool(k % 2)
+    elif topic.msgtype == "nav_msgs/msg/Odometry":
+        msg.twist.twist.angular.z = 0.1 * k
+    elif topic.msgtype == "sensor_msgs/msg/LaserScan":
+        msg.ranges = [float(k), float("inf")]
+    elif topic.msgtype == "std_msgs/msg/Float64MultiArray":
+        msg.data = [float(k), 1.5]  # as the agent publishes it: [step, summed reward]
+    return msg
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_every_session_topic_round_trips_through_a_bag(tmp_path, storage):
+    topics = session_topics(BOATS)
+    written = {}
+    bag = SessionBagWriter(tmp_path / "bag", storage)
+    for topic in topics:
+        bag.add(topic, "lockstep")
+    for k in range(3):
+        for topic in topics:
+            msg = sample(topic, k)
+            timestamp = stamp_ns(frame_stamp(k, 40.0))
+            data = serialize_message(msg)
+            assert not topic.stamped or cdr_stamp_ns(data) == timestamp
+            bag.write(topic.name, timestamp, data)
+            written.setdefault(topic.name, []).append((timestamp, data, msg))
+    bag.close()
+
+    metadata = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert metadata["version"] == 9 and metadata["storage_identifier"] == storage
+    assert metadata["message_count"] == 3 * len(topics)
+    with Reader(tmp_path / "bag") as reader:
+        by_topic = {c.topic: c for c in reader.connections}
+        assert sorted(by_topic) == sorted(t.name for t in topics)
+        for topic in topics:
+            c = by_topic[topic.name]
+            assert c.msgtype == topic.msgtype
+            assert c.digest == TYPESTORE.hash_rihs01(topic.msgtype) == installed_hash(topic.msgtype)
+            assert c.ext.offered_qos_profiles == [offered_qos(topic.qos, "lockstep")]
+        read = {}
+        for c, timestamp, data in reader.messages():
+            read.setdefault(c.topic, []).append((timestamp, bytes(data)))
+            TYPESTORE.deserialize_cdr(data, c.msgtype)  # rosbags reads what rclpy wrote
+    for topic in topics:
+        assert read[topic.name] == [(t, d) for t, d, _ in written[topic.name]], topic.name
+        for (_, data), (_, _, msg) in zip(read[topic.name], written[topic.name], strict=True):
+            assert deserialize_message(data, message_class(topic.msgtype)) == msg
+
+
+def test_the_topic_table_names_each_boats_streams_commands_and_the_world():
+    names = {t.name: t for t in session_topics(["teacher"])}
+    for name in ("/clock", "/world_description", "/wind", "/teacher/state", "/teacher/reward", "/teacher/odom",
+                 "/teacher/scan/target", "/teacher/cmd_vel", "/teacher/event", "/teacher/anchored"):
+        assert name in names
+    assert names["/world_description"].qos == "latched" and not names["/world_description"].stamped
+    assert names["/teacher/cmd_vel"].qos == "reliable" and names["/teacher/cmd_vel"].stamped
+    realtime = offered_qos("stream", "realtime")
+    assert realtime.reliability.name == "BEST_EFFORT" and realtime.depth == 5
+
+
+def test_cdr_stamps_are_read_in_either_byte_order():
+    little = bytes([0, 1, 0, 0]) + (3).to_bytes(4, "little") + (25).to_bytes(4, "little")
+    big = bytes([0, 0, 0, 0]) + (3).to_bytes(4, "big") + (25).to_bytes(4, "big")
+    assert cdr_stamp_ns(little) == cdr_stamp_ns(big) == 3_000_000_025
+    with pytest.raises(ValueError):
+        cdr_stamp_ns(b"\x00\x01\x00\x00")
+
+
+def test_a_bag_is_never_written_over(ros_context, tmp_path):
+    (tmp_path / "bag").mkdir()
+    from rclpy.parameter import Parameter
+
+    with pytest.raises(InvalidParameterValueException, match="exists already"):
+        BagRecorderNode(context=ros_context, parameter_overrides=[Parameter("path", value=str(tmp_path / "bag"))])
+    with pytest.raises(InvalidParameterValueException, match="path must name"):
+        BagRecorderNode(context=ros_context)
