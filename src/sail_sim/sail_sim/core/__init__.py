@@ -4,28 +4,35 @@ See ``World``'s docstring for the spec (state, units, frames, rewards, events).
 """
 
 from sail_sim.core.answers import Answers
+from sail_sim.core.chart import Chart
 from sail_sim.core.config import WorldConfig
 from sail_sim.core.course import MIN_START_CLEARANCE_M, Course, CourseError, default_course, shipped_course
 from sail_sim.core.description import describe, world_of
+from sail_sim.core.referee import Referee, TrueWinds, compile_referee, wire_events
 from sail_sim.core.stepping import Lockstep, RealtimeSchedule
 from sail_sim.core.world import EVENT_NAMES, Observation, StepResult, World, compile_kernels, steady_state_polar
 
 __all__ = [
     "compile_kernels",
+    "compile_referee",
     "EVENT_NAMES",
     "Answers",
+    "Chart",
     "MIN_START_CLEARANCE_M",
     "Course",
     "CourseError",
     "Lockstep",
     "Observation",
     "RealtimeSchedule",
+    "Referee",
     "StepResult",
+    "TrueWinds",
     "World",
     "WorldConfig",
     "default_course",
     "describe",
     "shipped_course",
     "steady_state_polar",
+    "wire_events",
     "world_of",
 ]

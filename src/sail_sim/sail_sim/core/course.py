@@ -193,6 +193,10 @@ class Course:
         _check_starts(self)
         return self
 
+    def start_poses(self, n_boats: int) -> np.ndarray:
+        """(n_boats, 3) read-only: boat b's start pose, ``starts[b % len(starts)]``."""
+        return _frozen(self.starts[np.arange(n_boats) % len(self.starts)])
+
     def inside_target(self, target_index, xy) -> np.ndarray:
         """Which points xy (N, 2) lie inside target ``target_index`` (an int or (N,) ints).
 

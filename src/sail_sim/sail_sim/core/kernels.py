@@ -237,6 +237,40 @@ def _next_target(istate, b, n_targets, events):
     istate[b, I_TARGET] = (k + 1) % n_targets
 
 
+@numba.njit(cache=True, inline="always")
+def referee_frame(istate, b, contact, sailed, polygons, offsets, p, events):
+    """The referee of one boat's frame: its reward, its events (events[:, b]) and its latches and target
+    (istate[b]). ``contact``: the frame's move met the boundary; ``sailed``: the boat's x, y, yaw, surge u and
+    sway v after the frame and the direction the true wind blew from during it. An anchored boat is held:
+    reward 0, no events, latches unchanged. The sim's step and ``referee_kernel`` (a boat observed from
+    outside) both call this, so there is one referee."""
+    if istate[b, I_ANCHORED]:
+        return 0.0
+    x, y, yaw, u, v, wind_from = sailed
+    contact_counted = False
+    if contact:
+        contact_counted = p.contact_resets_to_start or istate[b, I_CONTACT_LATCHED] == 0
+        istate[b, I_CONTACT_LATCHED] = 0 if p.contact_resets_to_start else 1
+    elif istate[b, I_CONTACT_LATCHED] and distance_to_edges(x, y, polygons, offsets[0], offsets[1]) > \
+            p.contact_rearm_distance_m:
+        istate[b, I_CONTACT_LATCHED] = 0
+    # The stall latch follows the stall state every frame, even when a contact outranks it.
+    stalled = _stalled(yaw, u, v, wind_from, p)
+    stall_counted = stalled and istate[b, I_STALL_LATCHED] == 0
+    istate[b, I_STALL_LATCHED] = 1 if stalled else 0
+    k = istate[b, I_TARGET] + 1  # its polygon
+    if contact_counted:
+        events[E_BOUNDARY, b] = True
+        return p.reward_boundary
+    if stall_counted:
+        events[E_STALL, b] = True
+        return p.reward_stall
+    if not contact and point_in_polygon(x, y, polygons, offsets[k], offsets[k + 1]):
+        _next_target(istate, b, offsets.shape[0] - 2, events)
+        return p.reward_target
+    return p.reward_step
+
+
 @numba.njit(cache=True)
 def step_kernel(state, istate, cmd, starts, polygons, offsets, physics, wind):
     """Advance every boat one frame. Returns (bad, reward (B,), events (4, B)): bad is -1, or the
@@ -251,8 +285,10 @@ def step_kernel(state, istate, cmd, starts, polygons, offsets, physics, wind):
     boundary = polygons[offsets[0]:offsets[1]]
     wind_from = math.atan2(-wind[1], -wind[0])
     for b in range(n_b):
-        if istate[b, I_ANCHORED]:  # held: no motion, no reward, no events
-            state[b, S_U] = state[b, S_V] = state[b, S_YAW_RATE] = reward[b] = 0.0
+        if istate[b, I_ANCHORED]:  # held: no motion, and from the referee no reward and no events
+            state[b, S_U] = state[b, S_V] = state[b, S_YAW_RATE] = 0.0
+            reward[b] = referee_frame(istate, b, False, (state[b, S_X], state[b, S_Y], state[b, S_YAW], 0.0, 0.0,
+                                                         wind_from), polygons, offsets, p, events)
             continue
         rate = min(p.max_yaw_rate_radps, max(-p.max_yaw_rate_radps, cmd[b]))
         yaw = wrap_angle(state[b, S_YAW] + rate * p.dt_s)
@@ -262,38 +298,43 @@ def step_kernel(state, istate, cmd, starts, polygons, offsets, physics, wind):
         x1 = x0 + p.dt_s * (math.cos(yaw) * u - math.sin(yaw) * v)
         y1 = y0 + p.dt_s * (math.sin(yaw) * u + math.cos(yaw) * v)
         hit = first_crossing(x0, y0, x1, y1, boundary)
-        contact_counted = False
-        if hit <= 1.0:  # contact: stopped, put back just inside (or at the start)
+        contact = hit <= 1.0
+        if contact:  # stopped, put back just inside (or at the start)
             u = 0.0
             v = 0.0
-            contact_counted = p.contact_resets_to_start or istate[b, I_CONTACT_LATCHED] == 0
             if p.contact_resets_to_start:
                 x1, y1, yaw = starts[b, 0], starts[b, 1], starts[b, 2]
             else:
                 x1, y1 = _put_back(x0, y0, x1, y1, hit, p.contact_margin_m)
-            istate[b, I_CONTACT_LATCHED] = 0 if p.contact_resets_to_start else 1
-        elif istate[b, I_CONTACT_LATCHED] and distance_to_edges(x1, y1, boundary, 0, boundary.shape[0]) > \
-                p.contact_rearm_distance_m:
-            istate[b, I_CONTACT_LATCHED] = 0
         state[b, S_X], state[b, S_Y], state[b, S_YAW] = x1, y1, yaw
         state[b, S_U], state[b, S_V], state[b, S_YAW_RATE] = u, v, rate
-        # The stall latch follows the stall state every frame, even when a contact outranks it.
-        stalled = _stalled(yaw, u, v, wind_from, p)
-        stall_counted = stalled and istate[b, I_STALL_LATCHED] == 0
-        istate[b, I_STALL_LATCHED] = 1 if stalled else 0
-        k = istate[b, I_TARGET] + 1  # its polygon
-        if contact_counted:
-            reward[b] = p.reward_boundary
-            events[E_BOUNDARY, b] = True
-        elif stall_counted:
-            reward[b] = p.reward_stall
-            events[E_STALL, b] = True
-        elif hit > 1.0 and point_in_polygon(x1, y1, polygons, offsets[k], offsets[k + 1]):
-            reward[b] = p.reward_target
-            _next_target(istate, b, offsets.shape[0] - 2, events)
-        else:
-            reward[b] = p.reward_step
+        reward[b] = referee_frame(istate, b, contact, (x1, y1, yaw, u, v, wind_from), polygons, offsets, p, events)
     return -1, reward, events
+
+
+# Within this of the contact margin from the boundary a boat stopped dead has been put back by a contact:
+# far below any move of a frame, far above the rounding of a put-back point at course scale.
+CONTACT_TOLERANCE_M = 1e-6
+
+
+@numba.njit(cache=True)
+def referee_kernel(istate, b, frame, polygons, offsets, starts, physics, events):
+    """The referee of boat b's frame as seen from outside the world, in its poses: ``frame`` is (x0, y0) before,
+    (x, y, yaw, u, v) after, and the true wind (air velocity in map) it sailed in. The contact is what the
+    sim's physics leaves of one: the move from (x0, y0) meets the boundary (a boat nothing puts back), or the
+    boat stopped dead within the contact margin of the boundary (put back just inside) or, with
+    contact_resets_to_start, at its start. Returns the reward; events[:, b], istate[b] as ``referee_frame``."""
+    x0, y0, x, y, yaw, u, v, wind_x, wind_y = frame
+    p = physics[0]
+    contact = first_crossing(x0, y0, x, y, polygons[offsets[0]:offsets[1]]) <= 1.0
+    if not contact and u == 0.0 and v == 0.0:
+        if p.contact_resets_to_start:
+            contact = x == starts[b, 0] and y == starts[b, 1]
+        else:
+            contact = distance_to_edges(x, y, polygons, offsets[0], offsets[1]) <= \
+                p.contact_margin_m + CONTACT_TOLERANCE_M
+    wind_from = math.atan2(-wind_y, -wind_x)
+    return referee_frame(istate, b, contact, (x, y, yaw, u, v, wind_from), polygons, offsets, p, events)
 
 
 @numba.njit(cache=True)

@@ -120,9 +120,7 @@ class World:
         self._physics = self.config.physics()
         self._polygons, self._offsets = self.course.packed_polygons
         self._rays = kernels.ray_directions(self.config.n_rays)
-        n_starts = len(self.course.starts)
-        self.start_poses = np.ascontiguousarray(self.course.starts[np.arange(self.n_boats) % n_starts])
-        self.start_poses.setflags(write=False)
+        self.start_poses = self.course.start_poses(self.n_boats)
         self._state = np.zeros((self.n_boats, kernels.N_STATE))
         self._istate = np.zeros((self.n_boats, kernels.N_ISTATE), dtype=np.int64)
         self._index = {name: i for i, name in enumerate(self.boat_names)}
