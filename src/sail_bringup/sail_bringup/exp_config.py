@@ -82,6 +82,9 @@ class TrainerConfig:
     # A rosbag2 file of a recorded session whose teacher's frames replace the scripted teacher ('' = none);
     # see exp_teacher_bag. An absolute path, so a resumed run finds it from anywhere.
     teacher_bag: str = ""
+    # Steps after each phase change in which the bag's teacher may still be anchored or released as before: a
+    # realtime session applies the agent's anchoring at the sim's next step after the service call (lockstep: 0).
+    teacher_bag_anchor_lag: int = 0
 
     def __post_init__(self):
         problems = []
@@ -92,7 +95,7 @@ class TrainerConfig:
         for name in ("checkpoint_every_steps", "track_every_steps", "evaluate_max_steps", "curve_every_steps"):
             if getattr(self, name) < 1:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 1")
-        for name in ("track_last_steps", "evaluate_rounds", "curve_rounds"):
+        for name in ("track_last_steps", "evaluate_rounds", "curve_rounds", "teacher_bag_anchor_lag"):
             if getattr(self, name) < 0:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 0")
         for name in ("evaluate_start_jitter_m", "evaluate_heading_jitter_deg"):

@@ -135,7 +135,7 @@ class FrameLoop:
         n_track = 0 if track is None else track.shape[0]
         kept = 0
         bag = None if self.teacher_bag is None else \
-            self.teacher_bag.frames(self.frame, n_frames, int(counts[C_TARGETS, teacher]))
+            self.teacher_bag.frames(self.frame, n_frames, int(counts[C_TARGETS, teacher]), agent.schedule)
         for k in range(n_frames):
             obs = observe()
             if wire:

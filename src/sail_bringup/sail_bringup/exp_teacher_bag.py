@@ -14,7 +14,9 @@ run trains gives the teacher's events of the last step), and it must come from a
 the same schedule, since the schedule anchors the teacher itself. That is checked at every frame: a
 frame whose reward, yaw rate and speed are all zero is one the teacher spent anchored (a sailing boat's
 reward is never 0), and it must be so exactly when the run's schedule anchored the teacher for the step
-before it; otherwise the run stops with ``TeacherBagError`` naming the frame. The bag's world must have
+before it (``anchor_lag``: except in that many steps after each phase change, for a realtime session,
+whose sim applies the agent's anchoring a frame or two late); otherwise the run stops with
+``TeacherBagError`` naming the frame. The bag's world must have
 the values the agent takes from the world (frame rate, turn rate, target reward, targets per round,
 ray count); other differences (the course, the wind) are allowed and named in the run's summary.
 
@@ -64,11 +66,14 @@ class TeacherFrames:
     ``states`` (n, D) float32, ``rewards`` (n,) (r of the step into the frame), ``yaw_rates`` (n,) (applied
     during the step into the frame), ``poses`` (n, 3); for the step out of each frame (into frame first + k + 1):
     ``held`` (n,) (the teacher was anchored during it), ``events`` (4, n) and ``known`` (n,) (False for a step
-    past the bag's last frame)."""
+    past the bag's last frame). ``schedule`` is the run's (sail_agent Schedule), ``anchor_lag`` the steps after
+    each of its phase changes in which the bag's anchoring may still differ from it."""
 
     path: Path
     first: int
     teacher: int
+    schedule: object
+    anchor_lag: int
     states: np.ndarray
     rewards: np.ndarray
     yaw_rates: np.ndarray
@@ -87,19 +92,21 @@ class TeacherFrames:
 
     def after_step(self, k: int, decision, result) -> None:
         """Check that the bag's teacher was anchored during the step out of frame first + k exactly when the
-        schedule anchored it (``decision``, the frame's; not once the schedule is done, which anchors nobody
-        for the run's last step), and put the bag's events of that step into ``result`` (the World's, whose
-        teacher boat stays anchored)."""
+        schedule anchored it (``decision``, the frame's; not in the first ``anchor_lag`` steps of a phase, nor once
+        the schedule is done, which anchors nobody for the run's last step), and put the bag's events of that
+        step into ``result`` (the World's, whose teacher boat stays anchored)."""
         if not self.known[k]:
             return
         t = self.teacher
         anchored = decision.anchored
-        if self.held[k] != anchored[t] and decision.phase is not Phase.DONE:
+        if self.held[k] != anchored[t] and decision.phase is not Phase.DONE and \
+                decision.step - self.schedule.phase_start_step >= self.anchor_lag:
             frame = self.first + k + 1
             raise TeacherBagError(
                 f"{self.path}: the bag's teacher {'was anchored' if self.held[k] else 'sailed'} in the step into "
                 f"frame {frame}, but this run's schedule {'anchored' if anchored[t] else 'released'} it: the bag was "
-                "recorded under another schedule (record_rounds, teach_rounds, anchor_steps, m) or with other rounds")
+                "recorded under another schedule (record_rounds, teach_rounds, anchor_steps, m), or in realtime, where "
+                "anchoring takes effect a frame or two late (--teacher-bag-anchor-lag)")
         ev = self.events
         result.target_reached[t] = ev[E_TARGET, k]
         result.round_complete[t] = ev[E_ROUND, k]
@@ -180,9 +187,10 @@ class TeacherBag:
     """The teacher's frames of a bag, read forward on demand (see the module docstring)."""
 
     def __init__(self, path: str | os.PathLike, teacher_boat: str, teacher: int, world: WorldDescription,
-                 state_size: int):
+                 state_size: int, anchor_lag: int = 0):
         self.path = Path(path)
         self.teacher = teacher
+        self.anchor_lag = anchor_lag
         self.state_size = state_size
         try:
             self._reader = Reader(self.path)
@@ -264,15 +272,16 @@ class TeacherBag:
                                    self.state_size, f"the state of frame {frame}")
         return state, reward, v.angular.z, pose, math.hypot(v.linear.x, v.linear.y)
 
-    def frames(self, first: int, n: int, targets_before: int) -> TeacherFrames:
+    def frames(self, first: int, n: int, targets_before: int, schedule) -> TeacherFrames:
         """Frames first .. first + n - 1 (every part required) and the step after each; ``targets_before`` is
-        the teacher's targets counted before frame first (rounds are every targets_per_round-th target)."""
+        the teacher's targets counted before frame first (rounds are every targets_per_round-th target),
+        ``schedule`` the run's."""
         if first < self._done:
             raise TeacherBagError(f"{self.path}: frame {first} was read already; the bag is read forward")
         self._done = first
         for frame in [f for f in self._pending if f < first]:
             del self._pending[frame]
-        out = _empty_frames(self.path, first, self.teacher, n, self.state_size)
+        out = _empty_frames(self.path, first, self.teacher, schedule, self.anchor_lag, n, self.state_size)
         after_reward = np.zeros(n)
         for k in range(n + 1):
             frame = first + k
@@ -313,10 +322,11 @@ class TeacherBag:
         return f"{self.path}: frame {frame} lacks the teacher's {sorted(set(PARTS) - set(have))} in the bag"
 
 
-def _empty_frames(path: Path, first: int, teacher: int, n: int, state_size: int) -> TeacherFrames:
-    return TeacherFrames(path, first, teacher, np.zeros((n, state_size), dtype=np.float32), np.zeros(n),
-                         np.zeros(n), np.zeros((n, 3)), np.zeros(n, dtype=bool), np.zeros((4, n), dtype=bool),
-                         np.zeros(n, dtype=bool))
+def _empty_frames(path: Path, first: int, teacher: int, schedule, anchor_lag: int, n: int,
+                  state_size: int) -> TeacherFrames:
+    return TeacherFrames(path, first, teacher, schedule, anchor_lag, np.zeros((n, state_size), dtype=np.float32),
+                         np.zeros(n), np.zeros(n), np.zeros((n, 3)), np.zeros(n, dtype=bool),
+                         np.zeros((4, n), dtype=bool), np.zeros(n, dtype=bool))
 
 
 def open_teacher_bag(config) -> TeacherBag | None:
@@ -328,4 +338,4 @@ def open_teacher_bag(config) -> TeacherBag | None:
 
     teacher = t.teacher_boats[0]
     return TeacherBag(t.teacher_bag, teacher, t.boats.index(teacher), config.description,
-                      NearnessFourier(config.perception).state_size)
+                      NearnessFourier(config.perception).state_size, t.teacher_bag_anchor_lag)

@@ -172,3 +172,13 @@ def test_a_bag_without_the_teachers_topics_or_no_bag_at_all_is_refused(tmp_path)
         run_one(config_of(teacher_bag=str(tmp_path / "nothing")), tmp_path / "b")
     assert main(["--teacher-bag", str(tmp_path / "nothing"), "--steps", "100", "--out", str(tmp_path / "c"),
                  "--progress", "none"]) == 2
+
+
+def test_anchoring_that_follows_the_schedule_late_is_taken_within_the_anchor_lag(teacher_bag, tmp_path):
+    # The bag's teacher stays anchored 3 steps past this run's shorter anchor phases, as a realtime sim applies
+    # the agent's anchoring late: refused with a lag of 2 steps, taken with 3.
+    with pytest.raises(TeacherBagError, match="the bag's teacher was anchored in the step into frame"):
+        run_one(config_of(anchor_steps=797, teacher_bag=str(teacher_bag), teacher_bag_anchor_lag=2), tmp_path / "a")
+    late = run_one(config_of(anchor_steps=797, teacher_bag=str(teacher_bag), teacher_bag_anchor_lag=3), tmp_path / "b")
+    assert late["status"] == "trained"
+    assert [p["to"] for p in late["summary"]["phases"]][:3] == ["teach", "anchor", "teach"]
