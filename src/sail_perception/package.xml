@@ -3,20 +3,21 @@
 <package format="3">
   <name>sail_perception</name>
   <version>0.1.0</version>
-  <description>Nearness Fourier state of the paper from range scans and apparent wind, and its ROS 2 node.</description>
+  <description>Nearness Fourier state of the paper from range scans and apparent wind, and range scans from a boat's pose on the course chart: its ROS 2 nodes.</description>
   <maintainer email="sailing@example.org">Sailing RL team</maintainer>
   <license>Apache-2.0</license>
 
   <depend>rclpy</depend>
   <depend>sail_common</depend>
+  <depend>sail_sim</depend>
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>sensor_msgs</depend>
+  <depend>nav_msgs</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
 
   <test_depend>builtin_interfaces</test_depend>
-  <test_depend>sail_sim</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

@@ -14,11 +14,13 @@ setup(
     zip_safe=True,
     maintainer='Sailing RL team',
     maintainer_email='sailing@example.org',
-    description="Nearness Fourier state of the paper from range scans and apparent wind, and its ROS 2 node.",
+    description="Nearness Fourier state of the paper from range scans and apparent wind, and range scans "
+                "from a boat's pose on the course chart: its ROS 2 nodes.",
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'perception_node = sail_perception.nodes.perception_node:main',
+            'chart_ranger_node = sail_perception.nodes.chart_ranger_node:main',
         ],
     },
 )

@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sim_node = sail_sim.nodes.sim_node:main',
+            'referee_node = sail_sim.nodes.referee_node:main',
         ],
     },
 )

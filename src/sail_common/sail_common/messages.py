@@ -30,3 +30,20 @@ def pose_fault(pose) -> str | None:
     if not abs(norm - 1.0) <= QUATERNION_NORM_TOLERANCE:
         return "orientation not a unit quaternion"
     return None
+
+
+MAP_FRAME = "map"  # REP-105: the fixed frame of every pose and of the course
+
+
+def odometry_fault(odom) -> str | None:
+    """Why a nav_msgs/Odometry is not a boat's pose in ``map`` with a finite body velocity (``pose_fault``,
+    then ``header.frame_id``, then ``twist.linear`` x and y), or None."""
+    fault = pose_fault(odom.pose.pose)
+    if fault is not None:
+        return fault
+    if odom.header.frame_id != MAP_FRAME:
+        return f"header.frame_id is not {MAP_FRAME}"
+    v = odom.twist.twist.linear
+    if not (math.isfinite(v.x) and math.isfinite(v.y)):
+        return "non-finite velocity"
+    return None

@@ -24,4 +24,6 @@ sail_sim:
     reward_stall: -2000.0
     reward_step: -1.0
     n_rays: 360
+    publish_scans: true
+    publish_referee: true
     markers_rate_hz: 5.0

@@ -17,18 +17,7 @@ from rclpy.node import Node
 from sail_common.clock import stamp_ns
 from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
-from sail_common.frames import (
-    AHEAD,
-    BEHIND,
-    DUPLICATE,
-    EVICTED,
-    FRAME_WINDOW_NS,
-    LATE,
-    SUPERSEDED,
-    Frame,
-    FrameAssembler,
-    jump_message,
-)
+from sail_common.frames import FRAME_WINDOW_NS, Frame, FrameAssembler, jump_message
 from sail_common.params import ParamSpec, declare
 from sail_common.qos import STEPPING_MODES, stream_qos
 from sail_common.records import RecordLayout
@@ -37,14 +26,10 @@ from sail_common.world import WorldDescription, WorldMismatch
 from sensor_msgs.msg import LaserScan, PointCloud2
 
 from sail_perception.core import NearnessFourier, PerceptionConfig, scan_fault
+from sail_perception.nodes.pairing import PairingFaults
 
 TOPICS = {"target": "scan/target", "boundary": "scan/boundary", "wind": "apparent_wind"}
 PARTS = tuple(TOPICS)
-PAIRING = "pairing"
-# What each count of the pairing means on ~/input_faults: (topic of the part offered or PAIRING, fault).
-PAIRING_FAULTS = {LATE: "late stamp", DUPLICATE: "duplicate stamp", AHEAD: "stamp far ahead of the current frame",
-                  BEHIND: "stamp far behind the current frame",
-                  SUPERSEDED: "incomplete frame, superseded", EVICTED: "incomplete frame, evicted"}
 # LaserScan angles are float32: pi/180 is off by ~3e-10 rad there, an angle near pi by ~1e-7.
 ANGLE_TOLERANCE_RAD = 1e-6
 
@@ -126,8 +111,7 @@ class PerceptionNode(Node):
         self.record = RecordLayout(self.core.layout)
         self.pairing = FrameAssembler(PARTS, time.monotonic, keep_incomplete=False, capacity=s.pairing_buffer,
                                       window_ns=FRAME_WINDOW_NS)
-        self._counted = dict.fromkeys(PAIRING_FAULTS, 0)
-        self._counts_total = 0
+        self._pairing_faults = PairingFaults(self.pairing, self.faults)
         qos = stream_qos(s.mode)
         self.publisher = self.create_publisher(PointCloud2, "state", qos)
         self.create_subscription(LaserScan, TOPICS["target"], lambda m: self.on_scan("target", m), qos)
@@ -171,22 +155,11 @@ class PerceptionNode(Node):
 
     def _offer(self, part: str, stamp, value) -> None:
         released = self.pairing.offer(stamp_ns(stamp), part, value)
-        if self.pairing.counts.total() != self._counts_total:  # something was released or dropped
-            self._count_pairing_faults(TOPICS[part])
+        self._pairing_faults.report(TOPICS[part])
         for frame in released:  # complete frames only (keep_incomplete=False), oldest first
             if frame.after_jump:
                 self.get_logger().warning(jump_message(self.pairing))
             self._publish(frame)
-
-    def _count_pairing_faults(self, topic: str) -> None:
-        """Report what the pairing dropped since the last call: late and duplicate parts under the topic
-        just offered (only an offer's own part can be), incomplete frames under ``pairing``."""
-        counts = self.pairing.counts
-        for kind, fault in PAIRING_FAULTS.items():
-            for _ in range(counts[kind] - self._counted[kind]):
-                self.faults.drop(topic if kind in (LATE, DUPLICATE, AHEAD, BEHIND) else PAIRING, fault)
-            self._counted[kind] = counts[kind]
-        self._counts_total = counts.total()
 
     def _publish(self, frame: Frame) -> None:
         target, header = frame.parts["target"]

@@ -15,9 +15,10 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sail_common.messages import set_yaw
 from sail_common.records import REWARD
 from sensor_msgs.msg import LaserScan, PointCloud2
-from std_msgs.msg import String
+from std_msgs.msg import Header, String
 
 from sail_sim.core import Observation, StepResult, World
+from sail_sim.core.referee import wire_events
 
 RANGE_MAX_M = 1.0e6  # LaserScan.range_max: finite and beyond any course
 
@@ -41,33 +42,69 @@ def _scan(frame_id: str, n_rays: int) -> LaserScan:
     return msg
 
 
-class BoatOutputs:
-    """One boat's per-frame publishers and their reusable messages."""
+class ScanOutputs:
+    """A boat's two range scans, ``<prefix>scan/target`` and ``<prefix>scan/boundary`` (LaserScan over the
+    world's rays), in the frame ``frame_id`` (the boat's body frame); sim_node's and chart_ranger_node's."""
 
-    def __init__(self, node: Node, boat: str, qos, n_rays: int):
+    def __init__(self, node: Node, prefix: str, frame_id: str, n_rays: int, qos):
+        self.target_pub = stream_publisher(node, LaserScan, f"{prefix}scan/target", qos)
+        self.boundary_pub = stream_publisher(node, LaserScan, f"{prefix}scan/boundary", qos)
+        self.target = _scan(frame_id, n_rays)
+        self.boundary = _scan(frame_id, n_rays)
+
+    def publish(self, stamp, target: np.ndarray, boundary: np.ndarray) -> None:
+        """Both scans of float32 ranges (n_rays,), stamped ``stamp``."""
+        for msg, pub, values in ((self.target, self.target_pub, target), (self.boundary, self.boundary_pub,
+                                                                          boundary)):
+            msg.header.stamp = stamp
+            msg.ranges = array.array("f", values.tobytes())
+            pub.publish(msg)
+
+
+class RefereeOutputs:
+    """A boat's ``<prefix>reward`` (a ``REWARD`` record, one per frame) and ``<prefix>event`` (one String per
+    event); sim_node's and referee_node's."""
+
+    def __init__(self, node: Node, prefix: str, qos):
+        self.reward_pub = stream_publisher(node, PointCloud2, f"{prefix}reward", qos)
+        self.event_pub = stream_publisher(node, String, f"{prefix}event", qos)
+        self.reward = REWARD.message(np.zeros(REWARD.size), Header().stamp)
+
+    def publish(self, reward: float, events: list[str], stamp) -> None:
+        """The reward of the frame that ended at ``stamp``, after its events."""
+        for event in events:
+            self.event_pub.publish(String(data=event))
+        self.reward.header.stamp = stamp
+        self.reward.data = np.float32(reward).tobytes()
+        self.reward_pub.publish(self.reward)
+
+
+class BoatOutputs:
+    """One boat's per-frame publishers and their reusable messages; the scans and the referee's outputs only
+    when the sim publishes them (else other nodes do: ``left_to_others``)."""
+
+    def __init__(self, node: Node, boat: str, qos, n_rays: int, scans: bool = True, referee: bool = True):
         self.odom_pub = stream_publisher(node, Odometry, f"{boat}/odom", qos)
         self.wind_pub = stream_publisher(node, Vector3Stamped, f"{boat}/apparent_wind", qos)
-        self.target_pub = stream_publisher(node, LaserScan, f"{boat}/scan/target", qos)
-        self.boundary_pub = stream_publisher(node, LaserScan, f"{boat}/scan/boundary", qos)
-        self.reward_pub = stream_publisher(node, PointCloud2, f"{boat}/reward", qos)
-        self.event_pub = stream_publisher(node, String, f"{boat}/event", qos)
         base = f"{boat}/base_link"
+        self.scans = ScanOutputs(node, f"{boat}/", base, n_rays, qos) if scans else None
+        self.referee = RefereeOutputs(node, f"{boat}/", qos) if referee else None
         self.odom = Odometry()
         self.odom.header.frame_id = "map"
         self.odom.child_frame_id = base
         self.wind = Vector3Stamped()
         self.wind.header.frame_id = base
-        self.target = _scan(base, n_rays)
-        self.boundary = _scan(base, n_rays)
-        self.reward = REWARD.message(np.zeros(REWARD.size), self.odom.header.stamp)
+        others = ([] if scans else ["scan/target", "scan/boundary"]) + ([] if referee else ["reward"])
+        self.left_to_others = [node.resolve_topic_name(f"{boat}/{leaf}") for leaf in others]
 
     @property
     def per_frame(self) -> tuple:
-        """The publishers of every frame (``event`` is only for events)."""
-        return self.odom_pub, self.wind_pub, self.target_pub, self.boundary_pub, self.reward_pub
+        """The sim's publishers of every frame (``event`` is only for events)."""
+        scans = (self.scans.target_pub, self.scans.boundary_pub) if self.scans else ()
+        return (self.odom_pub, self.wind_pub, *scans, *((self.referee.reward_pub,) if self.referee else ()))
 
-    def publish(self, obs: Observation, b: int, stamp, ranges: tuple[np.ndarray, np.ndarray]) -> None:
-        """Boat ``b``'s odom, apparent wind and scans of ``obs``, stamped ``stamp``."""
+    def publish(self, obs: Observation, b: int, stamp, ranges: tuple[np.ndarray, np.ndarray] | None) -> None:
+        """Boat ``b``'s odom, apparent wind and (with ``ranges``) scans of ``obs``, stamped ``stamp``."""
         odom = self.odom
         odom.header.stamp = stamp
         odom.pose.pose.position.x = float(obs.pose[b, 0])
@@ -81,27 +118,18 @@ class BoatOutputs:
         self.wind.vector.x = float(obs.apparent_wind_body[b, 0])
         self.wind.vector.y = float(obs.apparent_wind_body[b, 1])
         self.wind_pub.publish(self.wind)
-        for msg, pub, values in ((self.target, self.target_pub, ranges[0]), (self.boundary, self.boundary_pub,
-                                                                               ranges[1])):
-            msg.header.stamp = stamp
-            msg.ranges = array.array("f", values[b].tobytes())
-            pub.publish(msg)
-
-    def publish_reward(self, reward: float, events: list[str], stamp) -> None:
-        """The reward (a ``REWARD`` record) of the frame that ended at ``stamp``, and its events."""
-        for event in events:
-            self.event_pub.publish(String(data=event))
-        self.reward.header.stamp = stamp
-        self.reward.data = np.float32(reward).tobytes()
-        self.reward_pub.publish(self.reward)
+        if self.scans is not None:
+            self.scans.publish(stamp, ranges[0][b], ranges[1][b])
 
 
 class FrameOutputs:
-    """Every per-frame output of the world, published for one frame at a time."""
+    """Every per-frame output of the world, published for one frame at a time; without ``scans`` or
+    ``referee`` the boats' scans or rewards and events are left to other nodes."""
 
-    def __init__(self, node: Node, world: World, qos):
+    def __init__(self, node: Node, world: World, qos, scans: bool = True, referee: bool = True):
         self.world = world
-        self.boats = [BoatOutputs(node, b, qos, world.config.n_rays) for b in world.boat_names]
+        self.scans = scans
+        self.boats = [BoatOutputs(node, b, qos, world.config.n_rays, scans, referee) for b in world.boat_names]
         self.clock_pub = stream_publisher(node, ClockMsg, "/clock", qos)
         self._true_wind_pub = stream_publisher(node, Vector3Stamped, "wind", qos)
         self._clock = ClockMsg()
@@ -117,18 +145,12 @@ class FrameOutputs:
         self._true_wind.header.stamp = stamp
         self._true_wind.vector.x, self._true_wind.vector.y = float(obs.true_wind_map[0]), float(obs.true_wind_map[1])
         self._true_wind_pub.publish(self._true_wind)
-        ranges = (obs.target_ranges.astype(np.float32), obs.boundary_ranges.astype(np.float32))
+        ranges = (obs.target_ranges.astype(np.float32), obs.boundary_ranges.astype(np.float32)) if self.scans else None
         for b, boat in enumerate(self.boats):
-            if result is None:
-                boat.publish_reward(0.0, [], stamp)
-            else:
-                boat.publish_reward(float(result.reward[b]), self._events(result, b), stamp)
+            if boat.referee is not None:
+                if result is None:
+                    boat.referee.publish(0.0, [], stamp)
+                else:
+                    boat.referee.publish(float(result.reward[b]), wire_events(
+                        result.events(b), self.world.course.target_names, int(obs.target_index[b])), stamp)
             boat.publish(obs, b, stamp, ranges)
-
-    def _events(self, result: StepResult, b: int) -> list[str]:
-        events = result.events(b)
-        if events and events[0] == "target_reached":
-            names = self.world.course.target_names
-            reached = (self.world.target_index[b] - 1) % len(names)  # the target before the current one
-            events[0] = f"target_reached:{names[reached]}"
-        return events

@@ -81,7 +81,7 @@ class SimNode(Node):
         self.answers = Answers(len(p.boats), [p.boats.index(b) for b in p.lockstep], time.monotonic,
                                twist_boats=[p.boats.index(b) for b in p.twist_boats],
                                timeout_s=p.lockstep_timeout, first_timeout_s=p.lockstep_start_timeout)
-        self.outputs = FrameOutputs(self, self.world, stream_qos(p.mode))
+        self.outputs = FrameOutputs(self, self.world, stream_qos(p.mode), p.publish_scans, p.publish_referee)
         self.rivals = RivalWatch(self, self.outputs.clock_pub, [b.odom_pub for b in self.outputs.boats])
         self._held = False  # lockstep: a frame is due but another sim publishes the clock too
         self._cmd_subs = [self._subscribe_cmd(i, b) for i, b in enumerate(p.boats)]
@@ -173,11 +173,13 @@ class SimNode(Node):
                                       f"frames ({self.schedule.given_up_frames} so far)", throttle_duration_sec=2.0)
 
     def _unready_boats(self) -> list[str]:
-        """Lockstep boats without a cmd_vel publisher or a listener of each per-frame output (frame 0 would be
-        lost), on the topics as resolved (remaps and namespace applied)."""
+        """Lockstep boats without a cmd_vel publisher, a listener of each per-frame output or a publisher of each
+        output left to other nodes (frame 0 would be lost), on the topics as resolved (remaps and namespace
+        applied). A node that makes an output from the sim's creates its publisher with its subscriptions."""
         return [self.params.boats[i] for i in self.answers.awaited
                 if self.count_publishers(self._cmd_subs[i].topic_name) == 0
-                or any(pub.get_subscription_count() == 0 for pub in self.outputs.boats[i].per_frame)]
+                or any(pub.get_subscription_count() == 0 for pub in self.outputs.boats[i].per_frame)
+                or any(self.count_publishers(topic) == 0 for topic in self.outputs.boats[i].left_to_others)]
 
     def _on_lockstep_check(self) -> None:
         if not self.lockstep.started:

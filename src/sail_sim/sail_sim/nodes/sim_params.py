@@ -64,6 +64,10 @@ SPECS = [
     _world("reward_step", "reward of any other frame", -MAX_REWARD, MAX_REWARD),
     ParamSpec("n_rays", _D.n_rays, "rays per range scan, evenly over the circle from the bow (a multiple of 4)",
               low=4, high=3600, read_only=True, check=_n_rays_fault),
+    ParamSpec("publish_scans", True, "publish each boat's scan/target and scan/boundary; false = leave them to "
+              "other nodes (chart_ranger_node)", read_only=True),
+    ParamSpec("publish_referee", True, "publish each boat's reward and event; false = leave them to another node "
+              "(referee_node)", read_only=True),
     ParamSpec("markers_rate_hz", 5.0, "wall-clock rate of /course/markers updates", low=0.1, high=100.0,
               read_only=True),
 ]
@@ -101,6 +105,8 @@ class SimParams:
     reward_stall: float
     reward_step: float
     n_rays: int
+    publish_scans: bool
+    publish_referee: bool
     markers_rate_hz: float
 
     @property
