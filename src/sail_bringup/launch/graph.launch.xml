@@ -1,6 +1,7 @@
-<!-- The sailing graph without its teacher: the sim, one perception node per boat, the agent.
-     Included by lockstep.launch.xml (the scripted teacher) and teacher.launch.xml (a human at the
-     keyboard); the world (course, contact rule) is configured on the sim alone. -->
+<!-- The sailing graph without its teacher: the sim, one perception node per boat, the agent; with
+     sim_sensors:=false also the referee and a chart ranger per boat, in place of the sim's scans and rewards.
+     Included by lockstep.launch.xml (the scripted teacher), split.launch.xml and teacher.launch.xml (a
+     human at the keyboard); the world (course, contact rule) is configured on the sim alone. -->
 <launch>
   <arg name="mode" default="lockstep" description="lockstep (reliable, the sim waits for every answer) or realtime"/>
   <arg name="teacher_boat" default="teacher" description="the boat the teacher drives"/>
@@ -21,6 +22,8 @@
   <arg name="lockstep_timeout" default="2.0" description="seconds lockstep waits for an answer"/>
   <arg name="contact_resets_to_start" default="false" description="a boat touching the boundary restarts"/>
   <arg name="boats" default="[$(var teacher_boat), $(var robot1), $(var robot2)]" description="every boat"/>
+  <arg name="sim_sensors" default="true"
+       description="true: the sim publishes scans, rewards, events; false: its physics only, and a chart_ranger_node per boat and referee_node make them (a real boat's path)"/>
 
   <node pkg="sail_sim" exec="sim_node" name="sail_sim">
     <param from="$(find-pkg-share sail_sim)/config/sim.yaml"/>
@@ -30,6 +33,23 @@
     <param name="seed" value="$(var seed)"/>
     <param name="lockstep_timeout" value="$(var lockstep_timeout)"/>
     <param name="contact_resets_to_start" value="$(var contact_resets_to_start)"/>
+    <param name="publish_scans" value="$(var sim_sensors)"/>
+    <param name="publish_referee" value="$(var sim_sensors)"/>
+  </node>
+  <node pkg="sail_sim" exec="referee_node" name="sail_referee" unless="$(var sim_sensors)">
+    <param name="mode" value="$(var mode)"/>
+  </node>
+  <node pkg="sail_perception" exec="chart_ranger_node" name="sail_chart_ranger" namespace="/$(var teacher_boat)"
+        unless="$(var sim_sensors)">
+    <param name="mode" value="$(var mode)"/>
+  </node>
+  <node pkg="sail_perception" exec="chart_ranger_node" name="sail_chart_ranger" namespace="/$(var robot1)"
+        unless="$(var sim_sensors)">
+    <param name="mode" value="$(var mode)"/>
+  </node>
+  <node pkg="sail_perception" exec="chart_ranger_node" name="sail_chart_ranger" namespace="/$(var robot2)"
+        unless="$(var sim_sensors)">
+    <param name="mode" value="$(var mode)"/>
   </node>
   <node pkg="sail_perception" exec="perception_node" name="sail_perception" namespace="/$(var teacher_boat)">
     <param name="mode" value="$(var mode)"/>

@@ -1,5 +1,6 @@
 """The standard sailing graph as NodeSpecs, read from sail_bringup's launch files: sim, one perception
-per boat, agent, and a teacher.
+per boat, agent, and a teacher; without the sim's sensors (``sim_sensors`` false) also the referee and
+a chart ranger per boat.
 
 The teacher is either the scripted tacking teacher (``autopilot``: lockstep, fast) or a human
 at the keyboard (``keyboard``: realtime; ``keyboard_node`` + ``teleop_node``, and ``web_console_node``,
@@ -17,6 +18,7 @@ from sail_bringup.launch_file import LaunchReader, package_share
 
 TEACHERS = ("autopilot", "keyboard")
 LAUNCH_FILES = {"autopilot": "lockstep.launch.xml", "keyboard": "teacher.launch.xml"}
+SPLIT_LAUNCH_FILE = "split.launch.xml"  # the autopilot's graph without the sim's scans and referee
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,7 @@ class GraphConfig:
     course_file: str = ""
     lockstep_timeout_s: float = 2.0
     contact_resets_to_start: bool = False  # the sim's default: a boat that touches keeps its place
+    sim_sensors: bool = True  # False: the sim's physics only, the scans and rewards from the chart rangers and referee
     agent_parameters: tuple[tuple[str, object], ...] = ()  # more agent_node parameters (name, value)
 
     @property
@@ -62,17 +65,20 @@ def launch_arguments(cfg: GraphConfig) -> dict[str, object]:
         "checkpoint": cfg.checkpoint_path, "checkpoint_interval_steps": cfg.checkpoint_interval_steps,
         "resume": cfg.resume, "evaluate": cfg.evaluate, "course_file": cfg.course_file,
         "lockstep_timeout": float(cfg.lockstep_timeout_s), "contact_resets_to_start": cfg.contact_resets_to_start,
+        "sim_sensors": cfg.sim_sensors,
     }
 
 
 def graph_specs(cfg: GraphConfig, package_share: Callable[[str], Path] = package_share) -> list[NodeSpec]:
     """The nodes of the graph, in start order (the sim first: the others read its world description), as
-    sail_bringup's launch file for the teacher starts them (``lockstep.launch.xml`` for the autopilot,
-    ``teacher.launch.xml`` for the keyboard), with ``cfg``'s arguments; ``package_share`` resolves
-    ``$(find-pkg-share)`` (the source tree, or a colcon install's share folders)."""
+    sail_bringup's launch file for the teacher starts them (``lockstep.launch.xml`` for the autopilot, or
+    ``split.launch.xml`` without ``sim_sensors``; ``teacher.launch.xml`` for the keyboard), with ``cfg``'s
+    arguments; ``package_share`` resolves ``$(find-pkg-share)`` (the source tree, or a colcon install's share
+    folders)."""
     if cfg.teacher not in TEACHERS:
         raise ValueError(f"teacher must be one of {TEACHERS}, got {cfg.teacher!r}")
-    launch = package_share("sail_bringup") / "launch" / LAUNCH_FILES[cfg.teacher]
+    name = SPLIT_LAUNCH_FILE if cfg.teacher == "autopilot" and not cfg.sim_sensors else LAUNCH_FILES[cfg.teacher]
+    launch = package_share("sail_bringup") / "launch" / name
     specs = LaunchReader(package_share).specs(launch, launch_arguments(cfg))
     extra = dict(cfg.agent_parameters)
     return [replace(s, parameters={**s.parameters, **extra}) if s.executable == "agent_node" else s for s in specs]

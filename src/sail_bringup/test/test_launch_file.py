@@ -95,7 +95,8 @@ def test_an_argument_the_files_do_not_declare_is_refused(tmp_path):
 def test_the_graph_runner_reads_the_shipped_launch_files():
     launch = package_share("sail_bringup") / "launch"
     assert {p.name for p in launch.glob("*.launch.xml")} == {"graph.launch.xml", "lockstep.launch.xml",
-                                                             "teacher.launch.xml", "sim.launch.xml"}
+                                                             "teacher.launch.xml", "sim.launch.xml",
+                                                             "split.launch.xml"}
     cfg = GraphConfig(m=30, seed=4, contact_resets_to_start=True, checkpoint_path="/tmp/a.npz",
                       agent_parameters=(("learner", "dqfd"),))
     specs = graph_specs(cfg)
