@@ -160,3 +160,23 @@ def test_a_killed_runner_leaves_no_node_process(tmp_path):
     for pid in alive:
         os.kill(pid, signal.SIGKILL)
     assert alive == [], f"node processes outlived the runner: {alive}"
+
+
+@pytest.mark.parametrize("composition", [[], ["--processes"]], ids=["one-executor", "one-process-per-node"])
+def test_record_bag_writes_the_session_from_frame_0(tmp_path, composition):
+    from rosbags.rosbag2 import Reader
+    from sail_bringup.session_bag import cdr_stamp_ns
+
+    frames = 300
+    proc = demo(tmp_path / "run", "--frames", str(frames), "--learner", "paper", "--record-bag",
+                str(tmp_path / "bag"), *composition)
+    out = finish(proc, 300)
+    assert proc.returncode == 0 and "Traceback" not in out, out[-3000:]
+    assert re.search(rf"\[demo\] recorded [\d,]+ messages to {re.escape(str(tmp_path / 'bag'))}", out), out[-3000:]
+    with Reader(tmp_path / "bag") as reader:
+        topics = {c.topic: c for c in reader.connections}
+        assert topics["/teacher/odom"].msgtype == "nav_msgs/msg/Odometry"
+        for name in ("/teacher/state", "/robot1/cmd_vel", "/clock"):
+            stamps = [cdr_stamp_ns(data) for _, _, data in reader.messages(connections=[topics[name]])]
+            assert stamps[:frames - 1] == [k * 25_000_000 for k in range(frames - 1)], name
+        assert next(reader.messages(connections=[topics["/world_description"]]), None) is not None
