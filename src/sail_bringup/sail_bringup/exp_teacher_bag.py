@@ -235,7 +235,11 @@ class TeacherBag:
             return False
         connection, _, raw = item
         part = self._connections[connection.id][1]
-        frame = self._frame_of(cdr_stamp_ns(raw), connection.topic)
+        try:
+            stamp = cdr_stamp_ns(raw)
+        except ValueError as exc:
+            raise TeacherBagError(f"{self.path}: {connection.topic}: {exc}") from None
+        frame = self._frame_of(stamp, connection.topic)
         self._newest = max(self._newest, frame)
         if frame < self._done:
             return True  # a frame before the run's (a resumed run skips to its frame)
