@@ -8,6 +8,7 @@ FROM ros:jazzy-ros-base
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
       python3-numpy python3-scipy python3-yaml python3-matplotlib python3-tqdm python3-numba python3-shapely \
+      python3-pymap3d python3-nmea2 python3-serial \
  && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /ws

@@ -59,7 +59,7 @@ install_browser() {
 install_browser
 
 say "installing the project's packages (editable) from src/"
-packages=(src/sail_common src/sail_sim src/sail_perception src/sail_agent src/sail_teleop src/sail_bringup)
+packages=(src/sail_common src/sail_sim src/sail_perception src/sail_agent src/sail_teleop src/sail_bringup src/sail_boat)
 editable=()
 for p in "${packages[@]}"; do editable+=(-e "$p"); done
 "${pip[@]}" install --no-build-isolation --no-deps "${editable[@]}" 2>&1 | { grep -v -E "^WARNING: Location '.*' is ignored|DEPRECATION" || true; }
@@ -68,6 +68,6 @@ for tool in .venv/lib/sail_bringup/sail-*; do
   [ -e "$tool" ] && ln -sf "../lib/sail_bringup/$(basename "$tool")" ".venv/bin/$(basename "$tool")"
 done
 say "checking imports"
-.venv/bin/python -c 'import rclpy, numpy, scipy, numba, sail_common, sail_sim, sail_perception, sail_agent, sail_teleop, sail_bringup' \
+.venv/bin/python -c 'import rclpy, numpy, scipy, numba, sail_common, sail_sim, sail_perception, sail_agent, sail_teleop, sail_bringup, sail_boat' \
   || { echo "[setup] error: the venv does not import its packages" >&2; exit 1; }
 say "done: $(.venv/bin/python -m pip --disable-pip-version-check freeze 2>/dev/null | wc -l) packages in .venv ($(du -sh .venv | cut -f1))"

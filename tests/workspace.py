@@ -3,7 +3,7 @@
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ["sail_common", "sail_sim", "sail_perception", "sail_agent", "sail_teleop", "sail_bringup"]
+PACKAGES = ["sail_common", "sail_sim", "sail_perception", "sail_agent", "sail_teleop", "sail_bringup", "sail_boat"]
 # package -> executables (ros2 run PKG EXE)
 EXECUTABLES = {
     "sail_sim": ["sim_node", "referee_node"],
@@ -11,6 +11,7 @@ EXECUTABLES = {
     "sail_agent": ["agent_node"],
     "sail_teleop": ["keyboard_node", "teleop_node", "autopilot_node", "web_console_node"],
     "sail_bringup": ["bag_recorder_node"],
+    "sail_boat": ["nmea_node", "odom_node", "wind_node", "rudder_node"],
 }
 # executable -> node name it must take
 NODE_NAMES = {
@@ -24,5 +25,9 @@ NODE_NAMES = {
     "autopilot_node": "sail_autopilot",
     "web_console_node": "sail_web_console",
     "bag_recorder_node": "sail_bag_recorder",
+    "nmea_node": "sail_nmea",
+    "odom_node": "sail_boat_odom",
+    "wind_node": "sail_boat_wind",
+    "rudder_node": "sail_rudder",
 }
 

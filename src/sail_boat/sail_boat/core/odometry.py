@@ -1,8 +1,8 @@
 """A boat's odometry in the course's map frame from its GNSS fixes, heading and ground velocity.
 
 Each fix is one odometry: its position converted to the map's ENU metres about the course's datum
-(``sail_sim.core.geo_course.enu_of_geodetic``: pymap3d, height 0), the newest heading within
-``max_heading_age_s`` of it (no heading, no odometry), the velocity over ground rotated into the
+(``sail_sim.core.geo_course.enu_of_geodetic``: pymap3d, height 0), the heading nearest to it within
+``max_heading_age_s`` (no heading, no odometry), the velocity over ground rotated into the
 boat's frame (x surge, y sway) and the yaw rate. The velocity is the newest ground velocity within
 ``max_velocity_age_s`` of the fix; without one, the change from the previous fix if that is recent
 enough; else zero. The yaw rate is a gyro's when the heading carries one, else the headings'
@@ -12,6 +12,7 @@ odometry's.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 import math
 
@@ -20,6 +21,7 @@ from sail_sim.core.geo_course import enu_of_geodetic, parse_datum
 from sail_boat.core.yaw_rate import YawRateEstimator
 
 VELOCITY_SOURCES = ("ground velocity", "fixes", "none")
+MAX_HEADINGS = 1000  # headings kept to pair fixes with (those of the last 2 max_heading_age_s, at most this many)
 
 
 @dataclass(frozen=True)
@@ -55,34 +57,55 @@ class BoatOdometry:
 
 
 class OdomAssembler:
-    """Takes headings, ground velocities and fixes as they come; each valid fix gives a ``BoatOdometry``."""
+    """Takes headings, ground velocities and fixes as they come; each valid fix gives a ``BoatOdometry``.
+
+    A fix is paired with the heading nearest to it in time: at once when a heading stamped at or after
+    it has come, else when the next heading (or, failing that, the next fix) comes. The instruments'
+    topics are independent streams, so a fix may well arrive a moment before the heading read with it.
+    """
 
     def __init__(self, config: OdomConfig):
         self.config = config
-        self._heading: tuple[float, float] | None = None  # (stamp s, yaw rad)
+        self._headings: deque[tuple[float, float]] = deque(maxlen=MAX_HEADINGS)  # (stamp s, yaw rad)
         self._gyro: tuple[float, float] | None = None  # (stamp s, yaw rate rad/s) of a heading that carried one
         self._velocity: tuple[float, float, float] | None = None  # (stamp s, east m/s, north m/s)
-        self._fix: tuple[float, float, float] | None = None  # (stamp s, x m, y m) of the previous fix
+        self._fix: tuple[float, float, float] | None = None  # (stamp s, x m, y m) of the last fix paired
+        self._pending: tuple[float, float, float] | None = None  # a fix waiting for its heading
         self._yaw_rate = YawRateEstimator(config.yaw_rate_window_s, config.max_heading_age_s)
 
-    def heading(self, stamp_s: float, yaw_rad: float, yaw_rate_radps: float | None = None) -> None:
-        """A heading (ENU yaw) and, from a sensor that measures it, its yaw rate."""
-        self._heading = (stamp_s, yaw_rad)
+    def heading(self, stamp_s: float, yaw_rad: float, yaw_rate_radps: float | None = None) -> list[BoatOdometry | str]:
+        """A heading (ENU yaw) and, from a sensor that measures it, its yaw rate; returns the odometry (or the
+        fault) of a fix that waited for it."""
+        self._headings.append((stamp_s, yaw_rad))
+        while stamp_s - self._headings[0][0] > 2.0 * self.config.max_heading_age_s:
+            self._headings.popleft()
         self._yaw_rate.add(stamp_s, yaw_rad)
         self._gyro = None if yaw_rate_radps is None else (stamp_s, yaw_rate_radps)
+        return [self._pair()] if self._pending is not None and stamp_s >= self._pending[0] else []
 
     def velocity(self, stamp_s: float, east_mps: float, north_mps: float) -> None:
         self._velocity = (stamp_s, east_mps, north_mps)
 
-    def fix(self, stamp_s: float, lat_deg: float, lon_deg: float) -> BoatOdometry | str:
-        """The odometry of a fix, or why there is none (a short phrase)."""
+    def fix(self, stamp_s: float, lat_deg: float, lon_deg: float) -> list[BoatOdometry | str]:
+        """The odometry (or why there is none, a short phrase) of the fix that waited, if one did, and of this
+        fix if its heading has come."""
+        out = [self._pair()] if self._pending is not None else []
         x, y = (float(v) for v in enu_of_geodetic(lat_deg, lon_deg, self.config.datum)[0])
         if math.hypot(x, y) > self.config.max_distance_from_datum_m:
-            return "farther from the datum than max_distance_from_datum_m"
+            return [*out, "farther from the datum than max_distance_from_datum_m"]
+        self._pending = (stamp_s, x, y)
+        if self._headings and self._headings[-1][0] >= stamp_s:
+            out.append(self._pair())
+        return out
+
+    def _pair(self) -> BoatOdometry | str:
+        """The pending fix with the heading nearest to it, if one is within max_heading_age_s."""
+        (stamp_s, x, y), self._pending = self._pending, None
         previous, self._fix = self._fix, (stamp_s, x, y)
-        if self._heading is None or abs(stamp_s - self._heading[0]) > self.config.max_heading_age_s:
+        nearest = min(self._headings, key=lambda h: abs(h[0] - stamp_s), default=None)
+        if nearest is None or abs(nearest[0] - stamp_s) > self.config.max_heading_age_s:
             return "no heading within max_heading_age_s"
-        yaw = self._heading[1]
+        yaw = nearest[1]
         east, north, source = self._ground_velocity(stamp_s, x, y, previous)
         cos, sin = math.cos(yaw), math.sin(yaw)
         return BoatOdometry(stamp_s, x, y, yaw, cos * east + sin * north, -sin * east + cos * north,
