@@ -83,7 +83,7 @@ class TrainerConfig:
     # see exp_teacher_bag. An absolute path, so a resumed run finds it from anywhere.
     teacher_bag: str = ""
     # Steps after each phase change in which the bag's teacher may still be anchored or released as before: a
-    # realtime session applies the agent's anchoring at the sim's next step after the service call (lockstep: 0).
+    # realtime sim steps on its clock, so it may apply the agent's anchoring late (a lockstep session: 0).
     teacher_bag_anchor_lag: int = 0
 
     def __post_init__(self):

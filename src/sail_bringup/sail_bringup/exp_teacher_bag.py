@@ -14,11 +14,11 @@ run trains gives the teacher's events of the last step), and it must come from a
 the same schedule, since the schedule anchors the teacher itself. That is checked at every frame: a
 frame whose reward, yaw rate and speed are all zero is one the teacher spent anchored (a sailing boat's
 reward is never 0), and it must be so exactly when the run's schedule anchored the teacher for the step
-before it (``anchor_lag``: except in that many steps after each phase change, for a realtime session,
-whose sim applies the agent's anchoring a frame or two late); otherwise the run stops with
-``TeacherBagError`` naming the frame. The bag's world must have
-the values the agent takes from the world (frame rate, turn rate, target reward, targets per round,
-ray count); other differences (the course, the wind) are allowed and named in the run's summary.
+before it (except in the first ``anchor_lag`` steps after each phase change: a realtime sim steps on its
+clock, not on the agent's answer, so it may apply an anchoring late); otherwise the run stops with
+``TeacherBagError`` naming the frame. The bag's world must have the values the agent takes from the world
+(frame rate, turn rate, target reward, targets per round, ray count); other differences (the course, the
+wind) are allowed and named in the run's summary.
 
 The bag is read forward once, in its storage order; only the teacher's three topics are deserialised
 (with rosbags' Jazzy typestore), and only for frames the run needs, so a resumed run skips to its frame.
@@ -106,7 +106,7 @@ class TeacherFrames:
                 f"{self.path}: the bag's teacher {'was anchored' if self.held[k] else 'sailed'} in the step into "
                 f"frame {frame}, but this run's schedule {'anchored' if anchored[t] else 'released'} it: the bag was "
                 "recorded under another schedule (record_rounds, teach_rounds, anchor_steps, m), or in realtime, where "
-                "anchoring takes effect a frame or two late (--teacher-bag-anchor-lag)")
+                "anchoring may take effect late (--teacher-bag-anchor-lag)")
         ev = self.events
         result.target_reached[t] = ev[E_TARGET, k]
         result.round_complete[t] = ev[E_ROUND, k]
