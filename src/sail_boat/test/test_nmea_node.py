@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from pathlib import Path
 import socket
 import sys
 import tty
@@ -193,9 +194,10 @@ def test_bad_parameters_are_refused_at_start(ros_context, tmp_path):
         taken.close()
 
 
-def test_the_executable_refuses_a_bad_parameter_in_one_line(launch):
+def test_the_executable_reads_the_shipped_parameters_and_refuses_a_bad_one_in_one_line(launch):
+    config = Path(__file__).resolve().parents[1] / "config" / "boat.yaml"
     proc = launch.start([sys.executable, "-m", "sail_boat.nodes.nmea_node", "--ros-args", "-r", f"__ns:={NS}",
-                         "-p", "source:=file"], name="nmea_node")
+                         "--params-file", str(config), "-p", "source:=file"], name="nmea_node")
     assert proc.wait(timeout=60) == 2
     errors = [line for line in launch.log(proc).splitlines() if line.startswith("error: ")]
     assert len(errors) == 1 and "source file needs a file" in errors[0]
