@@ -55,6 +55,7 @@ def test_a_replayed_track_gives_its_odom_in_the_lake_map_and_each_frame_its_wind
     executor.add_node(probe)
     odom = MessageCollector(probe, Odometry, "odom", LOCKSTEP)
     wind = MessageCollector(probe, Vector3Stamped, "apparent_wind", LOCKSTEP)
+    fixes = MessageCollector(probe, NavSatFix, "fix", LOCKSTEP)
     adapters = [OdomNode(context=ros_context, namespace=NS, parameter_overrides=[
                     RELIABLE, Parameter("course_file", value=str(LAKE_FILE))]),
                 WindNode(context=ros_context, namespace=NS, parameter_overrides=[
@@ -77,6 +78,8 @@ def test_a_replayed_track_gives_its_odom_in_the_lake_map_and_each_frame_its_wind
         assert twist.linear.x == pytest.approx(2.5 * math.cos(math.radians(6.0)), abs=2e-3)
         assert twist.linear.y == pytest.approx(-2.5 * math.sin(math.radians(6.0)), abs=2e-3)  # leeway to starboard
         assert (msg.header.frame_id, msg.child_frame_id) == ("map", f"{NS.strip('/')}/base_link")
+    fixes.wait(executor, 80)
+    assert [stamp_ns(o.header.stamp) for o in odom.messages] == [stamp_ns(f.header.stamp) for f in fixes.messages]
     assert [stamp_ns(w.header.stamp) for w in wind.messages] == [stamp_ns(o.header.stamp) for o in odom.messages]
     for msg in wind.messages:
         assert (msg.vector.x, msg.vector.y) == (pytest.approx(WIND_BASE[0], abs=2e-3),

@@ -24,6 +24,10 @@ def track():
     return circle_track(200, 0.1, 2.0, math.radians(6.0), leeway_rad=math.radians(8.0), start=start)
 
 
+def ns(t_s: float) -> int:
+    return round(t_s * 1e9)
+
+
 def replay(lines_of_epochs, assembler: OdomAssembler) -> list:
     """Feed each epoch's lines as one stamp; return every odometry (or fault) the assembler gives, in order."""
     nmea, out = NmeaConfig(), []
@@ -32,11 +36,11 @@ def replay(lines_of_epochs, assembler: OdomAssembler) -> list:
             for reading in parse_line(line, nmea).readings:
                 kind = type(reading).__name__
                 if kind == "Heading":
-                    out += assembler.heading(t_s, reading.yaw_rad)
+                    out += assembler.heading(ns(t_s), reading.yaw_rad)
                 elif kind == "GroundVelocity":
-                    assembler.velocity(t_s, *reading.east_north_mps)
+                    assembler.velocity(ns(t_s), *reading.east_north_mps)
                 else:
-                    out += assembler.fix(t_s, reading.lat_deg, reading.lon_deg)
+                    out += assembler.fix(ns(t_s), reading.lat_deg, reading.lon_deg)
     return out
 
 
@@ -45,7 +49,7 @@ def test_a_synthesised_stream_gives_the_track_within_millimetres():
     odometry = replay([(p.t_s, epoch_sentences(p, LAKE.datum)) for p in points], OdomAssembler(CONFIG))
     assert len(odometry) == 200
     for point, odom in zip(points, odometry, strict=True):
-        assert odom.stamp_s == point.t_s
+        assert odom.stamp_ns == ns(point.t_s)
         assert math.hypot(odom.x_m - point.x_m, odom.y_m - point.y_m) < POSITION_TOLERANCE_M
         assert odom.yaw_rad == pytest.approx(point.yaw_rad, abs=math.radians(0.006))  # 2 decimals of a degree
         assert odom.surge_mps == pytest.approx(2.0 * math.cos(math.radians(8.0)), abs=2e-3)
@@ -66,19 +70,19 @@ def test_a_fix_before_its_heading_waits_for_it():
 def test_without_a_recent_heading_a_fix_gives_no_odometry():
     assembler = OdomAssembler(CONFIG)
     lat, lon = LAKE.datum
-    assert assembler.fix(10.0, lat, lon) == []  # waiting for a heading
-    assert assembler.fix(11.0, lat, lon) == ["no heading within max_heading_age_s"]  # the first gave up
-    (odom,) = assembler.heading(11.2, 0.5)  # the second takes the heading 0.2 s after it
-    assert (odom.stamp_s, odom.yaw_rad) == (11.0, 0.5)
-    (odom,) = assembler.fix(11.2, lat, lon)  # a heading as new as the fix: at once
+    assert assembler.fix(ns(10.0), lat, lon) == []  # waiting for a heading
+    assert assembler.fix(ns(11.0), lat, lon) == ["no heading within max_heading_age_s"]  # the first gave up
+    (odom,) = assembler.heading(ns(11.2), 0.5)  # the second takes the heading 0.2 s after it
+    assert (odom.stamp_ns, odom.yaw_rad) == (ns(11.0), 0.5)
+    (odom,) = assembler.fix(ns(11.2), lat, lon)  # a heading as new as the fix: at once
     assert odom.yaw_rad == 0.5
-    assert assembler.heading(11.3, 0.6) == []  # nobody waiting
-    assert assembler.fix(11.4, lat, lon) == []
-    assert assembler.heading(11.35, 0.7) == []  # older than the waiting fix: no release
-    (odom,) = assembler.heading(11.6, 0.8)
+    assert assembler.heading(ns(11.3), 0.6) == []  # nobody waiting
+    assert assembler.fix(ns(11.4), lat, lon) == []
+    assert assembler.heading(ns(11.35), 0.7) == []  # older than the waiting fix: no release
+    (odom,) = assembler.heading(ns(11.6), 0.8)
     assert odom.yaw_rad == 0.7  # the nearest of 11.3, 11.35 and 11.6 to 11.4
-    assert assembler.fix(13.0, lat, lon) == []
-    assert assembler.heading(14.5, 0.9) == ["no heading within max_heading_age_s"]
+    assert assembler.fix(ns(13.0), lat, lon) == []
+    assert assembler.heading(ns(14.5), 0.9) == ["no heading within max_heading_age_s"]
 
 
 def test_velocity_from_the_fixes_without_a_ground_velocity_and_zero_without_either():
@@ -86,22 +90,22 @@ def test_velocity_from_the_fixes_without_a_ground_velocity_and_zero_without_eith
     points = circle_track(3, 1.0, 3.0, 0.0, start=(100.0, 50.0, math.radians(30.0)))
     results = []
     for point in points:
-        assembler.heading(point.t_s, point.yaw_rad)
-        results += assembler.fix(point.t_s, *geodetic(point, LAKE.datum))
+        assembler.heading(ns(point.t_s), point.yaw_rad)
+        results += assembler.fix(ns(point.t_s), *geodetic(point, LAKE.datum))
     assert [r.velocity_from for r in results] == ["none", "fixes", "fixes"]
     assert (results[0].surge_mps, results[0].sway_mps) == (0.0, 0.0)
     assert results[2].surge_mps == pytest.approx(3.0, abs=1e-3) and results[2].sway_mps == pytest.approx(0, abs=1e-3)
-    assembler.velocity(points[-1].t_s - 5.0, 9.0, 9.0)  # too old for the next fix
-    assembler.heading(points[-1].t_s + 0.5, points[-1].yaw_rad)
-    (later,) = assembler.fix(points[-1].t_s + 0.5, *geodetic(points[-1], LAKE.datum))
+    assembler.velocity(ns(points[-1].t_s - 5.0), 9.0, 9.0)  # too old for the next fix
+    assembler.heading(ns(points[-1].t_s + 0.5), points[-1].yaw_rad)
+    (later,) = assembler.fix(ns(points[-1].t_s + 0.5), *geodetic(points[-1], LAKE.datum))
     assert later.velocity_from == "fixes" and later.surge_mps == pytest.approx(0.0, abs=1e-3)
 
 
 def test_a_gyro_rate_is_taken_as_it_is_and_a_far_fix_is_refused():
     assembler = OdomAssembler(CONFIG)
-    assembler.heading(1.0, 0.0, yaw_rate_radps=0.25)
-    assert assembler.fix(1.0, *LAKE.datum)[0].yaw_rate_radps == 0.25
-    assert assembler.fix(1.0, LAKE.datum[0] + 1.0, LAKE.datum[1]) == \
+    assembler.heading(ns(1.0), 0.0, yaw_rate_radps=0.25)
+    assert assembler.fix(ns(1.0), *LAKE.datum)[0].yaw_rate_radps == 0.25
+    assert assembler.fix(ns(1.0), LAKE.datum[0] + 1.0, LAKE.datum[1]) == \
         ["farther from the datum than max_distance_from_datum_m"]  # 111 km north
     with pytest.raises(ValueError, match="lat_deg"):
         OdomConfig(95.0, 0.0)

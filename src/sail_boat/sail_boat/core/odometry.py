@@ -6,8 +6,8 @@ Each fix is one odometry: its position converted to the map's ENU metres about t
 boat's frame (x surge, y sway) and the yaw rate. The velocity is the newest ground velocity within
 ``max_velocity_age_s`` of the fix; without one, the change from the previous fix if that is recent
 enough; else zero. The yaw rate is a gyro's when the heading carries one, else the headings'
-(``YawRateEstimator``), else zero. Stamps are seconds on the drivers' clock; the fix's is the
-odometry's.
+(``YawRateEstimator``), else zero. Stamps are integer nanoseconds on the drivers' clock (a header
+stamp, exactly); the fix's is the odometry's.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from sail_sim.core.geo_course import enu_of_geodetic, parse_datum
 from sail_boat.core.yaw_rate import YawRateEstimator
 
 VELOCITY_SOURCES = ("ground velocity", "fixes", "none")
+NS_PER_S = 1_000_000_000
 MAX_HEADINGS = 1000  # headings kept to pair fixes with (those of the last 2 max_heading_age_s, at most this many)
 
 
@@ -46,7 +47,7 @@ class OdomConfig:
 
 @dataclass(frozen=True)
 class BoatOdometry:
-    stamp_s: float
+    stamp_ns: int
     x_m: float
     y_m: float
     yaw_rad: float
@@ -66,62 +67,64 @@ class OdomAssembler:
 
     def __init__(self, config: OdomConfig):
         self.config = config
-        self._headings: deque[tuple[float, float]] = deque(maxlen=MAX_HEADINGS)  # (stamp s, yaw rad)
-        self._gyro: tuple[float, float] | None = None  # (stamp s, yaw rate rad/s) of a heading that carried one
-        self._velocity: tuple[float, float, float] | None = None  # (stamp s, east m/s, north m/s)
-        self._fix: tuple[float, float, float] | None = None  # (stamp s, x m, y m) of the last fix paired
-        self._pending: tuple[float, float, float] | None = None  # a fix waiting for its heading
+        self._headings: deque[tuple[int, float]] = deque(maxlen=MAX_HEADINGS)  # (stamp ns, yaw rad)
+        self._gyro: float | None = None  # the yaw rate (rad/s) of the newest heading, if it carried one
+        self._velocity: tuple[int, float, float] | None = None  # (stamp ns, east m/s, north m/s)
+        self._fix: tuple[int, float, float] | None = None  # (stamp ns, x m, y m) of the last fix paired
+        self._pending: tuple[int, float, float] | None = None  # a fix waiting for its heading
+        self._heading_age_ns = round(config.max_heading_age_s * NS_PER_S)
+        self._velocity_age_ns = round(config.max_velocity_age_s * NS_PER_S)
         self._yaw_rate = YawRateEstimator(config.yaw_rate_window_s, config.max_heading_age_s)
 
-    def heading(self, stamp_s: float, yaw_rad: float, yaw_rate_radps: float | None = None) -> list[BoatOdometry | str]:
+    def heading(self, stamp_ns: int, yaw_rad: float, yaw_rate_radps: float | None = None) -> list[BoatOdometry | str]:
         """A heading (ENU yaw) and, from a sensor that measures it, its yaw rate; returns the odometry (or the
         fault) of a fix that waited for it."""
-        self._headings.append((stamp_s, yaw_rad))
-        while stamp_s - self._headings[0][0] > 2.0 * self.config.max_heading_age_s:
+        self._headings.append((stamp_ns, yaw_rad))
+        while stamp_ns - self._headings[0][0] > 2 * self._heading_age_ns:
             self._headings.popleft()
-        self._yaw_rate.add(stamp_s, yaw_rad)
-        self._gyro = None if yaw_rate_radps is None else (stamp_s, yaw_rate_radps)
-        return [self._pair()] if self._pending is not None and stamp_s >= self._pending[0] else []
+        self._yaw_rate.add(stamp_ns / NS_PER_S, yaw_rad)
+        self._gyro = yaw_rate_radps
+        return [self._pair()] if self._pending is not None and stamp_ns >= self._pending[0] else []
 
-    def velocity(self, stamp_s: float, east_mps: float, north_mps: float) -> None:
-        self._velocity = (stamp_s, east_mps, north_mps)
+    def velocity(self, stamp_ns: int, east_mps: float, north_mps: float) -> None:
+        self._velocity = (stamp_ns, east_mps, north_mps)
 
-    def fix(self, stamp_s: float, lat_deg: float, lon_deg: float) -> list[BoatOdometry | str]:
+    def fix(self, stamp_ns: int, lat_deg: float, lon_deg: float) -> list[BoatOdometry | str]:
         """The odometry (or why there is none, a short phrase) of the fix that waited, if one did, and of this
         fix if its heading has come."""
         out = [self._pair()] if self._pending is not None else []
         x, y = (float(v) for v in enu_of_geodetic(lat_deg, lon_deg, self.config.datum)[0])
         if math.hypot(x, y) > self.config.max_distance_from_datum_m:
             return [*out, "farther from the datum than max_distance_from_datum_m"]
-        self._pending = (stamp_s, x, y)
-        if self._headings and self._headings[-1][0] >= stamp_s:
+        self._pending = (stamp_ns, x, y)
+        if self._headings and self._headings[-1][0] >= stamp_ns:
             out.append(self._pair())
         return out
 
     def _pair(self) -> BoatOdometry | str:
         """The pending fix with the heading nearest to it, if one is within max_heading_age_s."""
-        (stamp_s, x, y), self._pending = self._pending, None
-        previous, self._fix = self._fix, (stamp_s, x, y)
-        nearest = min(self._headings, key=lambda h: abs(h[0] - stamp_s), default=None)
-        if nearest is None or abs(nearest[0] - stamp_s) > self.config.max_heading_age_s:
+        (stamp_ns, x, y), self._pending = self._pending, None
+        previous, self._fix = self._fix, (stamp_ns, x, y)
+        nearest = min(self._headings, key=lambda h: abs(h[0] - stamp_ns), default=None)
+        if nearest is None or abs(nearest[0] - stamp_ns) > self._heading_age_ns:
             return "no heading within max_heading_age_s"
         yaw = nearest[1]
-        east, north, source = self._ground_velocity(stamp_s, x, y, previous)
+        east, north, source = self._ground_velocity(stamp_ns, x, y, previous)
         cos, sin = math.cos(yaw), math.sin(yaw)
-        return BoatOdometry(stamp_s, x, y, yaw, cos * east + sin * north, -sin * east + cos * north,
+        return BoatOdometry(stamp_ns, x, y, yaw, cos * east + sin * north, -sin * east + cos * north,
                             self._current_yaw_rate(), source)
 
-    def _ground_velocity(self, stamp_s: float, x: float, y: float, previous) -> tuple[float, float, str]:
-        max_age = self.config.max_velocity_age_s
-        if self._velocity is not None and abs(stamp_s - self._velocity[0]) <= max_age:
+    def _ground_velocity(self, stamp_ns: int, x: float, y: float, previous) -> tuple[float, float, str]:
+        max_age = self._velocity_age_ns
+        if self._velocity is not None and abs(stamp_ns - self._velocity[0]) <= max_age:
             return self._velocity[1], self._velocity[2], "ground velocity"
-        if previous is not None and 0.0 < stamp_s - previous[0] <= max_age:
-            dt = stamp_s - previous[0]
+        if previous is not None and 0 < stamp_ns - previous[0] <= max_age:
+            dt = (stamp_ns - previous[0]) / NS_PER_S
             return (x - previous[1]) / dt, (y - previous[2]) / dt, "fixes"
         return 0.0, 0.0, "none"
 
     def _current_yaw_rate(self) -> float:
         if self._gyro is not None:
-            return self._gyro[1]
+            return self._gyro
         rate = self._yaw_rate.rate()
         return 0.0 if rate is None else rate

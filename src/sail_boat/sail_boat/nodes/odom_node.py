@@ -17,6 +17,7 @@ from geometry_msgs.msg import Pose, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
+from sail_common.clock import NS_PER_S, stamp_ns
 from sail_common.faults import FaultCounter
 from sail_common.messages import pose_fault, set_yaw, yaw_of_quaternion
 from sail_common.params import ParamSpec, declare
@@ -25,7 +26,7 @@ from sail_sim.core import Course, CourseError
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
 from sail_boat.core.odometry import BoatOdometry, OdomAssembler, OdomConfig
-from sail_boat.nodes.common import QOS_CHOICES, QOS_DESCRIPTION, frame_prefix, seconds, stream_qos
+from sail_boat.nodes.common import QOS_CHOICES, QOS_DESCRIPTION, frame_prefix, stream_qos
 
 MAX_SPEED_MPS = 100.0  # a ground velocity beyond this is no boat's
 
@@ -110,7 +111,7 @@ class OdomNode(Node):
         if rate is not None and not math.isfinite(rate):
             self.faults.drop("heading", "non-finite angular_velocity.z")
             return
-        self._publish(self.assembler.heading(seconds(msg.header.stamp), yaw_of_quaternion(msg.orientation), rate))
+        self._publish(self.assembler.heading(stamp_ns(msg.header.stamp), yaw_of_quaternion(msg.orientation), rate))
 
     def _on_velocity(self, msg: TwistStamped) -> None:
         east, north = msg.twist.linear.x, msg.twist.linear.y
@@ -119,7 +120,7 @@ class OdomNode(Node):
         elif math.hypot(east, north) > MAX_SPEED_MPS:
             self.faults.drop("vel", f"faster than {MAX_SPEED_MPS:.0f} m/s")
         else:
-            self.assembler.velocity(seconds(msg.header.stamp), east, north)
+            self.assembler.velocity(stamp_ns(msg.header.stamp), east, north)
 
     def _on_fix(self, msg: NavSatFix) -> None:
         if msg.status.status < NavSatStatus.STATUS_FIX:
@@ -129,7 +130,7 @@ class OdomNode(Node):
         elif abs(msg.latitude) > 90.0 or abs(msg.longitude) > 180.0:
             self.faults.drop("fix", "position out of range")
         else:
-            self._publish(self.assembler.fix(seconds(msg.header.stamp), msg.latitude, msg.longitude))
+            self._publish(self.assembler.fix(stamp_ns(msg.header.stamp), msg.latitude, msg.longitude))
 
     def _publish(self, results: list[BoatOdometry | str]) -> None:
         for odom in results:
@@ -140,7 +141,7 @@ class OdomNode(Node):
 
     def _message(self, odom: BoatOdometry) -> Odometry:
         msg = Odometry()
-        msg.header.stamp = stamp_of(odom.stamp_s)
+        msg.header.stamp = Time(sec=odom.stamp_ns // NS_PER_S, nanosec=odom.stamp_ns % NS_PER_S)  # the fix's
         msg.header.frame_id = "map"
         msg.child_frame_id = self.base_frame
         msg.pose.pose.position.x, msg.pose.pose.position.y = odom.x_m, odom.y_m
@@ -148,12 +149,6 @@ class OdomNode(Node):
         msg.twist.twist.linear.x, msg.twist.twist.linear.y = odom.surge_mps, odom.sway_mps
         msg.twist.twist.angular.z = odom.yaw_rate_radps
         return msg
-
-
-def stamp_of(seconds_: float) -> Time:
-    """The header stamp of seconds on the drivers' clock (the fix's own stamp, to the nanosecond it had)."""
-    ns = round(seconds_ * 1e9)
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def pose_fault_of_orientation(msg: Imu) -> str | None:
