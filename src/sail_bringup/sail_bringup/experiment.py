@@ -2,6 +2,7 @@
 
     sail-experiment --m M --seed S --steps N --out DIR [--discretiser random|kmeans] [--evaluate K]
     sail-experiment --grid paper --jobs J --out DIR [--discretiser random|kmeans|both] [--evaluate K]
+    sail-experiment --grid paper --engine ray [--address HOST:PORT] --out DIR ...
 
 Each run writes into ``DIR/<discretiser>_m<M>_seed<S>/``: ``summed_reward.csv``,
 ``summary.json``, ``checkpoint.npz`` (the agent's, loadable by agent_node) and ``tracks.npz``.
@@ -284,20 +285,57 @@ def _worker_init(queue, event) -> None:
     _WORKER["stop"].install()
 
 
-def _worker_run(config_dict: dict, out: str) -> dict:
-    config = ExperimentConfig.from_dict(config_dict)
-    queue = _WORKER["queue"]
-
-    def progress(step, total):
-        queue.put((config.run_name, step))
-
+def guarded_run(config: ExperimentConfig, out: str, progress, should_stop) -> dict:
+    """run_one in a grid's worker: a run's own failure (its resume file, a mismatch, its disk) becomes an
+    "error" result, so that one run cannot stop the grid."""
     try:
-        return run_one(config, out, progress, _WORKER["stop"])
+        return run_one(config, out, progress, should_stop)
     except (RunStateError, RunMismatch) as exc:
         return {"status": "error", "run": config.run_name, "summary": None, "step": 0, "error": str(exc)}
     except OSError as exc:
         return {"status": "error", "run": config.run_name, "summary": None, "step": 0,
                 "error": disk_error(exc, run_folder(out, config))}
+
+
+def _worker_run(config_dict: dict, out: str) -> dict:
+    config = ExperimentConfig.from_dict(config_dict)
+    queue, pid = _WORKER["queue"], os.getpid()
+
+    def progress(step, total):
+        queue.put((config.run_name, step, pid, "local"))
+
+    return guarded_run(config, out, progress, _WORKER["stop"])
+
+
+class GridProgress:
+    """The grid's side of its runs, whichever engine runs them: each report (run, step, worker pid, node)
+    moves the bars, each result prints the run's line and counts the runs not finished."""
+
+    def __init__(self, progress: Progress, on_report=None):
+        self.progress = progress
+        self.on_report = on_report  # also called with every report (a test finds a run's worker by it)
+        self.workers: dict[str, tuple] = {}
+        self.failures = 0
+
+    def report(self, run: str, step: int, pid: int, node: str) -> None:
+        if run not in self.workers:  # the first report of a run is where it starts (resumed or 0)
+            self.progress.start(run, step)
+        else:
+            if self.workers[run] != (pid, node):
+                self.progress.write(f"{run}: its worker was lost; resuming from step {step:,} in another")
+            self.progress.update(run, step)
+        self.workers[run] = (pid, node)
+        if self.on_report is not None:
+            self.on_report(run, step, pid, node)
+
+    def result(self, run: str, result: dict) -> None:
+        where = f" (node {result['node']})" if result.get("node") else ""
+        if result["status"] == "error":
+            self.failures += 1
+            self.progress.finish(run, f"{run}: FAILED: {result['error']}{where}")
+        else:
+            self.failures += result["status"] == "interrupted"
+            self.progress.finish(run, summary_line(result) + where)
 
 
 # --- the command --------------------------------------------------------------------------------
@@ -316,6 +354,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--grid-m", default=None, help="comma-separated m values of the grid (overrides paper's)")
     parser.add_argument("--grid-seeds", default=None, help="comma-separated seeds of the grid (overrides paper's)")
     parser.add_argument("--jobs", type=int, default=1, help="runs at a time, each in its own process (grid)")
+    parser.add_argument("--engine", choices=("local", "ray"), default="local",
+                        help="run the grid's runs in local processes, or as Ray tasks (see exp_ray)")
+    parser.add_argument("--address", default=None, metavar="HOST:PORT",
+                        help="with --engine ray: the Ray cluster's head (ray start --head); without it a local "
+                             "Ray on 127.0.0.1 with --jobs CPUs")
     parser.add_argument("--progress", choices=("auto", "bar", "log", "none"), default="auto",
                         help="tqdm bars on a terminal, periodic log lines otherwise")
     add_flags(parser)
@@ -351,61 +394,70 @@ def grid_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
             for seed in seeds]
 
 
-def run_grid(configs: list[ExperimentConfig], out: str, jobs: int, progress_mode: str) -> int:
-    totals = {c.run_name: c.agent.total_steps for c in configs}
-    progress = Progress(progress_mode, list(totals), totals, show_overall=True)
-    for c in configs:
-        if (run_folder(out, c) / SUMMARY_NAME).exists():
-            progress.start(c.run_name, c.agent.total_steps)
+def _run_local(configs: list[ExperimentConfig], out: str, jobs: int, grid: GridProgress) -> StopFlag:
+    """The grid's runs in ``jobs`` local processes at a time."""
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
     ctx = multiprocessing.get_context("spawn")
     queue, event = ctx.Queue(), ctx.Event()
     stop = StopFlag(event)
     stop.install()
-    failures = 0
-    started = time.monotonic()
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
-    seen_first = set()
     with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx, initializer=_worker_init,
                              initargs=(queue, event)) as pool:
         pending = {pool.submit(_worker_run, c.as_dict(), str(out)): c.run_name for c in configs}
         while pending:
             finished, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             while not queue.empty():
-                run, step = queue.get()
-                if run not in seen_first:  # the first report of a run is where it starts (resumed or 0)
-                    seen_first.add(run)
-                    progress.start(run, step)
-                else:
-                    progress.update(run, step)
+                grid.report(*queue.get())
             for future in finished:
                 run = pending.pop(future)
                 try:
                     result = future.result()
                 except Exception as exc:  # one failed run must not stop the grid
                     result = {"status": "error", "run": run, "summary": None, "step": 0, "error": repr(exc)}
-                if result["status"] == "error":
-                    failures += 1
-                    progress.finish(run, f"{run}: FAILED: {result['error']}")
-                else:
-                    failures += result["status"] == "interrupted"
-                    progress.finish(run, summary_line(result))
+                grid.result(run, result)
+    return stop
+
+
+def run_grid(configs: list[ExperimentConfig], out: str, jobs: int, progress_mode: str, engine: str = "local",
+             address: str | None = None, on_report=None) -> int:
+    """Every run of ``configs`` under ``out``: in local processes (engine "local") or as Ray tasks ("ray", on
+    the cluster at ``address``, or on a local Ray of ``jobs`` CPUs without one). Returns the exit code."""
+    totals = {c.run_name: c.agent.total_steps for c in configs}
+    progress = Progress(progress_mode, list(totals), totals, show_overall=True)
+    for c in configs:
+        if (run_folder(out, c) / SUMMARY_NAME).exists():
+            progress.start(c.run_name, c.agent.total_steps)
+    grid = GridProgress(progress, on_report)
+    started = time.monotonic()
+    if engine == "ray":
+        from sail_bringup.exp_ray import run_on_ray
+
+        stop = run_on_ray(configs, out, jobs, address, grid)
+    else:
+        stop = _run_local(configs, out, jobs, grid)
     progress.close()
     print(f"grid: {len(configs)} runs under {out} in {time.monotonic() - started:.0f} s"
-          + (f", {failures} not finished" if failures else ""), flush=True)
-    return 130 if stop() else (1 if failures else 0)
+          + (f", {grid.failures} not finished" if grid.failures else ""), flush=True)
+    return 130 if stop() else (1 if grid.failures else 0)
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.address is not None and args.engine != "ray":
+        parser.error("--address needs --engine ray")
+    engine = {"engine": args.engine, "address": args.address}
     try:
         if args.grid or args.grid_m or args.grid_seeds:
-            return run_grid(grid_configs(args), args.out, args.jobs, args.progress)
+            return run_grid(grid_configs(args), args.out, args.jobs, args.progress, **engine)
         if args.discretiser == "both":
             configs = grid_configs(argparse.Namespace(**{**vars(args), "grid_m": str(args.m),
                                                         "grid_seeds": str(args.seed)}))
-            return run_grid(configs, args.out, 1, args.progress)
+            return run_grid(configs, args.out, 1, args.progress, **engine)
         config = config_from_args(args, args.m, args.seed, args.discretiser)
+        if args.engine == "ray":
+            return run_grid([config], args.out, 1, args.progress, **engine)
         progress = Progress(args.progress, [config.run_name], {config.run_name: args.steps}, show_overall=False)
         stop = StopFlag()
         stop.install()
