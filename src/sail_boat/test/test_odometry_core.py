@@ -139,10 +139,11 @@ def test_the_wind_instrument_turned_on_its_mount_and_scaled():
 
 def test_each_frame_gets_the_newest_recent_reading_once():
     frames = WindFrames(max_age_s=2.0)
-    assert frames.frame(1.0) == "no wind reading within max_age_s"
-    frames.reading(1.5, -3.0, 1.0)
-    assert frames.frame(2.0) == (-3.0, 1.0)
-    assert frames.frame(2.0) == "frame stamp not after the last frame's"
-    assert frames.frame(1.9) == "frame stamp not after the last frame's"
-    assert frames.frame(3.5) == (-3.0, 1.0)
-    assert frames.frame(3.6) == "no wind reading within max_age_s"
+    assert frames.frame(ns(1.0)) == "no wind reading within max_age_s"
+    frames.reading(ns(1.5), -3.0, 1.0)
+    assert frames.frame(ns(2.0)) == (-3.0, 1.0)
+    assert frames.frame(ns(2.0)) == "frame stamp not after the last frame's"
+    assert frames.frame(ns(1.9)) == "frame stamp not after the last frame's"
+    assert frames.frame(ns(2.0) + 1) == (-3.0, 1.0)  # a nanosecond later is another frame
+    assert frames.frame(ns(3.5)) == (-3.0, 1.0)
+    assert frames.frame(ns(3.5) + 1) == "no wind reading within max_age_s"

@@ -35,21 +35,21 @@ class WindMount:
 
 
 class WindFrames:
-    """The newest wind reading, handed to each frame once, if it is recent enough."""
+    """The newest wind reading, handed to each frame once, if it is recent enough (stamps in integer ns)."""
 
     def __init__(self, max_age_s: float):
-        self.max_age_s = max_age_s
-        self._reading: tuple[float, float, float] | None = None  # (stamp s, x m/s, y m/s) in base_link
-        self._last_frame_s: float | None = None
+        self.max_age_ns = round(max_age_s * 1e9)
+        self._reading: tuple[int, float, float] | None = None  # (stamp ns, x m/s, y m/s) in base_link
+        self._last_frame_ns: int | None = None
 
-    def reading(self, stamp_s: float, x_mps: float, y_mps: float) -> None:
-        self._reading = (stamp_s, x_mps, y_mps)
+    def reading(self, stamp_ns: int, x_mps: float, y_mps: float) -> None:
+        self._reading = (stamp_ns, x_mps, y_mps)
 
-    def frame(self, stamp_s: float) -> tuple[float, float] | str:
-        """The apparent wind of the frame stamped ``stamp_s``, or why it gets none."""
-        if self._last_frame_s is not None and stamp_s <= self._last_frame_s:
+    def frame(self, stamp_ns: int) -> tuple[float, float] | str:
+        """The apparent wind of the frame stamped ``stamp_ns``, or why it gets none."""
+        if self._last_frame_ns is not None and stamp_ns <= self._last_frame_ns:
             return "frame stamp not after the last frame's"
-        self._last_frame_s = stamp_s
-        if self._reading is None or abs(stamp_s - self._reading[0]) > self.max_age_s:
+        self._last_frame_ns = stamp_ns
+        if self._reading is None or abs(stamp_ns - self._reading[0]) > self.max_age_ns:
             return "no wind reading within max_age_s"
         return self._reading[1], self._reading[2]

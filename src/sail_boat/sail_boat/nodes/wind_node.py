@@ -17,12 +17,13 @@ import sys
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from sail_common.clock import stamp_ns
 from sail_common.faults import FaultCounter
 from sail_common.params import ParamSpec, declare
 from sail_common.runtime import run
 
 from sail_boat.core.wind import WindFrames, WindMount
-from sail_boat.nodes.common import QOS_CHOICES, QOS_DESCRIPTION, frame_prefix, seconds, stream_qos
+from sail_boat.nodes.common import QOS_CHOICES, QOS_DESCRIPTION, frame_prefix, stream_qos
 
 STAMP_CHOICES = ("frame", "reading")
 MAX_WIND_MPS = 100.0  # a reading beyond this is the instrument's fault, not the weather
@@ -76,10 +77,10 @@ class WindNode(Node):
         if self.settings.stamp_with == "reading":
             self._publish(msg.header.stamp, x, y)
         else:
-            self.frames.reading(seconds(msg.header.stamp), x, y)
+            self.frames.reading(stamp_ns(msg.header.stamp), x, y)
 
     def _on_frame(self, msg: Odometry) -> None:
-        wind = self.frames.frame(seconds(msg.header.stamp))
+        wind = self.frames.frame(stamp_ns(msg.header.stamp))
         if isinstance(wind, str):
             self.faults.drop("odom", wind)
         else:
