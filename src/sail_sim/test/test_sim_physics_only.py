@@ -1,5 +1,6 @@
 """sim_node told to leave its scans and its referee's outputs to other nodes (``publish_scans``, ``publish_referee``
-false): it publishes its physics only, and in lockstep frame 0 waits for publishers of what it left."""
+false): it publishes its physics only, and in lockstep frame 0 waits for publishers and listeners of what it
+left."""
 
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -15,7 +16,7 @@ QOS = stream_qos("lockstep")
 
 
 @pytest.mark.parametrize("scans, referee", [(False, False), (False, True), (True, False)])
-def test_what_the_sim_leaves_to_others_it_does_not_publish_and_frame_0_waits_for_its_publishers(
+def test_what_the_sim_leaves_to_others_it_does_not_publish_and_frame_0_waits_for_it_to_be_published(
         ros_context, executor, scans, referee):
     sim = SimNode(context=ros_context, parameter_overrides=[
         Parameter("mode", value="lockstep"), Parameter("boats", value=["a"]), Parameter("lockstep_timeout", value=30.0),
@@ -39,8 +40,13 @@ def test_what_the_sim_leaves_to_others_it_does_not_publish_and_frame_0_waits_for
     wait_for_count(executor, lambda: sim.count_publishers("/a/cmd_vel"), 1)
     # Its controller and listeners are up, but nothing publishes what it left: frame 0 would be lost to them.
     assert sim._unready_boats() == ["a"] and sim.frames_published == 0
-    others = [peer.create_publisher(LaserScan if leaf.startswith("scan") else PointCloud2, f"/a/{leaf}", QOS)
-              for leaf in left]
+    kinds = {leaf: LaserScan if leaf.startswith("scan") else PointCloud2 for leaf in left}
+    others = [peer.create_publisher(kind, f"/a/{leaf}", QOS) for leaf, kind in kinds.items()]
+    wait_for_count(executor, lambda: min(sim.count_publishers(f"/a/{leaf}") for leaf in left), 1)
+    # ... and then nothing listens to it.
+    assert sim._unready_boats() == ["a"] and sim.frames_published == 0
+    for leaf, kind in kinds.items():
+        MessageCollector(peer, kind, f"/a/{leaf}", QOS)
     spin_until(executor, lambda: sim.frames_published == 1 and odom, 10.0, "frame 0 once the others publish")
     assert others and sim.faults.total == 0
 

@@ -173,13 +173,15 @@ class SimNode(Node):
                                       f"frames ({self.schedule.given_up_frames} so far)", throttle_duration_sec=2.0)
 
     def _unready_boats(self) -> list[str]:
-        """Lockstep boats without a cmd_vel publisher, a listener of each per-frame output or a publisher of each
-        output left to other nodes (frame 0 would be lost), on the topics as resolved (remaps and namespace
-        applied). A node that makes an output from the sim's creates its publisher with its subscriptions."""
+        """Lockstep boats without a cmd_vel publisher, a listener of each per-frame output, or a publisher and a
+        listener of each output left to other nodes (frame 0 would be lost), on the topics as resolved (remaps and
+        namespace applied). A node that makes an output from the sim's creates its publisher with its
+        subscriptions."""
         return [self.params.boats[i] for i in self.answers.awaited
                 if self.count_publishers(self._cmd_subs[i].topic_name) == 0
                 or any(pub.get_subscription_count() == 0 for pub in self.outputs.boats[i].per_frame)
-                or any(self.count_publishers(topic) == 0 for topic in self.outputs.boats[i].left_to_others)]
+                or any(self.count_publishers(topic) == 0 or self.count_subscribers(topic) == 0
+                       for topic in self.outputs.boats[i].left_to_others)]
 
     def _on_lockstep_check(self) -> None:
         if not self.lockstep.started:
