@@ -109,7 +109,9 @@ def run_on_ray(configs: list[ExperimentConfig], out: str, jobs: int, address: st
     stop = StopFlag()
     stop.install()
     channel = ray.remote(num_cpus=0)(Channel).remote()
-    task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False)(run_task)
+    # SPREAD: runs are CPU-bound and alike, so they go over the nodes rather than fill the head first
+    task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False,
+                      scheduling_strategy="SPREAD")(run_task)
     folder = str(Path(out).resolve())  # the tasks' working folder is not the driver's
     pending = {task.remote(c.as_dict(), folder, channel): c.run_name for c in configs}
     told = False
