@@ -6,7 +6,7 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ["sail_common", "sail_sim", "sail_perception", "sail_agent", "sail_teleop", "sail_bringup", "sail_boat"]
 # package -> executables (ros2 run PKG EXE)
 EXECUTABLES = {
-    "sail_sim": ["sim_node", "referee_node"],
+    "sail_sim": ["sim_node", "referee_node", "world_node"],
     "sail_perception": ["perception_node", "chart_ranger_node"],
     "sail_agent": ["agent_node"],
     "sail_teleop": ["keyboard_node", "teleop_node", "autopilot_node", "web_console_node"],
@@ -17,6 +17,7 @@ EXECUTABLES = {
 NODE_NAMES = {
     "sim_node": "sail_sim",
     "referee_node": "sail_referee",
+    "world_node": "sail_world",
     "chart_ranger_node": "sail_chart_ranger",
     "perception_node": "sail_perception",
     "agent_node": "sail_agent",

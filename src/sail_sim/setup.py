@@ -23,6 +23,7 @@ setup(
         'console_scripts': [
             'sim_node = sail_sim.nodes.sim_node:main',
             'referee_node = sail_sim.nodes.referee_node:main',
+            'world_node = sail_sim.nodes.world_node:main',
         ],
     },
 )

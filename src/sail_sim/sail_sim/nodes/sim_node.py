@@ -28,13 +28,10 @@ from visualization_msgs.msg import MarkerArray
 
 from sail_sim.core import (
     Answers,
-    Course,
-    CourseError,
     Lockstep,
     RealtimeSchedule,
     World,
     compile_kernels,
-    default_course,
     describe,
 )
 from sail_sim.core.answers import LATE, UNKNOWN
@@ -42,7 +39,7 @@ from sail_sim.nodes.diagnostics import SteppingDiagnostics, stepping_counts
 from sail_sim.nodes.frame_outputs import FrameOutputs
 from sail_sim.nodes.markers import course_markers
 from sail_sim.nodes.rivals import CommandTypeWatch, RivalWatch
-from sail_sim.nodes.sim_params import SPECS, WORLD_FIELDS, SimParams
+from sail_sim.nodes.sim_params import SPECS, SimParams, world_parts
 
 # ~/input_faults key (after "<boat>/cmd_vel:") of each dropped answer
 FAULTS = {LATE: "late answer (its frame was stepped)", UNKNOWN: "answer to a frame never published"}
@@ -56,15 +53,7 @@ def _world(p: SimParams) -> World:
         if unknown:
             raise InvalidParameterValueException(name, getattr(p, name), f"{name} {unknown} are not among boats "
                                                                          f"{p.boats}")
-    try:
-        course = Course.from_yaml(p.course_file) if p.course_file else default_course()
-    except CourseError as exc:
-        raise InvalidParameterValueException("course_file", p.course_file, str(exc)) from None
-    try:
-        config = p.world_config()
-    except ValueError as exc:
-        name = next((n for n in WORLD_FIELDS if n in str(exc)), "reward_target")
-        raise InvalidParameterValueException(name, getattr(p, name), str(exc)) from None
+    config, course = world_parts(p)
     return World(config, course, p.boats, seed=p.seed)
 
 

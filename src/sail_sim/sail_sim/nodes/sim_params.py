@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from rclpy.exceptions import InvalidParameterValueException
 from sail_common.params import ParamSpec
 from sail_common.qos import STEPPING_MODES
 
-from sail_sim.core import WorldConfig
+from sail_sim.core import Course, CourseError, WorldConfig, default_course
 
 _D = WorldConfig()
 ALL_BOATS = "*"
@@ -78,6 +79,24 @@ WORLD_FIELDS = ("frame_rate_hz", "true_wind_speed_mps", "true_wind_from_deg", "m
                 "wind_gust_std_fraction", "reward_target", "reward_boundary", "reward_stall", "reward_step",
                 "n_rays", "seed")
 
+# The parameters that select the world's description (world_node declares these alone, as sim_node declares them).
+WORLD_SPECS = [s for s in SPECS if s.name in ("boats", "course_file", *WORLD_FIELDS)]
+
+
+def world_parts(p) -> tuple[WorldConfig, Course]:
+    """The WorldConfig and Course that ``p`` (SimParams, or any object with WORLD_SPECS' names) selects; a refused
+    value raises InvalidParameterValueException naming its parameter."""
+    try:
+        course = Course.from_yaml(p.course_file) if p.course_file else default_course()
+    except CourseError as exc:
+        raise InvalidParameterValueException("course_file", p.course_file, str(exc)) from None
+    try:
+        config = WorldConfig(**{name: getattr(p, name) for name in WORLD_FIELDS})
+    except ValueError as exc:
+        name = next((n for n in WORLD_FIELDS if n in str(exc)), "reward_target")
+        raise InvalidParameterValueException(name, getattr(p, name), str(exc)) from None
+    return config, course
+
 
 @dataclass(frozen=True)
 class SimParams:
@@ -115,7 +134,3 @@ class SimParams:
         if self.mode != "lockstep":
             return []
         return list(self.boats) if self.lockstep_boats == [ALL_BOATS] else list(self.lockstep_boats)
-
-    def world_config(self) -> WorldConfig:
-        """The WorldConfig these parameters select (the rest at its defaults); ValueError names a conflict."""
-        return WorldConfig(**{name: getattr(self, name) for name in WORLD_FIELDS})
