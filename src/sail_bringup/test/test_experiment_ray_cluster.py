@@ -7,6 +7,7 @@ from __future__ import annotations
 from contextlib import ExitStack
 import os
 from pathlib import Path
+import secrets
 import shutil
 import signal
 import subprocess
@@ -28,10 +29,14 @@ def sh(*args: str) -> None:
     subprocess.run(args, check=True, capture_output=True, text=True)
 
 
+# Ray's token authentication (on by default) wants one token on every node and driver: this cluster's own
+TOKEN = secrets.token_hex(32)
+
+
 def ray_env() -> dict:
     """This process's environment for the cluster's commands, without what a local Ray of this process set."""
     env = {k: v for k, v in os.environ.items() if k not in ("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "RAY_ADDRESS")}
-    return {**env, "RAY_USAGE_STATS_ENABLED": "0"}
+    return {**env, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_TOKEN": TOKEN}
 
 
 def wait_for(condition, what: str, timeout_s: float = TIMEOUT_S) -> None:
@@ -136,7 +141,6 @@ def cluster():
         yield hosts, head, temp
 
 
-@pytest.mark.slow  # about a minute: two Ray nodes start, then a local grid and the cluster's
 def test_a_grid_spread_over_two_ray_nodes_equals_the_local_grid(cluster, tmp_path, capsys):
     hosts, head, _ = cluster
     assert main([*GRID, "--jobs", "2", "--out", str(tmp_path / "local")]) == 0
