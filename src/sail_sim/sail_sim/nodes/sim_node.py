@@ -163,9 +163,8 @@ class SimNode(Node):
 
     def _unready_boats(self) -> list[str]:
         """Lockstep boats without a cmd_vel publisher, a listener of each per-frame output, or a publisher and a
-        listener of each output left to other nodes (frame 0 would be lost), on the topics as resolved (remaps and
-        namespace applied). A node that makes an output from the sim's creates its publisher with its
-        subscriptions."""
+        listener of each output left to other nodes (one that makes it from the sim's outputs): frame 0 would be
+        lost. Checked on the topics as resolved (remaps and namespace applied)."""
         return [self.params.boats[i] for i in self.answers.awaited
                 if self.count_publishers(self._cmd_subs[i].topic_name) == 0
                 or any(pub.get_subscription_count() == 0 for pub in self.outputs.boats[i].per_frame)
