@@ -1,0 +1,167 @@
+"""Hardware in the loop without hardware: a sim round replayed as a noisy NMEA 0183 log through a real boat's graph.
+
+The scripted teacher sails one whole round on the default course headless (World + Autopilot, as
+sail_bringup.exp_loop steps them). Its pose, velocity and apparent wind are written at 10 Hz as
+the instruments of a real boat would send them: GNSS position with 1.5 m sigma, heading with
+0.75 deg sigma, ground velocity with 0.1 m/s and apparent wind with 0.2 m/s sigma (seeded), a few
+fixes dropped and a few wind sentences replaced by garbage. The log goes through nmea_node (file,
+fast) -> odom_node + wind_node -> chart_ranger_node (with referee_node moving the target) ->
+perception_node, on the world world_node publishes. The states perception publishes (what the
+agent reads) are compared with the sim's states at the same instants, and each is discretised
+by the partition of a short headless paper run (m = 100).
+"""
+
+import math
+import subprocess
+import sys
+
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from sail_agent.core import yaw_rate_of_action
+from sail_agent.core.checkpoint import read_checkpoint
+from sail_agent.core.discretiser import Discretiser
+from sail_boat.core.nmea import checksum
+from sail_boat.nodes.nmea_node import NmeaNode
+from sail_boat.nodes.odom_node import OdomNode
+from sail_boat.nodes.wind_node import WindNode
+from sail_boat.synth import TrackPoint, geodetic, gga, hdt, mwv, vtg
+from sail_common.clock import stamp_ns
+from sail_common.qos import stream_qos
+from sail_common.records import RecordLayout
+from sail_common.testing import MessageCollector, spin_until
+from sail_perception.core import NearnessFourier, PerceptionConfig
+from sail_perception.nodes.chart_ranger_node import ChartRangerNode
+from sail_perception.nodes.perception_node import PerceptionNode
+from sail_sim.core import World, WorldConfig, default_course
+from sail_sim.nodes.referee_node import RefereeNode
+from sail_sim.nodes.world_node import WorldNode
+from sail_teleop.core.autopilot import Autopilot
+from sensor_msgs.msg import PointCloud2
+
+pytestmark = pytest.mark.slow
+
+NS = "/teacher"
+DATUM = (53.567, 10.005)  # the map's origin on the water; the default course has none of its own
+EVERY = 4  # frames per NMEA epoch: 10 Hz at 40 frames/s
+POSITION_SIGMA_M, HEADING_SIGMA_DEG, VELOCITY_SIGMA_MPS, WIND_SIGMA_MPS = 1.5, 0.75, 0.1, 0.2
+MAX_FRAMES = 12_000
+# At these noise levels the replayed state differs from the sim's by a median 5 % of its norm (p90 14 %): enough
+# to cross a face of a 100-cell partition in about a third of the frames (measured 0.63 with these seeds); a
+# replay broken anywhere (a wrong datum, frame, target or pairing) falls to chance, near 0.01-0.1.
+FLOOR = 0.5
+
+
+def sail_round():
+    """Every frame of the teacher's first round: pose (x, y, yaw), ground velocity in map, apparent wind (body), and
+    the sim's state."""
+    config, course = WorldConfig(), default_course()
+    world = World(config, course, ["teacher"], seed=0)
+    teacher = Autopilot(course, config)
+    perception = NearnessFourier(PerceptionConfig())
+    frames = []
+    for _ in range(MAX_FRAMES):
+        obs = world.observe()
+        x, y, yaw = obs.pose[0]
+        u, v = obs.velocity_body[0]
+        velocity = (u * math.cos(yaw) - v * math.sin(yaw), u * math.sin(yaw) + v * math.cos(yaw))
+        state = perception.state(obs.target_ranges, obs.boundary_ranges, obs.apparent_wind_body)[0]
+        frames.append(((x, y, yaw), velocity, tuple(obs.apparent_wind_body[0]), np.array(state)))
+        action = np.array([teacher.act(obs, 0)])
+        if world.step(yaw_rate_of_action(action, config.max_yaw_rate_radps)).round_complete[0]:
+            return frames
+    raise AssertionError(f"the teacher did not complete a round in {MAX_FRAMES} frames")
+
+
+def write_log(frames, path, seed=1):
+    """The 10 Hz NMEA log of ``frames`` with noise, dropouts and garbage; each epoch is four lines (one poll), so a
+    fault costs its own epoch only. Returns the noisy positions written per epoch (None: fix dropped) and the
+    number of garbage lines."""
+    rng = np.random.default_rng(seed)
+    positions, garbage, lines = [], 0, []
+    for j, k in enumerate(range(0, len(frames), EVERY)):
+        (x, y, yaw), (east, north), wind, _ = frames[k]
+        nx, ny = x + rng.normal(0.0, POSITION_SIGMA_M), y + rng.normal(0.0, POSITION_SIGMA_M)
+        point = TrackPoint(43_200.0 + k / 40.0, nx, ny, yaw, east, north)
+        lat, lon = geodetic(point, DATUM)
+        epoch = [hdt(yaw + math.radians(rng.normal(0.0, HEADING_SIGMA_DEG))),
+                 vtg(east + rng.normal(0.0, VELOCITY_SIGMA_MPS), north + rng.normal(0.0, VELOCITY_SIGMA_MPS)),
+                 mwv(wind[0] + rng.normal(0.0, WIND_SIGMA_MPS), wind[1] + rng.normal(0.0, WIND_SIGMA_MPS)),
+                 gga(point.t_s, lat, lon)]
+        if j % 53 == 17:  # a fix lost: another (ignored) sentence in its place
+            epoch[3] = checksum("GPGSA,A,3,04,05,,09,12,,,24,,,,,2.5,1.3,2.1")
+            nx = None
+        if j % 71 == 30:  # the wind line garbled: a broken checksum, line noise
+            epoch[2] = epoch[2][:-2] + "00" if j % 2 else "\x7f$W#IMWV,,R~~~"
+            garbage += 1
+        positions.append(None if nx is None else (k, nx, ny))
+        lines += epoch
+    path.write_text("\n".join(lines) + "\n", encoding="ascii")
+    return positions, garbage, len(lines)
+
+
+def paper_partition(tmp_path) -> Discretiser:
+    """The partition of a short headless paper run (m = 100): what the agent would discretise with."""
+    subprocess.run([sys.executable, "-m", "sail_bringup.experiment", "--m", "100", "--seed", "0", "--steps", "8000",
+                    "--out", str(tmp_path / "exp"), "--progress", "none"], check=True, timeout=120)
+    [checkpoint] = (tmp_path / "exp").glob("*/checkpoint.npz")
+    _, arrays = read_checkpoint(checkpoint)
+    return Discretiser(arrays["generators"])
+
+
+def replay(ros_context, executor, log, n_lines):
+    """The real boat's graph on ``log``; returns the odoms, states and the nmea node once every line is read."""
+    reliable, lockstep = Parameter("qos", value="reliable"), Parameter("mode", value="lockstep")
+    nodes = [WorldNode(context=ros_context, parameter_overrides=[Parameter("boats", value=["teacher"])]),
+             RefereeNode(context=ros_context, parameter_overrides=[lockstep]),
+             ChartRangerNode(context=ros_context, namespace=NS, parameter_overrides=[lockstep]),
+             PerceptionNode(context=ros_context, namespace=NS, parameter_overrides=[lockstep]),
+             OdomNode(context=ros_context, namespace=NS, parameter_overrides=[
+                 reliable, Parameter("datum_lat_deg", value=DATUM[0]), Parameter("datum_lon_deg", value=DATUM[1])]),
+             WindNode(context=ros_context, namespace=NS, parameter_overrides=[reliable])]
+    for node in nodes:
+        executor.add_node(node)
+    qos = stream_qos("lockstep")
+    odoms = MessageCollector(nodes[0], Odometry, f"{NS}/odom", qos).messages
+    winds = MessageCollector(nodes[0], Vector3Stamped, f"{NS}/apparent_wind", qos).messages
+    states = MessageCollector(nodes[0], PointCloud2, f"{NS}/state", qos).messages
+    spin_until(executor, lambda: nodes[3].count_subscribers(f"{NS}/state") > 0
+               and nodes[2].count_publishers(f"{NS}/scan/target") > 0, 10.0, "the graph configured from the world")
+    nmea = NmeaNode(context=ros_context, namespace=NS, parameter_overrides=[
+        reliable, Parameter("source", value="file"), Parameter("file", value=str(log)),
+        Parameter("replay", value="fast"), Parameter("replay_lines_per_poll", value=4),  # an epoch per poll
+        Parameter("poll_rate_hz", value=500.0)])
+    executor.add_node(nmea)
+    spin_until(executor, lambda: nmea.source.lines_read >= n_lines and len(states) == len(odoms) == len(winds)
+               and len(odoms) > 0, 100.0, "the whole log through the graph")
+    return odoms, states, nmea, nodes[0]
+
+
+def test_a_noisy_replay_of_a_sim_round_gives_the_agent_the_sims_states(ros_context, executor, tmp_path):
+    frames = sail_round()
+    positions, garbage, n_lines = write_log(frames, tmp_path / "round.nmea")
+    partition = paper_partition(tmp_path)
+    odoms, states, nmea, _ = replay(ros_context, executor, tmp_path / "round.nmea", n_lines)
+    fixes = np.array([p for p in positions if p is not None])
+    layout = RecordLayout(NearnessFourier(PerceptionConfig()).layout)
+    by_stamp = {stamp_ns(m.header.stamp): layout.values(m) for m in states}
+    sim, seen, last_fault_epoch = [], [], max(j for j, p in enumerate(positions) if p is None)
+    for msg in odoms:
+        xy = (msg.pose.pose.position.x, msg.pose.pose.position.y)
+        i = int(np.argmin(np.hypot(fixes[:, 1] - xy[0], fixes[:, 2] - xy[1])))  # the fix this odom was made from
+        assert math.hypot(fixes[i, 1] - xy[0], fixes[i, 2] - xy[1]) < 0.01
+        sim.append(frames[int(fixes[i, 0])][3])
+        seen.append(by_stamp[stamp_ns(msg.header.stamp)])
+    sim, seen = np.array(sim), np.array(seen, dtype=np.float64)
+    same = partition.nearest(sim) == partition.nearest(seen)
+    error = np.linalg.norm(seen - sim, axis=1) / np.linalg.norm(sim, axis=1)
+    faults = nmea.faults.counts
+    print(f"\nreplay: {len(frames)} frames, {len(positions)} epochs, {len(odoms)} states; same generator "
+          f"{same.mean():.3f}; state error median {np.median(error):.3f} p90 {np.quantile(error, 0.9):.3f}; "
+          f"nmea faults {faults}")
+    # Every fix that was written became a state (the dropouts and garbage cost their own epochs only).
+    assert len(odoms) >= len(fixes) - 1 and sum(faults.values()) >= garbage
+    assert int(fixes[len(odoms) - 1, 0]) // EVERY > last_fault_epoch  # frames went on after the last fault
+    assert same.mean() >= FLOOR
