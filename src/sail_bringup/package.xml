@@ -27,7 +27,7 @@
   <exec_depend>python3-numba</exec_depend>
   <!-- sail_bringup.envs also imports gymnasium and pettingzoo: they come from requirements.txt (pinned), not rosdep. -->
   <!-- The session bags (bag_recorder_node, sail-experiment teacher bags) use rosbags, from requirements.txt too. -->
-  <!-- sail-experiment --engine ray uses ray (exp_ray), from requirements.txt too. -->
+  <!-- sail-experiment's Ray engine (exp_ray) uses ray, from requirements.txt too. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
