@@ -96,7 +96,7 @@ def test_the_graph_runner_reads_the_shipped_launch_files():
     launch = package_share("sail_bringup") / "launch"
     assert {p.name for p in launch.glob("*.launch.xml")} == {"graph.launch.xml", "lockstep.launch.xml",
                                                              "teacher.launch.xml", "sim.launch.xml",
-                                                             "split.launch.xml"}
+                                                             "split.launch.xml", "boat.launch.xml"}
     cfg = GraphConfig(m=30, seed=4, contact_resets_to_start=True, checkpoint_path="/tmp/a.npz",
                       agent_parameters=(("learner", "dqfd"),))
     specs = graph_specs(cfg)
@@ -114,6 +114,13 @@ def test_the_graph_runner_reads_the_shipped_launch_files():
     assert keyboard[-1].executable == "teleop_node" and keyboard[-1].parameters == {"cmd_vel_topic": "/b/cmd_vel"}
     sim_alone = LaunchReader(package_share).specs(launch / "sim.launch.xml", {"mode": "lockstep"})
     assert [s.executable for s in sim_alone] == ["sim_node"] and sim_alone[0].parameters["mode"] == "lockstep"
+    boat = LaunchReader(package_share).specs(launch / "boat.launch.xml", {"boat": "b", "file": "/tmp/a.nmea"})
+    assert [(s.executable, s.namespace) for s in boat] == [
+        ("world_node", ""), ("nmea_node", "/b"), ("odom_node", "/b"), ("wind_node", "/b"), ("chart_ranger_node", "/b"),
+        ("referee_node", ""), ("perception_node", "/b"), ("agent_node", ""), ("rudder_node", "/b")]
+    assert boat[0].parameters["boats"] == boat[7].parameters["boats"] == ["b"]
+    assert boat[0].parameters["course_file"] == boat[2].parameters["course_file"]
+    assert boat[1].parameters["file"] == "/tmp/a.nmea" and boat[7].parameters["evaluate"] is True
 
 
 def test_a_graph_the_launch_files_cannot_run_is_refused():
