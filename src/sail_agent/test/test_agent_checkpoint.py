@@ -140,3 +140,26 @@ def test_evaluate_from_a_recording_checkpoint_is_refused(tmp_path):
     agent.save(path)
     with pytest.raises(CheckpointMismatch, match="still recording"):
         SharedAgent.load(path, AgentConfig(**{**CONFIG.as_dict(), "evaluate": True}))
+
+
+def test_evaluate_may_act_for_other_boats_with_the_shared_q_table(tmp_path, reference):
+    path = tmp_path / "agent.npz"
+    reference.save(path)
+    evaluate = AgentConfig(**{**CONFIG.as_dict(), "evaluate": True})
+    agent = SharedAgent.load(path, evaluate, ["boat7"], [], 72)
+    assert agent.boat_names == ("boat7",) and agent.phase is Phase.EVALUATE
+    np.testing.assert_array_equal(agent.q, reference.q)
+    np.testing.assert_array_equal(agent.discretiser.generators, reference.discretiser.generators)
+    assert not agent.has_prev.any() and agent.targets.tolist() == [0]  # fresh per-boat memory
+    ranked = np.sort(agent.q, axis=1)
+    for cell in np.flatnonzero(ranked[:, -1] > ranked[:, -2])[:10]:  # cells with one best action
+        decision = agent.step(agent.discretiser.generators[cell][None], np.zeros(1), np.zeros(1, dtype=np.int64))
+        assert decision.actions[0] == np.argmax(reference.q[cell])
+
+
+def test_other_boats_are_refused_unless_evaluating(tmp_path, reference):
+    path = tmp_path / "agent.npz"
+    reference.save(path)
+    with pytest.raises(CheckpointMismatch, match=r"boats \['teacher', 'robot1', 'robot2'\] in the file, "
+                                                 r"\['boat7'\] expected \(other boats only to evaluate\)"):
+        SharedAgent.load(path, CONFIG, ["boat7"], [], 72)

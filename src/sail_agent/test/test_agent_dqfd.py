@@ -4,7 +4,7 @@ step, the replay ring, exact resume from a checkpoint, and the roles it keeps.""
 from agent_toy import RingWorld, in_paper_world, run
 import numpy as np
 import pytest
-from sail_agent.core import AgentConfig, Phase, SharedAgent
+from sail_agent.core import AgentConfig, CheckpointMismatch, Phase, SharedAgent
 from sail_agent.core.network import Batch, LossWeights, QNetwork, adam, choose_action, dqfd_gradients, output_gradient
 from sail_agent.core.replay import Replay
 
@@ -187,3 +187,22 @@ def test_forget_pending_makes_no_transition_across_a_break():
     assert len(agent.learner_step.demos) == held
     run(agent, world, 1)
     assert len(agent.learner_step.demos) == held + 1
+
+
+def test_evaluate_may_act_for_other_boats_with_the_shared_network(tmp_path):
+    reference = _uninterrupted()
+    reference.save(tmp_path / "agent.npz")
+    evaluate = AgentConfig(**{**DQFD.as_dict(), "evaluate": True})
+    agent = SharedAgent.load(tmp_path / "agent.npz", evaluate, ["boat7", "boat8"], [], 72)
+    assert agent.boat_names == ("boat7", "boat8") and agent.phase is Phase.EVALUATE
+    for name, value in reference.network.params.items():
+        np.testing.assert_array_equal(agent.network.params[name], value)
+    assert not agent.has_prev.any() and agent.targets.tolist() == [0, 0]  # fresh per-boat memory
+    states = np.random.default_rng(0).normal(size=(20, 2, 72))
+    for frame in states:
+        q = np.sort(reference.network.q(frame), axis=1)
+        decision = agent.step(frame, np.zeros(2), np.zeros(2, dtype=np.int64))
+        unique = q[:, -1] > q[:, -2]
+        np.testing.assert_array_equal(decision.actions[unique], reference.network.q(frame).argmax(axis=1)[unique])
+    with pytest.raises(CheckpointMismatch, match="other boats only to evaluate"):
+        SharedAgent.load(tmp_path / "agent.npz", DQFD, ["boat7", "boat8"], [], 72)

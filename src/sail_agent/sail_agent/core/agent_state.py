@@ -2,6 +2,11 @@
 
 Loading checks every field first (``checkpoint_fields``), then builds the agent and restores its
 state in place; nothing of the file reaches a compiled kernel unchecked.
+
+An agent that evaluates may serve other boats than the file's (a real boat acting on a policy learnt by
+the sim's boats): what all boats share (Q and the partition, or the networks and their replays, the
+step, the schedule, the generator, the measurements) comes from the file, and each boat's own memory
+(its pending transition, last action and target count) starts fresh.
 """
 
 from __future__ import annotations
@@ -50,7 +55,8 @@ def load_agent(cls, source: str | os.PathLike | bytes, config: AgentConfig | Non
 
     Every given expectation must match the file; of the config only ``evaluate`` and
     ``total_steps`` may differ (the expected values then apply), and its world values are
-    checked when set.
+    checked when set. With ``config.evaluate`` the boats and teacher boats may differ too: the
+    agent serves the given boats with the file's shared parameters and fresh per-boat memory.
     """
     label = source if label is None else label
     header, arrays = read_checkpoint(source, label)
@@ -65,7 +71,10 @@ def agent_from_contents(cls, label, header: dict, arrays: dict[str, np.ndarray],
         raise CheckpointForeign(f"{label}: format {header.get('format')!r} version {header.get('version')!r}, "
                                 f"this code reads {FORMAT!r} version {VERSION}")
     saved = check_header(label, header)
-    check_expectations(label, header, saved, *expected)
+    names, teachers = _boats(header, *expected)
+    other_boats = (names, teachers) != (header["boat_names"], header["teacher_boats"])
+    # Evaluating for other boats: the file's boats are not expected.
+    check_expectations(label, header, saved, *((config, None, None, expected[3]) if other_boats else expected))
     if config is not None:
         saved = AgentConfig(**{**saved.as_dict(), "evaluate": config.evaluate, "total_steps": config.total_steps})
     n_boats, size = len(header["boat_names"]), header["state_size"]
@@ -76,14 +85,38 @@ def agent_from_contents(cls, label, header: dict, arrays: dict[str, np.ndarray],
     else:
         check_paper(fields, saved, n_boats, size)
     fields.finish()
-    agent = _build(cls, label, saved, header, arrays)
+    agent = _build(cls, label, saved, header, arrays, (names, teachers))
+    if other_boats:
+        arrays = {**arrays, **_fresh_boat_memory(agent)}
+    if saved.learner == "dqfd":
+        agent.learner_step.restore(arrays, header["learner_rng"])
+    else:
+        agent.learner_step.restore(arrays)
     _restore(agent, header, arrays)
     return agent
 
 
-def _build(cls, label, saved: AgentConfig, header: dict, arrays: dict[str, np.ndarray]):
-    """The agent of checked fields, with its learner's state restored."""
-    names, teachers, size = header["boat_names"], header["teacher_boats"], header["state_size"]
+def _boats(header: dict, config, boat_names, teacher_boats, _state_size) -> tuple[list[str], list[str]]:
+    """The boats and teacher boats the agent serves: the file's, or with ``config.evaluate`` the expected ones
+    (teachers of the file that are among them when no teacher boats are expected)."""
+    names, teachers = header["boat_names"], header["teacher_boats"]
+    if config is None or not config.evaluate:
+        return names, teachers
+    names = names if boat_names is None else list(boat_names)
+    teachers = [t for t in teachers if t in names] if teacher_boats is None else list(teacher_boats)
+    return names, teachers
+
+
+def _fresh_boat_memory(agent) -> dict[str, np.ndarray]:
+    """The per-boat arrays of a just-built ``agent`` (its boats' memory as a new run starts it)."""
+    per_boat = ("actions", "prev_action", "prev_cell", "prev_state", "has_prev")
+    fresh = {k: np.array(v) for k, v in agent.learner_step.state().items() if k in per_boat}
+    return {**fresh, "targets": np.array(agent.targets)}
+
+
+def _build(cls, label, saved: AgentConfig, header: dict, arrays: dict[str, np.ndarray], boats: tuple):
+    """The agent of checked fields serving ``boats`` (names, teacher boats); the learner's state not yet restored."""
+    (names, teachers), size = boats, header["state_size"]
     discretiser = None
     if saved.learner == "dqfd" and saved.evaluate and not arrays["net_started_frames"][0]:
         raise CheckpointMismatch(f"{label}: evaluate needs a trained network, but the checkpoint is still recording")
@@ -102,10 +135,6 @@ def _build(cls, label, saved: AgentConfig, header: dict, arrays: dict[str, np.nd
     except MemoryError:
         raise CheckpointInvalid(f"{label}: its config needs more memory than there is "
                                 f"(replay_capacity {saved.replay_capacity}, batch_size {saved.batch_size})") from None
-    if saved.learner == "dqfd":
-        agent.learner_step.restore(arrays, header["learner_rng"])
-    else:
-        agent.learner_step.restore(arrays)
     return agent
 
 

@@ -216,7 +216,8 @@ def check_expectations(path, header: dict, saved_config, config=None, boat_names
     if state_size is not None and int(state_size) != header["state_size"]:
         problems.append(f"state size {header['state_size']} in the file, {state_size} expected")
     if boat_names is not None and list(boat_names) != header["boat_names"]:
-        problems.append(f"boats {header['boat_names']} in the file, {list(boat_names)} expected")
+        problems.append(f"boats {header['boat_names']} in the file, {list(boat_names)} expected "
+                        "(other boats only to evaluate)")
     if teacher_boats is not None and list(teacher_boats) != header["teacher_boats"]:
         problems.append(f"teacher boats {header['teacher_boats']} in the file, {list(teacher_boats)} expected")
     if config is not None:
