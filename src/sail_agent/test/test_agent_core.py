@@ -338,3 +338,11 @@ def test_compile_kernels_runs_a_scratch_agent_through_recording_into_learning(le
         assert scratch.network.updates > scratch.config.pretrain_updates  # pre-trained, then trained on
     else:
         assert scratch.discretiser is not None and np.any(scratch.q != 0.0)  # a partition, and Q updated
+
+
+def test_compile_kernels_for_an_evaluating_agent_without_teachers():
+    from sail_agent.core.warm import compile_kernels
+
+    config = in_paper_world(AgentConfig(m=100, evaluate=True))
+    scratch = compile_kernels(config, ["robot1"], [], 72)  # a real boat's agent: its one boat, no teacher
+    assert scratch.phase is not Phase.RECORD and scratch.discretiser is not None

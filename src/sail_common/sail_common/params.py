@@ -163,14 +163,17 @@ def declare(node: Node, specs: Sequence[ParamSpec], into: Callable[..., T]) -> T
     by_name = {s.name: s for s in specs}
     for spec in specs:
         default = spec.default
+        given = node._parameter_overrides.get(spec.name)  # rclpy keeps the start-up values there
+        emptied = spec.kind is list and given is not None and isinstance(given.value, list | tuple) and \
+            not given.value  # rclpy takes an empty list for a byte array: it would refuse it for a string list
         try:
-            if spec.kind is list and not default:
-                # An empty list has no type of its own: declare it by type.
-                node.declare_parameter(spec.name, Parameter.Type.STRING_ARRAY, spec.descriptor())
+            if spec.kind is list and (not default or emptied):
+                # An empty list has no type of its own: declare it by type, uninitialised (it reads as []).
+                node.declare_parameter(spec.name, Parameter.Type.STRING_ARRAY, spec.descriptor(),
+                                       ignore_override=emptied)
             else:
                 node.declare_parameter(spec.name, default, spec.descriptor())
         except InvalidParameterTypeException:
-            given = node._parameter_overrides.get(spec.name)  # rclpy keeps the start-up values there
             value = given.value if given is not None else None
             raise InvalidParameterValueException(spec.name, value, _type_reason(spec, value)) from None
         reason = spec.validate(_value(node, spec))

@@ -68,6 +68,20 @@ def test_an_empty_list_default_reads_as_empty_and_takes_an_override(ros_context)
     node.destroy_node()
 
 
+def test_an_empty_list_overrides_a_list_default(ros_context):
+    """rclpy types an empty start-up list as a byte array; a string list takes it all the same."""
+    specs = [ParamSpec("names", ["teacher"], "teacher boats", read_only=True)]
+
+    @dataclass(frozen=True)
+    class Names:
+        names: list
+
+    for value in ([], ["a"]):
+        node = Node("t", context=ros_context, parameter_overrides=[Parameter("names", value=value)])
+        assert declare(node, specs, Names) == Names(value)
+        node.destroy_node()
+
+
 @pytest.mark.parametrize("name, value, words", [
     ("rate_hz", 2, "expected a double (a number with a point: 2.0, not 2), got int 2"),
     ("rate_hz", "abc", "expected a double (a number with a point: 2.0, not 2), got str 'abc'"),

@@ -29,7 +29,9 @@ def compile_kernels(config: AgentConfig, boat_names: Sequence[str], teacher_boat
     scratch = replace(config, m=2, kmeans_iterations=1, record_rounds=1, teach_rounds=1, anchor_steps=1,
                       total_steps=10**6, evaluate=False, pretrain_updates=1, batch_size=2, hidden_units=2,
                       train_every_steps=1)
-    agent = SharedAgent(scratch, boat_names, teacher_boats, state_size)
+    # The schedule needs a teacher to reach its learning frames; an evaluating agent may have none (which
+    # boat teaches changes no kernel's types).
+    agent = SharedAgent(scratch, boat_names, list(teacher_boats) or list(boat_names[:1]), state_size)
     rng = np.random.default_rng(0)
     n = len(boat_names)
     applied = np.ones(n, dtype=np.int64)
