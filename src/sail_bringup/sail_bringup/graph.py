@@ -11,12 +11,14 @@ list runs either way:
   frames/s measured here with 3 boats);
 - ``ProcessGraph``: starts each executable, exactly what ``ros2 run PKG EXE`` runs
   (``<prefix>/lib/PKG/EXE``), with ``--ros-args`` remaps and a params file, each in its own
-  process group, and stops them all (SIGINT, then SIGKILL) on ``stop()``.
+  process group, and stops them all (SIGINT, then SIGKILL) on ``stop()``. ``wrap`` puts a command
+  before a node's own (``ip netns exec <host>``: each node on the host it runs on); the command
+  must exec the node, so that the signals reach it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 import ctypes
 from dataclasses import dataclass, field
 import importlib
@@ -181,8 +183,10 @@ class ProcessGraph:
         log_dir: Path,
         env: Mapping[str, str] | None = None,
         prefix_of: Mapping[str, Path] | None = None,
+        wrap: Callable[[NodeSpec], Sequence[str]] | None = None,
     ):
-        """``prefix_of[package]`` is the install prefix of a package (colcon: install/<pkg>)."""
+        """``prefix_of[package]`` is the install prefix of a package (colcon: install/<pkg>); ``wrap(spec)``
+        is the command that runs the node's command line (given after it), none by default."""
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = dict(os.environ if env is None else env)
@@ -191,6 +195,7 @@ class ProcessGraph:
         self._logs = []
         self.specs = {spec.label: spec for spec in specs}
         self.prefix_of = dict(prefix_of or {})
+        self.wrap = wrap
         try:
             for spec in self.specs.values():
                 self.start(spec)
@@ -214,8 +219,11 @@ class ProcessGraph:
             params_file.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(spec.parameters)}}))
         log = open(self.log_dir / f"{spec.label}.log", "ab")  # closed in stop()
         self._logs.append(log)
+        command = [str(self.executable(spec)), *spec.ros_args(params_file)]
+        if self.wrap is not None:
+            command = [*self.wrap(spec), *command]
         proc = subprocess.Popen(
-            [str(self.executable(spec)), *spec.ros_args(params_file)],
+            command,
             stdout=log,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
