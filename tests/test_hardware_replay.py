@@ -1,6 +1,6 @@
 """Hardware in the loop without hardware: a sim round replayed as a noisy NMEA 0183 log through a real boat's graph.
 
-The scripted teacher sails one whole round on the default course headless (World + Autopilot, as
+The scripted teacher sails one whole round on the default course headless (sail_bringup.nmea_log: World + Autopilot, as
 sail_bringup.exp_loop steps them). Its pose, velocity and apparent wind are written at 10 Hz as
 the instruments of a real boat would send them: GNSS position with 1.5 m sigma, heading with
 0.75 deg sigma, ground velocity with 0.1 m/s and apparent wind with 0.2 m/s sigma (seeded), a few
@@ -24,15 +24,14 @@ from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
-from sail_agent.core import WORLD_FIELDS, SharedAgent, yaw_rate_of_action
+from sail_agent.core import WORLD_FIELDS, SharedAgent
 from sail_agent.nodes.agent_node import AgentNode
-from sail_boat.core.nmea import checksum
 from sail_boat.core.rudder import RudderConfig
 from sail_boat.nodes.nmea_node import NmeaNode
 from sail_boat.nodes.odom_node import OdomNode
 from sail_boat.nodes.rudder_node import RudderNode
 from sail_boat.nodes.wind_node import WindNode
-from sail_boat.synth import TrackPoint, geodetic, gga, hdt, mwv, vtg
+from sail_bringup.nmea_log import DATUM, EVERY, sail_round, write_log
 from sail_common.clock import stamp_ns
 from sail_common.qos import COMMAND, stream_qos
 from sail_common.records import RecordLayout
@@ -40,72 +39,18 @@ from sail_common.testing import MessageCollector, spin_until
 from sail_perception.core import NearnessFourier, PerceptionConfig
 from sail_perception.nodes.chart_ranger_node import ChartRangerNode
 from sail_perception.nodes.perception_node import PerceptionNode
-from sail_sim.core import World, WorldConfig, default_course
 from sail_sim.nodes.referee_node import RefereeNode
 from sail_sim.nodes.world_node import WorldNode
-from sail_teleop.core.autopilot import Autopilot
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64
 
 pytestmark = pytest.mark.slow
 
 NS = "/teacher"
-DATUM = (53.567, 10.005)  # the map's origin on the water; the default course has none of its own
-EVERY = 4  # frames per NMEA epoch: 10 Hz at 40 frames/s
-POSITION_SIGMA_M, HEADING_SIGMA_DEG, VELOCITY_SIGMA_MPS, WIND_SIGMA_MPS = 1.5, 0.75, 0.1, 0.2
-MAX_FRAMES = 12_000
 # At these noise levels the replayed state differs from the sim's by a median 5 % of its norm (p90 14 %): enough
 # to cross a face of a 100-cell partition in about a third of the frames (measured 0.62 with these seeds); a
 # replay broken anywhere (a wrong datum, frame, target or pairing) falls to chance, near 0.01-0.1.
 FLOOR = 0.5
-
-
-def sail_round():
-    """Every frame of the teacher's first round: pose (x, y, yaw), ground velocity in map, apparent wind (body), and
-    the sim's state."""
-    config, course = WorldConfig(), default_course()
-    world = World(config, course, ["teacher"], seed=0)
-    teacher = Autopilot(course, config)
-    perception = NearnessFourier(PerceptionConfig())
-    frames = []
-    for _ in range(MAX_FRAMES):
-        obs = world.observe()
-        x, y, yaw = obs.pose[0]
-        u, v = obs.velocity_body[0]
-        velocity = (u * math.cos(yaw) - v * math.sin(yaw), u * math.sin(yaw) + v * math.cos(yaw))
-        state = perception.state(obs.target_ranges, obs.boundary_ranges, obs.apparent_wind_body)[0]
-        frames.append(((x, y, yaw), velocity, tuple(obs.apparent_wind_body[0]), np.array(state)))
-        action = np.array([teacher.act(obs, 0)])
-        if world.step(yaw_rate_of_action(action, config.max_yaw_rate_radps)).round_complete[0]:
-            return frames
-    raise AssertionError(f"the teacher did not complete a round in {MAX_FRAMES} frames")
-
-
-def write_log(frames, path, seed=1):
-    """The 10 Hz NMEA log of ``frames`` with noise, dropouts and garbage; each epoch is four lines (one poll), so a
-    fault costs its own epoch only. Returns the noisy positions written per epoch (None: fix dropped) and the
-    number of garbage lines."""
-    rng = np.random.default_rng(seed)
-    positions, garbage, lines = [], 0, []
-    for j, k in enumerate(range(0, len(frames), EVERY)):
-        (x, y, yaw), (east, north), wind, _ = frames[k]
-        nx, ny = x + rng.normal(0.0, POSITION_SIGMA_M), y + rng.normal(0.0, POSITION_SIGMA_M)
-        point = TrackPoint(43_200.0 + k / 40.0, nx, ny, yaw, east, north)
-        lat, lon = geodetic(point, DATUM)
-        epoch = [hdt(yaw + math.radians(rng.normal(0.0, HEADING_SIGMA_DEG))),
-                 vtg(east + rng.normal(0.0, VELOCITY_SIGMA_MPS), north + rng.normal(0.0, VELOCITY_SIGMA_MPS)),
-                 mwv(wind[0] + rng.normal(0.0, WIND_SIGMA_MPS), wind[1] + rng.normal(0.0, WIND_SIGMA_MPS)),
-                 gga(point.t_s, lat, lon)]
-        if j % 53 == 17:  # a fix lost: another (ignored) sentence in its place
-            epoch[3] = checksum("GPGSA,A,3,04,05,,09,12,,,24,,,,,2.5,1.3,2.1")
-            nx = None
-        if j % 71 == 30:  # the wind line garbled: a broken checksum, line noise
-            epoch[2] = epoch[2][:-2] + "00" if j % 2 else "\x7f$W#IMWV,,R~~~"
-            garbage += 1
-        positions.append(None if nx is None else (k, nx, ny))
-        lines += epoch
-    path.write_text("\n".join(lines) + "\n", encoding="ascii")
-    return positions, garbage, len(lines)
 
 
 def headless_run(tmp_path) -> Path:

@@ -19,6 +19,7 @@
   <depend>sail_perception</depend>
   <depend>sail_agent</depend>
   <depend>sail_teleop</depend>
+  <depend>sail_boat</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
