@@ -23,7 +23,7 @@ from sail_common.testing import MessageCollector, spin_until, wait_for_count
 from sail_common.world import TOPIC as WORLD_TOPIC
 from sail_common.world import WorldDescription
 from sail_sim.core import WorldConfig, world_of
-from sail_sim.nodes.sim_node import SPECS, SimNode
+from sail_sim.nodes.sim_node import SPECS, SimNode, unready_boats
 from sensor_msgs.msg import LaserScan, PointCloud2
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
@@ -316,7 +316,9 @@ def test_realtime_diagnostics_count_frames_a_boat_left_unanswered(ros_context, e
     # b misses a frame only when this process stalls (the sim then steps several frames at once).
     assert counts["unanswered_frames:b"] <= counts["frames"] // 4, counts
     assert counts["lockstep_timeouts"] == 0 and counts["unknown_answers:b"] == 0
-    assert counts["late_answers:a"] == counts["late_answers:b"] == counts["duplicate_answers:b"] == 0
+    assert counts["late_answers:a"] == counts["duplicate_answers:b"] == 0
+    # An answer of b's that comes after its frame was stepped (a stall) is late: one per such frame at most.
+    assert counts["late_answers:b"] <= counts["unanswered_frames:b"], counts
 
 
 @pytest.mark.parametrize("name, value, reason", [
@@ -487,7 +489,7 @@ def test_the_lockstep_start_watches_remapped_topics(ros_context, executor):
         wait_for_count(executor, pub.get_subscription_count, 1)
     peer.create_publisher(TwistStamped, "/a/cmd_vel", COMMAND)  # the topic as named, not as remapped
     wait_for_count(executor, lambda: sim.count_publishers("/a/cmd_vel"), 1)
-    assert sim._unready_boats() == ["a"] and sim.frames_published == 0
+    assert unready_boats(sim) == ["a"] and sim.frames_published == 0
     cmd = peer.create_publisher(TwistStamped, "/elsewhere/cmd_vel", COMMAND)
     spin_until(executor, lambda: sim.frames_published == 1 and odom, 10.0, "frame 0 once the remapped controller is up")
     msg = TwistStamped()

@@ -9,7 +9,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sail_common.qos import COMMAND, stream_qos
 from sail_common.testing import MessageCollector, spin_until, wait_for_count
-from sail_sim.nodes.sim_node import SimNode
+from sail_sim.nodes.sim_node import SimNode, unready_boats
 from sensor_msgs.msg import LaserScan, PointCloud2
 
 QOS = stream_qos("lockstep")
@@ -39,12 +39,12 @@ def test_what_the_sim_leaves_to_others_it_does_not_publish_and_frame_0_waits_for
     peer.create_publisher(TwistStamped, "/a/cmd_vel", COMMAND)
     wait_for_count(executor, lambda: sim.count_publishers("/a/cmd_vel"), 1)
     # Its controller and listeners are up, but nothing publishes what it left: frame 0 would be lost to them.
-    assert sim._unready_boats() == ["a"] and sim.frames_published == 0
+    assert unready_boats(sim) == ["a"] and sim.frames_published == 0
     kinds = {leaf: LaserScan if leaf.startswith("scan") else PointCloud2 for leaf in left}
     others = [peer.create_publisher(kind, f"/a/{leaf}", QOS) for leaf, kind in kinds.items()]
     wait_for_count(executor, lambda: min(sim.count_publishers(f"/a/{leaf}") for leaf in left), 1)
     # ... and then nothing listens to it.
-    assert sim._unready_boats() == ["a"] and sim.frames_published == 0
+    assert unready_boats(sim) == ["a"] and sim.frames_published == 0
     for leaf, kind in kinds.items():
         MessageCollector(peer, kind, f"/a/{leaf}", QOS)
     spin_until(executor, lambda: sim.frames_published == 1 and odom, 10.0, "frame 0 once the others publish")

@@ -115,6 +115,9 @@ def browser(tmp_path: Path) -> Iterator[webdriver.Chrome]:
                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
                 "--disable-extensions", "--disable-default-apps", "--no-first-run", "--no-default-browser-check",
                 "--window-size=1280,900", f"--user-data-dir={tmp_path / 'chromium'}",
+                # The page's key repeat is a timer: a busy machine must not make Chromium throttle it.
+                "--disable-background-timer-throttling", "--disable-renderer-backgrounding",
+                "--disable-backgrounding-occluded-windows",
                 # Only this machine is reachable: no other name resolves, anything not on loopback goes nowhere.
                 "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE localhost, EXCLUDE 127.0.0.1",
                 "--proxy-server=127.0.0.1:9"):

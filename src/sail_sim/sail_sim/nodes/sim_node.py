@@ -161,19 +161,9 @@ class SimNode(Node):
             self.get_logger().warning(f"realtime: fell behind; gave up {self.schedule.given_up_frames - given_up} "
                                       f"frames ({self.schedule.given_up_frames} so far)", throttle_duration_sec=2.0)
 
-    def _unready_boats(self) -> list[str]:
-        """Lockstep boats without a cmd_vel publisher, a listener of each per-frame output, or a publisher and a
-        listener of each output left to other nodes (one that makes it from the sim's outputs): frame 0 would be
-        lost. Checked on the topics as resolved (remaps and namespace applied)."""
-        return [self.params.boats[i] for i in self.answers.awaited
-                if self.count_publishers(self._cmd_subs[i].topic_name) == 0
-                or any(pub.get_subscription_count() == 0 for pub in self.outputs.boats[i].per_frame)
-                or any(self.count_publishers(topic) == 0 or self.count_subscribers(topic) == 0
-                       for topic in self.outputs.boats[i].left_to_others)]
-
     def _on_lockstep_check(self) -> None:
         if not self.lockstep.started:
-            unready = self._unready_boats()
+            unready = unready_boats(self)
             if self.lockstep.start_due(unready):
                 if unready:
                     self.get_logger().warning(f"lockstep: no cmd_vel publisher or no listener for {unready} after "
@@ -217,6 +207,25 @@ class SimNode(Node):
 
     def _publish_markers(self) -> None:
         self._markers_pub.publish(course_markers(self.world, frame_stamp(self.world.frame, self.params.frame_rate_hz)))
+
+
+def unready_boats(sim: SimNode) -> list[str]:
+    """Lockstep boats without a cmd_vel publisher, a listener of each per-frame output, a publisher and a
+    listener of each output left to other nodes (one that makes it from the sim's outputs), or whose state
+    has only one of its ends on the graph yet: frame 0 would be lost. Checked on the topics as resolved
+    (remaps and namespace applied)."""
+    return [sim.params.boats[i] for i in sim.answers.awaited
+            if sim.count_publishers(sim._cmd_subs[i].topic_name) == 0
+            or any(pub.get_subscription_count() == 0 for pub in sim.outputs.boats[i].per_frame)
+            or any(sim.count_publishers(topic) == 0 or sim.count_subscribers(topic) == 0
+                   for topic in sim.outputs.boats[i].left_to_others)
+            or _half_seen(sim, sim.outputs.boats[i].odom_pub.topic_name.rsplit("/", 1)[0] + "/state")]
+
+
+def _half_seen(sim: SimNode, topic: str) -> bool:
+    """Whether ``topic`` (a boat's state) has a publisher but no subscriber on the graph, or the other way
+    round: its publisher (perception) and its subscriber (the agent) have not found each other yet."""
+    return (sim.count_publishers(topic) == 0) != (sim.count_subscribers(topic) == 0)
 
 
 def main(args=None):
