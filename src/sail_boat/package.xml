@@ -14,6 +14,7 @@
   <depend>geometry_msgs</depend>
   <depend>sensor_msgs</depend>
   <depend>nav_msgs</depend>
+  <depend>rosgraph_msgs</depend>
   <depend>builtin_interfaces</depend>
   <exec_depend>python3-pynmea2</exec_depend>
   <exec_depend>python3-pymap3d</exec_depend>

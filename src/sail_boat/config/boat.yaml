@@ -12,6 +12,9 @@
     file: ''
     replay: recorded_pace
     replay_lines_per_poll: 200
+    replay_wait_s: 10.0
+    log_clock: false
+    silence_timeout_s: 3.0
     poll_rate_hz: 50.0
     fix_sentences: [GGA, RMC]
     velocity_sentences: [VTG, RMC]

@@ -116,7 +116,7 @@ class UdpSource:
 
 class FileSource:
     """A recorded log, replayed by a ``ReplayPacer``: at the pace of its sentences' times, or as fast as the
-    node polls (``max_lines`` a read)."""
+    node polls (``max_lines`` a read). ``read_timed`` gives each line with its time in the log (``LogClock``)."""
 
     def __init__(self, path: str, pacer: ReplayPacer, parse: Parse, max_line_bytes: int, max_lines: int):
         self.path = Path(path)
@@ -125,7 +125,7 @@ class FileSource:
         self._parse = parse
         self._max_line_bytes = max_line_bytes
         self._max_lines = max_lines
-        self._pending: tuple[Parsed, float] | None = None
+        self._pending: tuple[Parsed, float, float] | None = None  # (line, due, log time)
         self.lines_read = 0
         self.finished = False
         self.error: str | None = None
@@ -135,14 +135,18 @@ class FileSource:
         return f"file {self.path} replayed {mode}"
 
     def read(self, now_s: float) -> list[Parsed]:
-        out: list[Parsed] = []
+        return [parsed for parsed, _ in self.read_timed(now_s)]
+
+    def read_timed(self, now_s: float) -> list[tuple[Parsed, float]]:
+        """The lines due by ``now_s`` (at most ``max_lines``), each with its log time (s)."""
+        out: list[tuple[Parsed, float]] = []
         while len(out) < self._max_lines and not self.finished:
             if self._pending is None and not self._next(now_s):
                 break
-            parsed, due = self._pending
+            parsed, due, log_time_s = self._pending
             if due > now_s:
                 break
-            out.append(parsed)
+            out.append((parsed, log_time_s))
             self._pending = None
         return out
 
@@ -160,7 +164,8 @@ class FileSource:
             else:
                 parsed = self._parse(raw.rstrip(b"\r\n"))
             if parsed is not None:
-                self._pending = (parsed, self._pacer.due(parsed.time_of_day_s, now_s))
+                due = self._pacer.due(parsed.time_of_day_s, now_s)
+                self._pending = (parsed, due, self._pacer.clock.time_s)
                 return True
 
     def close(self) -> None:

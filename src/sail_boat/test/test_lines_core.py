@@ -57,3 +57,14 @@ def test_the_pace_wraps_at_midnight_and_restarts_on_a_step_back_or_a_gap():
 def test_unpaced_every_line_is_due_at_once():
     pacer = ReplayPacer(paced=False)
     assert pacer.due(43_200.0, 5.0) == -math.inf and pacer.due(50_000.0, 5.0) == -math.inf
+
+
+@pytest.mark.parametrize("paced", [True, False])
+def test_the_logs_clock_counts_from_its_first_timed_line_at_any_pace(paced):
+    pacer = ReplayPacer(paced=paced, max_gap_s=10.0)
+    times = []
+    for time_of_day in (None, 43_200.0, None, 43_200.25, 43_230.0, 43_231.0, 43_100.0, None):
+        pacer.due(time_of_day, now_s=7.0)
+        times.append(pacer.clock.time_s)
+    # untimed before the first time: 0; untimed after one: its time; a 30 s gap and a step back go on from the last
+    assert times == [0.0, 0.0, 0.0, 0.25, 0.25, 1.25, 1.25, 1.25]

@@ -1,5 +1,6 @@
 """nmea_node through an executor: sentences from a UDP port, a serial port (a pseudo-terminal) and a file to
-NavSatFix, Imu, TwistStamped and Vector3Stamped; bad lines counted on ~/input_faults; bad parameters refused."""
+NavSatFix, Imu, TwistStamped and Vector3Stamped; bad lines and a silent source counted on ~/input_faults; a file's
+replay waits for its subscribers, stamped with the log's clock on request; bad parameters refused."""
 
 from __future__ import annotations
 
@@ -16,14 +17,16 @@ import pytest
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
 from sail_boat.core.nmea import KNOT_MPS, checksum
 from sail_boat.nodes.nmea_node import NmeaNode
 from sail_boat.synth import circle_track, epoch_sentences, gga, hdt, mwv, vtg
+from sail_common.clock import stamp_ns
 from sail_common.messages import yaw_of_quaternion
 from sail_common.qos import LATCHED, LOCKSTEP
 from sail_common.testing import MessageCollector, spin_until
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
-from std_msgs.msg import String
+from std_msgs.msg import String, UInt64
 
 NS = f"/nmea_test_{os.getpid()}"
 PREFIX = NS.strip("/") + "/"
@@ -160,12 +163,55 @@ def test_a_file_replayed_as_fast_as_possible_gives_every_fix_in_order(ros_contex
     assert node.source.lines_read == 50 * 3 + 1
 
 
-def test_recorded_pace_is_the_default_replay(ros_context, executor, tmp_path):
+def test_a_file_replay_waits_for_a_subscriber_of_each_topic_and_keeps_the_recorded_pace(ros_context, executor,
+                                                                                         tmp_path):
     path = tmp_path / "log.nmea"
     path.write_text(gga(100.0, *DATUM) + "\n")
-    node = start(ros_context, executor, [Parameter("source", value="file"), Parameter("file", value=str(path))])
-    assert node.source._pacer.paced
+    node = start(ros_context, executor, [Parameter("source", value="file"), Parameter("file", value=str(path)),
+                                         Parameter("replay_wait_s", value=600.0)])
+    assert node.source._pacer.paced  # the default
+    for _ in range(20):
+        executor.spin_once(timeout_sec=0.01)
+    assert node.started_s is None and node.source.lines_read == 0  # nobody listens yet: nothing is read
+    probe = Probe(ros_context, executor)
+    [fix] = probe.fix.wait(executor, 1)
+    assert fix.latitude == pytest.approx(DATUM[0]) and node.started_s is not None
     spin_until(executor, lambda: node.timer.is_canceled(), 10.0, "the end of a one-line replay")
+
+
+def test_the_logs_clock_stamps_each_reading_with_its_time_in_the_log_and_goes_out_on_clock(ros_context, executor,
+                                                                                           tmp_path):
+    points = circle_track(30, 0.1, 2.0, math.radians(3.0), start=(0.0, 0.0, 0.0))
+    path = tmp_path / "log.nmea"
+    path.write_text("".join(line + "\n" for p in points for line in epoch_sentences(p, DATUM)))  # GGA last
+    probe = Probe(ros_context, executor)
+    clock = MessageCollector(probe.node, Clock, "/clock", LOCKSTEP)
+    done = MessageCollector(probe.node, UInt64, f"{NS}/sail_nmea/replay_done", LATCHED)
+    node = start(ros_context, executor, [Parameter("source", value="file"), Parameter("file", value=str(path)),
+                                         Parameter("replay", value="fast"), Parameter("log_clock", value=True),
+                                         Parameter("replay_lines_per_poll", value=3)])  # within the queues' depth
+    done.wait(executor, 1)
+    assert done.messages[0].data == node.source.lines_read == 30 * 3  # HDT, VTG, GGA
+    probe.fix.wait(executor, 30)
+    probe.heading.wait(executor, 30)
+    clock.wait(executor, 30)
+    tenths = [round(stamp_ns(m.header.stamp) / 1e8) for m in probe.fix.messages]
+    assert tenths == list(range(30))  # a fix at its GGA's time after the first: 0.0, 0.1, ... s, however fast
+    # A heading read before its epoch's GGA has the time of the line before it (the first epoch's: 0).
+    assert [round(stamp_ns(m.header.stamp) / 1e8) for m in probe.heading.messages] == [0, *range(29)]
+    assert [stamp_ns(m.clock) for m in clock.messages] == [stamp_ns(m.header.stamp) for m in probe.fix.messages]
+
+
+def test_a_silent_source_is_counted_once_per_silence(ros_context, executor):
+    probe = Probe(ros_context, executor)
+    node = start(ros_context, executor, [Parameter("source", value="udp"), Parameter("udp_port", value=0),
+                                         Parameter("silence_timeout_s", value=0.2)])
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.wait_faults({"nmea:source silent": 1})  # nothing since the start
+    send(sender, node, [hdt(0.5)])
+    spin_until(executor, lambda: not node.silent, 10.0, "lines again")
+    probe.wait_faults({"nmea:source silent": 2})  # silent once more
+    assert len(probe.heading.wait(executor, 1)) == 1
 
 
 def test_knots_on_the_wire_are_metres_per_second_on_vel(ros_context, executor):
@@ -180,6 +226,8 @@ def test_bad_parameters_are_refused_at_start(ros_context, tmp_path):
              ([Parameter("source", value="file"), Parameter("file", value=str(tmp_path / "none.nmea"))],
               "cannot open"),
              ([Parameter("source", value="tcp")], "not among"),
+             ([Parameter("source", value="udp"), Parameter("udp_port", value=0), Parameter("log_clock", value=True)],
+              "needs source file"),
              ([Parameter("fix_sentences", value=["VTG"])], "not among")]
     for params, reason in cases:
         with pytest.raises(InvalidParameterValueException, match=reason):

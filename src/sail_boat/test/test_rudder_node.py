@@ -1,5 +1,6 @@
 """rudder_node through an executor: cmd_vel to rudder/command (open and closed loop, the limit), the failsafe
-centring when commands stop, faults counted, gains live, centred on shutdown and on SIGINT of the executable."""
+centring when commands stop, open loop when measurements stop, faults counted, gains live, centred on shutdown
+and on SIGINT of the executable."""
 
 from __future__ import annotations
 
@@ -101,6 +102,16 @@ def test_the_failsafe_centres_the_rudder_when_commands_stop(ros_context, executo
     assert node.mode == "centred"
     assert all(m.data <= 0.0 for m in helm.angles.messages[seen:])  # back to the centre, not past it
     helm.hold(lambda: helm.angle() == pytest.approx(0.1), "steering again", command=-0.1)
+
+
+def test_a_measurement_that_stops_leaves_the_feedforward_alone_steering(ros_context, executor):
+    helm, node = rig(ros_context, executor, [Parameter("measurement_timeout_s", value=0.3)])
+    helm.hold(lambda: node.mode == "closed loop" and helm.angle() == pytest.approx(-0.2, abs=1e-3),
+              "closed loop on a yaw rate that meets the command", command=0.2, measured=0.2)
+    helm.hold(lambda: node.mode == "open loop", "open loop once the measurements stop", command=0.2)
+    helm.hold(lambda: helm.angle() == pytest.approx(-0.2), "the feedforward's angle, the integral cleared",
+              command=0.2)
+    helm.hold(lambda: node.mode == "closed loop", "closed loop again with a measurement", command=0.2, measured=0.2)
 
 
 def test_bad_input_is_counted_and_gains_change_live(ros_context, executor):

@@ -4,7 +4,10 @@ Polls its source at ``poll_rate_hz``; each sentence is parsed by ``sail_boat.cor
 stamped with the node's clock when its line was read: ``fix`` (sensor_msgs/NavSatFix), ``heading``
 (sensor_msgs/Imu, the ENU yaw as its orientation), ``vel`` (TwistStamped, ENU velocity over ground) and
 ``wind/instrument`` (Vector3Stamped, the air velocity in the wind instrument's axes). A bad line is
-dropped and counted on ``~/input_faults``. Parameters are described in the package README.
+dropped and counted on ``~/input_faults``, and so is a source silent for ``silence_timeout_s``. A file
+replay starts once each of those topics has a subscriber (or after ``replay_wait_s``); with
+``log_clock`` its lines are stamped with their time in the log, which goes out on ``/clock``; at its
+end ``~/replay_done`` (latched) gives the lines read. Parameters are described in the package README.
 """
 
 from __future__ import annotations
@@ -12,18 +15,24 @@ from __future__ import annotations
 from dataclasses import dataclass
 import sys
 
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sail_common.clock import NS_PER_S
 from sail_common.faults import FaultCounter
 from sail_common.params import ParamSpec, declare
+from sail_common.qos import LATCHED
 from sail_common.runtime import run
 from sensor_msgs.msg import Imu, NavSatFix
+from std_msgs.msg import UInt64
 
 from sail_boat.core.lines import ReplayPacer
 from sail_boat.core.nmea import (
     FIX_SENTENCES,
+    LINE_TOPIC,
     VELOCITY_SENTENCES,
     Fix,
     GroundVelocity,
@@ -64,6 +73,12 @@ SPECS = [
               choices=REPLAY_MODES, read_only=True),
     ParamSpec("replay_lines_per_poll", 200, "lines of a file replayed per poll at most", low=1, high=100_000,
               read_only=True),
+    ParamSpec("replay_wait_s", 10.0, "a file's replay starts once each output topic has a subscriber, or after "
+              "this long (0: at once)", low=0.0, high=3600.0, read_only=True),
+    ParamSpec("log_clock", False, "a file's readings stamped with their time in the log (s after its first timed "
+              "sentence), published on /clock", read_only=True),
+    ParamSpec("silence_timeout_s", 3.0, "no line from the source for this long is a fault (counted once per "
+              "silence)", low=0.01, high=3600.0, read_only=True),
     ParamSpec("poll_rate_hz", 50.0, "how often the source is read", low=1.0, high=1000.0, read_only=True),
     ParamSpec("fix_sentences", list(FIX_SENTENCES), "the sentences whose positions are published on fix",
               choices=FIX_SENTENCES, read_only=True),
@@ -94,6 +109,9 @@ class NmeaSettings:
     file: str
     replay: str
     replay_lines_per_poll: int
+    replay_wait_s: float
+    log_clock: bool
+    silence_timeout_s: float
     poll_rate_hz: float
     fix_sentences: list
     velocity_sentences: list
@@ -106,11 +124,19 @@ class NmeaSettings:
     qos: str
 
 
+def log_time(seconds: float) -> Time:
+    """A time in the log (seconds after its first timed sentence) as a stamp, in whole nanoseconds."""
+    ns = round(seconds * NS_PER_S)
+    return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+
+
 class NmeaNode(Node):
     def __init__(self, **kwargs):
         super().__init__("sail_nmea", **kwargs)
         self.source = None  # until opened: a node refused at start has none to close
         p = self.settings = declare(self, SPECS, NmeaSettings)
+        if p.log_clock and p.source != "file":
+            raise InvalidParameterValueException("log_clock", True, "the log's clock needs source file")
         self.config = NmeaConfig(tuple(p.fix_sentences), tuple(p.velocity_sentences), p.magnetic_variation_deg,
                                  p.require_checksum, p.max_line_chars)
         self.messages = MessageSettings(frame_prefix(self, p.frame_prefix), p.uere_m, p.heading_stddev_deg)
@@ -118,11 +144,26 @@ class NmeaNode(Node):
         qos = stream_qos(p.qos)
         self.publishers_by_reading = {kind: (self.create_publisher(msg_type, topic, qos), build)
                                       for kind, (topic, msg_type, build) in TOPICS.items()}
+        self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos) if p.log_clock else None
+        self._clock_s: float | None = None  # the log time last published on /clock
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.source = self._open_source()
+        self._done_pub = self.create_publisher(UInt64, "~/replay_done", LATCHED) if self._replays else None
         self._reported_error: str | None = None
+        self._created_s = self._steady_s()
+        self.started_s = None if self._replays else self._created_s  # when lines began to be read
+        self._last_line_s = self._created_s
+        self.silent = False
         self.timer = self.create_timer(1.0 / p.poll_rate_hz, self.poll, clock=self._steady)
-        self.get_logger().info(f"reading NMEA 0183 from {self.source.describe()}")
+        self.get_logger().info(f"reading NMEA 0183 from {self.source.describe()}"
+                               + (", stamped with the log's clock (on /clock)" if p.log_clock else ""))
+
+    @property
+    def _replays(self) -> bool:
+        return isinstance(self.source, FileSource)
+
+    def _steady_s(self) -> float:
+        return self._steady.now().nanoseconds * 1e-9
 
     def _open_source(self):
         p = self.settings
@@ -144,12 +185,40 @@ class NmeaNode(Node):
             raise InvalidParameterValueException(name, getattr(p, name), f"cannot open: {exc}") from None
 
     def poll(self) -> None:
-        """Read what the source has; publish each reading stamped with the time it was read."""
-        parsed_lines = self.source.read(self._steady.now().nanoseconds * 1e-9)
-        stamp = self.get_clock().now().to_msg()
-        for parsed in parsed_lines:
-            self.publish_parsed(parsed, stamp)
+        """Read what the source has; publish each reading stamped with the time it was read (or its log time)."""
+        now_s = self._steady_s()
+        if self.started_s is None and not self._start_replay(now_s):
+            return
+        if self.settings.log_clock:
+            timed = self.source.read_timed(now_s)
+            for parsed, time_s in timed:
+                self._publish_log_line(parsed, time_s)
+        else:
+            timed = self.source.read(now_s)
+            stamp = self.get_clock().now().to_msg()
+            for parsed in timed:
+                self.publish_parsed(parsed, stamp)
+        self._watch_silence(now_s, bool(timed))
         self._report_source()
+
+    def _start_replay(self, now_s: float) -> bool:
+        """Whether the file's replay may start: every output has a subscriber, or ``replay_wait_s`` has passed."""
+        unheard = [pub.topic_name for pub, _ in self.publishers_by_reading.values()
+                   if pub.get_subscription_count() == 0]
+        waited_s = now_s - self._created_s
+        if unheard and waited_s < self.settings.replay_wait_s:
+            return False
+        self.started_s = self._last_line_s = now_s
+        self.get_logger().info(f"replay starts after {waited_s:.1f} s: "
+                               + (f"no subscriber of {unheard}" if unheard else "every topic has a subscriber"))
+        return True
+
+    def _publish_log_line(self, parsed: Parsed, time_s: float) -> None:
+        stamp = log_time(time_s)
+        if time_s != self._clock_s:  # the time first, then what happened at it
+            self._clock_s = time_s
+            self._clock_pub.publish(ClockMsg(clock=stamp))
+        self.publish_parsed(parsed, stamp)
 
     def publish_parsed(self, parsed: Parsed, stamp) -> None:
         if parsed.fault is not None:
@@ -158,13 +227,26 @@ class NmeaNode(Node):
             publisher, build = self.publishers_by_reading[type(reading)]
             publisher.publish(build(reading, stamp, self.messages))
 
+    def _watch_silence(self, now_s: float, read: bool) -> None:
+        """A source without a line for ``silence_timeout_s`` is counted once, until lines come again."""
+        if read:
+            if self.silent:
+                self.get_logger().info(f"{self.source.describe()}: lines again after {now_s - self._last_line_s:.1f} s")
+            self.silent, self._last_line_s = False, now_s
+        elif not self.silent and now_s - self._last_line_s >= self.settings.silence_timeout_s \
+                and not (self._replays and self.source.finished):
+            self.silent = True
+            self.faults.count(LINE_TOPIC, "source silent", f"no line from {self.source.describe()} for "
+                                                           f"{self.settings.silence_timeout_s:g} s")
+
     def _report_source(self) -> None:
         error = self.source.error
         if error is not None and error != self._reported_error:
             self.get_logger().error(f"{self.source.describe()}: {error} (retrying)")
         self._reported_error = error
-        if isinstance(self.source, FileSource) and self.source.finished and not self.timer.is_canceled():
+        if self._replays and self.source.finished and not self.timer.is_canceled():
             self.timer.cancel()
+            self._done_pub.publish(UInt64(data=self.source.lines_read))
             self.get_logger().info(f"replay of {self.source.path} done: {self.source.lines_read} lines")
 
     def destroy_node(self) -> None:
