@@ -1,11 +1,12 @@
 """sail-experiment --engine ray: the grid's runs as Ray tasks, on a local Ray or on a Ray cluster.
 
-Each run is one task (one CPU) calling run_one in a Ray worker process, so a run trains, resumes and
-is skipped exactly as in a local process: the same files, the same summaries, the same results bit for
-bit. A task whose worker dies (killed, out of memory, its node lost) is run again by Ray, up to
-MAX_RETRIES times, and resumes from the run's resume file, losing at most one checkpoint interval; a
-finished run is skipped as always. The tasks report their progress (run, step, worker pid, node) and
-learn of the grid's stop through one small actor, the Channel.
+Each task (one CPU) is one run calling run_one, or a batch of runs calling run_batch
+(``--runs-per-process``), in a Ray worker process, so a run trains, resumes and is skipped exactly as in a
+local process: the same files, the same summaries, the same results bit for bit. A task whose worker dies
+(killed, out of memory, its node lost) is run again by Ray, up to MAX_RETRIES times, and resumes from the
+runs' resume files, losing at most one checkpoint interval; a finished run is skipped as always. The tasks
+report their progress (run, step, worker pid, node) and learn of the grid's stop through one small actor,
+the Channel.
 
 Without an address a local Ray is started on 127.0.0.1 with ``jobs`` CPUs (no dashboard, no usage
 reports) and shut down at the end. With one (HOST:PORT of a ``ray start --head``) the cluster's CPUs run
@@ -80,28 +81,35 @@ class Channel:
         return self.stopped
 
 
-def run_task(config_dict: dict, out: str, channel) -> dict:
-    """One run in a Ray worker: run_one, reporting through ``channel`` and stopping when it says so."""
+def run_task(config_dicts: list[dict], out: str, channel) -> list[dict]:
+    """One run (run_one), or a batch of runs trained together (run_batch), in a Ray worker, reporting through
+    ``channel`` and stopping when it says so."""
     import ray
 
-    from sail_bringup.experiment import guarded_run
+    from sail_bringup.experiment import guarded_run, run_batch
 
-    config = ExperimentConfig.from_dict(config_dict)
+    configs = [ExperimentConfig.from_dict(d) for d in config_dicts]
     pid, node = os.getpid(), ray.util.get_node_ip_address()
-
-    def progress(step, total):
-        channel.put.remote((config.run_name, step, pid, node))
 
     def should_stop(step):
         return ray.get(channel.is_stopped.remote())
 
-    return {**guarded_run(config, out, progress, should_stop), "node": node}
+    def batch_progress(i, step, total):
+        channel.put.remote((configs[i].run_name, step, pid, node))
+
+    if len(configs) == 1:
+        results = [guarded_run(configs[0], out, lambda step, total: batch_progress(0, step, total), should_stop)]
+    else:
+        results = run_batch(configs, out, batch_progress, should_stop)
+    return [{**result, "node": node} for result in results]
 
 
-def run_on_ray(configs: list[ExperimentConfig], out: str, jobs: int, address: str | None, grid):
-    """Every run of ``configs`` as a Ray task, their reports and results to ``grid`` (experiment.GridProgress);
-    returns the grid's StopFlag (set by SIGINT/SIGTERM: the tasks save their resume files and end)."""
-    from sail_bringup.experiment import StopFlag
+def run_on_ray(configs: list[ExperimentConfig], out: str, jobs: int, address: str | None, grid,
+               runs_per_process: int = 1):
+    """Every run of ``configs`` as a Ray task, up to ``runs_per_process`` runs trained together in each
+    (experiment.batches), their reports and results to ``grid`` (experiment.GridProgress); returns the grid's
+    StopFlag (set by SIGINT/SIGTERM: the tasks save their resume files and end)."""
+    from sail_bringup.experiment import StopFlag, batches
 
     started = init_ray(address, max(1, jobs))
     import ray
@@ -113,7 +121,8 @@ def run_on_ray(configs: list[ExperimentConfig], out: str, jobs: int, address: st
     task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False,
                       scheduling_strategy="SPREAD")(run_task)
     folder = str(Path(out).resolve())  # the tasks' working folder is not the driver's
-    pending = {task.remote(c.as_dict(), folder, channel): c.run_name for c in configs}
+    pending = {task.remote([c.as_dict() for c in batch], folder, channel): [c.run_name for c in batch]
+               for batch in batches(configs, runs_per_process)}
     told = False
     try:
         while pending:
@@ -124,12 +133,14 @@ def run_on_ray(configs: list[ExperimentConfig], out: str, jobs: int, address: st
             for report in ray.get(channel.drain.remote()):
                 grid.report(*report)
             for ref in finished:
-                run = pending.pop(ref)
+                runs = pending.pop(ref)
                 try:
-                    result = ray.get(ref)
+                    results = ray.get(ref)
                 except ray.exceptions.RayError as exc:  # its worker died MAX_RETRIES + 1 times, or Ray failed
-                    result = {"status": "error", "run": run, "summary": None, "step": 0, "error": repr(exc)}
-                grid.result(run, result)
+                    results = [{"status": "error", "run": run, "summary": None, "step": 0, "error": repr(exc)}
+                               for run in runs]
+                for run, result in zip(runs, results, strict=True):
+                    grid.result(run, result)
     finally:
         ray.kill(channel)
         if started:

@@ -1,14 +1,16 @@
-"""sail-experiment: the paper's whole procedure headless, in one process per run, on the nodes' cores.
+"""sail-experiment: the paper's whole procedure headless, on the nodes' cores.
 
     sail-experiment --m M --seed S --steps N --out DIR [--discretiser random|kmeans] [--evaluate K]
-    sail-experiment --grid paper --jobs J --out DIR [--discretiser random|kmeans|both] [--evaluate K]
+    sail-experiment --grid paper --jobs J [--runs-per-process K] --out DIR [--discretiser random|kmeans|both]
     sail-experiment --grid paper --engine ray [--address HOST:PORT] --out DIR ...
 
 Each run writes into ``DIR/<discretiser>_m<M>_seed<S>/``: ``summed_reward.csv``,
 ``summary.json``, ``checkpoint.npz`` (the agent's, loadable by agent_node) and ``tracks.npz``.
 A run whose summary.json exists is skipped (after checking that it was configured the same);
 an interrupted run (Ctrl-C, SIGTERM, or a crash after a periodic checkpoint) resumes from its
-``run_state.npz`` and ends exactly as an uninterrupted run would. See exp_trainer for the loop.
+``run_state.npz`` and ends exactly as an uninterrupted run would. See exp_trainer for the loop. A grid's
+runs are trained up to K to a process, stepped together frame by frame (exp_batch), each writing the files
+it writes alone; by default the runs are shared out evenly over the J processes.
 A disk that cannot take the run (read-only, full, a file where a folder should be) ends the
 command with one ``error:`` line (exit code 2); a run folder it made stays only if it holds
 something, and an existing resume file is never replaced by a partial one.
@@ -143,10 +145,90 @@ def _run_one(config: ExperimentConfig, folder: Path, progress, should_stop) -> d
         status = "trained"
     elif progress is not None:
         progress(config.agent.total_steps, config.agent.total_steps)
+    return _evaluated(config, folder, status, summary)
+
+
+def _evaluated(config: ExperimentConfig, folder: Path, status: str, summary: dict) -> dict:
+    """A trained or skipped run's result, after its evaluation if one is wanted."""
     if _evaluation_wanted(config, summary):
         summary = attach_evaluation(folder, evaluate_run(config, folder, config.trainer.evaluate_rounds))
         status = "evaluated" if status == "skipped" else status
     return {"status": status, "run": config.run_name, "summary": summary, "step": summary["steps"]}
+
+
+def _error(config: ExperimentConfig, message: str) -> dict:
+    return {"status": "error", "run": config.run_name, "summary": None, "step": 0, "error": message}
+
+
+def _batch_trainer(config: ExperimentConfig, out, progress) -> tuple[Trainer | None, dict | None]:
+    """A run of a batch: its Trainer if it is to be trained, else its result (skipped, evaluated or error)."""
+    folder = run_folder(out, config)
+    try:
+        if folder.is_dir():
+            remove_stale_files(folder)
+        summary = finished_summary(config, folder)
+        if summary is not None:
+            progress(config.agent.total_steps, config.agent.total_steps)
+            return None, _evaluated(config, folder, "skipped", summary)
+        trainer = Trainer(config, folder)
+    except (RunStateError, RunMismatch) as exc:
+        return None, _error(config, str(exc))
+    except OSError as exc:
+        return None, _error(config, disk_error(exc, folder))
+    progress(trainer.step, config.agent.total_steps)
+    return trainer, None
+
+
+def run_batch(configs: list[ExperimentConfig], out: str | os.PathLike, progress=None, should_stop=None) -> list[dict]:
+    """run_one of each of ``configs`` (runs that may share a batch, exp_batch.batch_key), the runs to train
+    trained together in one process (exp_batch.BatchTrainer); ``progress(i, step, total)`` reports configs[i].
+    A run's own failure (its resume file, a mismatch, its disk) is its "error" result."""
+    from sail_bringup.exp_batch import BatchTrainer
+
+    report = progress or (lambda i, step, total: None)
+    results, trainers, index = [None] * len(configs), [], []
+    for i, config in enumerate(configs):
+        trainer, results[i] = _batch_trainer(config, out, lambda step, total, i=i: report(i, step, total))
+        if trainer is not None:
+            trainers.append(trainer)
+            index.append(i)
+    if not trainers:
+        return results
+    try:
+        outcomes = BatchTrainer(trainers).train(lambda r, step, total: report(index[r], step, total), should_stop)
+        for i, trainer, outcome in zip(index, trainers, outcomes, strict=True):
+            config = configs[i]
+            if outcome.status == "interrupted":
+                results[i] = {"status": "interrupted", "run": config.run_name, "summary": None, "step": outcome.step}
+            else:
+                results[i] = _evaluated(config, trainer.folder, "trained", trainer.write_results())
+    except OSError as exc:
+        for i in index:
+            results[i] = results[i] or _error(configs[i], disk_error(exc, run_folder(out, configs[i])))
+    finally:
+        for trainer in trainers:
+            trainer.close()
+    return results
+
+
+def batches(configs: list[ExperimentConfig], runs_per_process: int) -> list[list[ExperimentConfig]]:
+    """The grid's runs in batches of at most ``runs_per_process`` runs that may share a process
+    (exp_batch.batch_key; a run that may not trains alone). A group of runs is dealt out round robin, so that
+    the batches of a grid ordered by m get alike amounts of work."""
+    from sail_bringup.exp_batch import batch_key
+
+    groups: dict[str, list[ExperimentConfig]] = {}
+    out = []
+    for config in configs:
+        key = batch_key(config)
+        if key is None:
+            out.append([config])
+        else:
+            groups.setdefault(key, []).append(config)
+    for group in groups.values():
+        n = -(-len(group) // max(1, runs_per_process))
+        out += [group[i::n] for i in range(n)]
+    return out
 
 
 def summary_line(result: dict) -> str:
@@ -297,14 +379,20 @@ def guarded_run(config: ExperimentConfig, out: str, progress, should_stop) -> di
                 "error": disk_error(exc, run_folder(out, config))}
 
 
-def _worker_run(config_dict: dict, out: str) -> dict:
-    config = ExperimentConfig.from_dict(config_dict)
+def _worker_run(config_dicts: list[dict], out: str) -> list[dict]:
+    """One run, or a batch of runs trained together, in a grid's worker process."""
+    configs = [ExperimentConfig.from_dict(d) for d in config_dicts]
     queue, pid = _WORKER["queue"], os.getpid()
+    if len(configs) == 1:
+        def progress(step, total):
+            queue.put((configs[0].run_name, step, pid, "local"))
 
-    def progress(step, total):
-        queue.put((config.run_name, step, pid, "local"))
+        return [guarded_run(configs[0], out, progress, _WORKER["stop"])]
 
-    return guarded_run(config, out, progress, _WORKER["stop"])
+    def batch_progress(i, step, total):
+        queue.put((configs[i].run_name, step, pid, "local"))
+
+    return run_batch(configs, out, batch_progress, _WORKER["stop"])
 
 
 class GridProgress:
@@ -354,6 +442,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--grid-m", default=None, help="comma-separated m values of the grid (overrides paper's)")
     parser.add_argument("--grid-seeds", default=None, help="comma-separated seeds of the grid (overrides paper's)")
     parser.add_argument("--jobs", type=int, default=1, help="runs at a time, each in its own process (grid)")
+    parser.add_argument("--runs-per-process", type=int, default=None, metavar="K",
+                        help="runs trained together in one process, stepped frame by frame as one (exp_batch; "
+                             "files as each run alone); default: the grid's runs shared out evenly over --jobs")
     parser.add_argument("--engine", choices=("local", "ray"), default="local",
                         help="run the grid's runs in local processes, or as Ray tasks (see exp_ray)")
     parser.add_argument("--address", default=None, metavar="HOST:PORT",
@@ -394,8 +485,9 @@ def grid_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
             for seed in seeds]
 
 
-def _run_local(configs: list[ExperimentConfig], out: str, jobs: int, grid: GridProgress) -> StopFlag:
-    """The grid's runs in ``jobs`` local processes at a time."""
+def _run_local(configs: list[ExperimentConfig], out: str, jobs: int, grid: GridProgress,
+               runs_per_process: int = 1) -> StopFlag:
+    """The grid's runs in ``jobs`` local processes at a time, up to ``runs_per_process`` runs in each."""
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     ctx = multiprocessing.get_context("spawn")
@@ -404,25 +496,36 @@ def _run_local(configs: list[ExperimentConfig], out: str, jobs: int, grid: GridP
     stop.install()
     with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx, initializer=_worker_init,
                              initargs=(queue, event)) as pool:
-        pending = {pool.submit(_worker_run, c.as_dict(), str(out)): c.run_name for c in configs}
+        pending = {pool.submit(_worker_run, [c.as_dict() for c in batch], str(out)): [c.run_name for c in batch]
+                   for batch in batches(configs, runs_per_process)}
         while pending:
             finished, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             while not queue.empty():
                 grid.report(*queue.get())
             for future in finished:
-                run = pending.pop(future)
+                runs = pending.pop(future)
                 try:
-                    result = future.result()
-                except Exception as exc:  # one failed run must not stop the grid
-                    result = {"status": "error", "run": run, "summary": None, "step": 0, "error": repr(exc)}
-                grid.result(run, result)
+                    results = future.result()
+                except Exception as exc:  # one failed process must not stop the grid
+                    results = [{"status": "error", "run": run, "summary": None, "step": 0, "error": repr(exc)}
+                               for run in runs]
+                for run, result in zip(runs, results, strict=True):
+                    grid.result(run, result)
     return stop
 
 
+def default_runs_per_process(n_runs: int, jobs: int) -> int:
+    """The grid's runs shared out evenly over the jobs: every process trains one batch."""
+    return max(1, -(-n_runs // max(1, jobs)))
+
+
 def run_grid(configs: list[ExperimentConfig], out: str, jobs: int, progress_mode: str, engine: str = "local",
-             address: str | None = None, on_report=None) -> int:
+             address: str | None = None, on_report=None, runs_per_process: int | None = None) -> int:
     """Every run of ``configs`` under ``out``: in local processes (engine "local") or as Ray tasks ("ray", on
-    the cluster at ``address``, or on a local Ray of ``jobs`` CPUs without one). Returns the exit code."""
+    the cluster at ``address``, or on a local Ray of ``jobs`` CPUs without one), up to ``runs_per_process``
+    runs trained together in each (default ``default_runs_per_process``). Returns the exit code."""
+    if runs_per_process is not None and runs_per_process < 1:
+        raise ValueError(f"--runs-per-process must be >= 1, got {runs_per_process}")
     totals = {c.run_name: c.agent.total_steps for c in configs}
     progress = Progress(progress_mode, list(totals), totals, show_overall=True)
     for c in configs:
@@ -433,9 +536,11 @@ def run_grid(configs: list[ExperimentConfig], out: str, jobs: int, progress_mode
     if engine == "ray":
         from sail_bringup.exp_ray import run_on_ray
 
-        stop = run_on_ray(configs, out, jobs, address, grid)
+        # a cluster's CPUs are not known here: one run per task unless told otherwise
+        per_task = runs_per_process or (1 if address else default_runs_per_process(len(configs), jobs))
+        stop = run_on_ray(configs, out, jobs, address, grid, per_task)
     else:
-        stop = _run_local(configs, out, jobs, grid)
+        stop = _run_local(configs, out, jobs, grid, runs_per_process or default_runs_per_process(len(configs), jobs))
     progress.close()
     print(f"grid: {len(configs)} runs under {out} in {time.monotonic() - started:.0f} s"
           + (f", {grid.failures} not finished" if grid.failures else ""), flush=True)
@@ -447,7 +552,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.address is not None and args.engine != "ray":
         parser.error("--address needs --engine ray")
-    engine = {"engine": args.engine, "address": args.address}
+    engine = {"engine": args.engine, "address": args.address, "runs_per_process": args.runs_per_process}
     try:
         if args.grid or args.grid_m or args.grid_seeds:
             return run_grid(grid_configs(args), args.out, args.jobs, args.progress, **engine)

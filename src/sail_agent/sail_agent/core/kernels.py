@@ -10,6 +10,7 @@ import numba
 import numpy as np
 
 from sail_agent.core.actions import STRAIGHT
+from sail_agent.core.discretiser import cells_from_dots
 from sail_agent.core.qlearning import select_action, update_q
 
 # Rows of the per-phase-pair role matrix (bool, (4, B)).
@@ -91,3 +92,69 @@ def learn_and_act(q, settings, rewards, applied, present, roles, memory, uniform
     if settings[HAS_PARTITION] != 0.0:
         _learn(q, settings, rewards, applied, present, roles, memory)
     _act(q, settings, applied, present, roles, memory, uniforms)
+
+
+# Columns of the per-run schedule rows of ``learn_and_act_runs``: the phase (a PHASE_* code), the step it began,
+# the frames of an anchor phase, the frames of the run, the window of the summed reward.
+R_PHASE, R_PHASE_START, R_ANCHOR_STEPS, R_TOTAL_STEPS, R_MEASURE_EVERY = range(5)
+PHASE_TEACH, PHASE_ANCHOR, PHASE_DONE = 1, 2, 3
+SCHEDULE_COLUMNS = 5
+
+
+@numba.njit(cache=True, inline="always")
+def _eventful(rewards, is_teacher, target_reward, schedule, step):
+    """Whether frame ``step`` may change run's schedule or close a summed-reward window: then SharedAgent.step
+    itself takes the frame. A TEACH phase ends only on a teacher's target, an ANCHOR phase after its frames."""
+    if step % schedule[R_MEASURE_EVERY] == 0:
+        return True
+    phase = schedule[R_PHASE]
+    if phase == PHASE_DONE:
+        return False
+    if step >= schedule[R_TOTAL_STEPS]:
+        return True
+    if phase == PHASE_ANCHOR:
+        return step - schedule[R_PHASE_START] >= schedule[R_ANCHOR_STEPS]
+    for b in range(rewards.shape[0]):
+        if is_teacher[b] and rewards[b] >= target_reward:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def learn_and_act_runs(fast, states, rewards, applied, present, is_teacher, target_reward, targets,  # noqa: PLR0913
+                       steps, window_sums, schedules, q, q_offsets, dots, dot_offsets, norms, norm_offsets, settings,
+                       roles, memory, uniforms, actions, eventful):
+    # (Arrays as arguments, not packed: a tuple of arrays costs a per-frame kernel call twice the dispatch.)
+    """SharedAgent.step of the tabular learner for every run r with fast[r], their boats stacked run after run
+    (B = memory.shape[2] per run), on a frame that changes nothing but Q and the boats' memory: the same input
+    checks and target counts, the summed reward, the nearest generator (``dots`` from the run's own matmul),
+    updates and choices as that call, into the run's rows of ``actions``.
+
+    Each run's Q-table (m, 3), dots (B, m) and generator norms (m,) are rows ``*_offsets[r]:*_offsets[r + 1]``
+    of the flat ``q``, ``dots`` and ``norms``; ``uniforms[r]`` (B, 2) are the frame's draws of its Generator.
+    A run whose frame may change its schedule or close a window (``_eventful``), or whose input is faulty, is
+    left untouched with eventful[r] set: SharedAgent.step must take its frame."""
+    n_boats = memory.shape[2]
+    for r in range(fast.shape[0]):
+        eventful[r] = False
+        if not fast[r]:
+            continue
+        lo, hi = r * n_boats, (r + 1) * n_boats
+        step = steps[r] + 1
+        if _eventful(rewards[lo:hi], is_teacher, target_reward, schedules[r], step):
+            eventful[r] = True
+            continue
+        boat, _, frame_sum = prepare_frame(states[lo:hi], rewards[lo:hi], applied[lo:hi], present, is_teacher,
+                                           target_reward, targets[r])
+        if boat >= 0:
+            eventful[r] = True
+            continue
+        steps[r] = step
+        window_sums[r] += frame_sum
+        m = norm_offsets[r + 1] - norm_offsets[r]
+        run_q = q[q_offsets[r]:q_offsets[r + 1]].reshape((m, 3))
+        run_dots = dots[dot_offsets[r]:dot_offsets[r + 1]].reshape((n_boats, m))
+        cells_from_dots(run_dots, norms[norm_offsets[r]:norm_offsets[r + 1]], memory[r, CELL])
+        learn_and_act(run_q, settings[r], rewards[lo:hi], applied[lo:hi], present, roles[r], memory[r], uniforms[r])
+        for b in range(n_boats):
+            actions[lo + b] = memory[r, ACTION, b]

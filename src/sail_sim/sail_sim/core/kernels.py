@@ -189,25 +189,48 @@ def cast_polygon(px, py, yaw, polygon, out, rays, bearing):
                     out[j] = t
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _observe_boat(b, boats, course, wind_x, wind_y, rays, out, bearing):
+    """Boat b's two scans (ranges[0, b] to its current target, ranges[1, b] to the boundary) and apparent wind;
+    ``boats`` is (state, istate), ``course`` (polygons, offsets, boundary), ``out`` (ranges, apparent_wind)."""
+    state, istate = boats
+    polygons, offsets, boundary = course
+    ranges, apparent_wind = out
+    x = state[b, S_X]
+    y = state[b, S_Y]
+    yaw = state[b, S_YAW]
+    aw_x, aw_y = apparent_wind_body(state[b, S_U], state[b, S_V], yaw, wind_x, wind_y)
+    apparent_wind[b, 0] = aw_x
+    apparent_wind[b, 1] = aw_y
+    cast_polygon(x, y, yaw, boundary, ranges[1, b], rays, bearing)
+    k = istate[b, I_TARGET] + 1
+    if point_in_polygon(x, y, polygons, offsets[k], offsets[k + 1]):
+        ranges[0, b, :] = 0.0  # inside the area: it is at distance 0 in every direction
+    else:
+        cast_polygon(x, y, yaw, polygons[offsets[k]:offsets[k + 1]], ranges[0, b], rays, bearing)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def observe_kernel(state, istate, polygons, offsets, wind, rays, ranges, apparent_wind):
     """Both scans of every boat, ranges[0] (B, R) to its current target and ranges[1] to the boundary,
     and its apparent wind (B, 2)."""
-    boundary = polygons[offsets[0]:offsets[1]]
+    course = (polygons, offsets, polygons[offsets[0]:offsets[1]])
     bearing = np.empty(polygons.shape[0])
     for b in range(state.shape[0]):
-        x = state[b, S_X]
-        y = state[b, S_Y]
-        yaw = state[b, S_YAW]
-        aw_x, aw_y = apparent_wind_body(state[b, S_U], state[b, S_V], yaw, wind[0], wind[1])
-        apparent_wind[b, 0] = aw_x
-        apparent_wind[b, 1] = aw_y
-        cast_polygon(x, y, yaw, boundary, ranges[1, b], rays, bearing)
-        k = istate[b, I_TARGET] + 1
-        if point_in_polygon(x, y, polygons, offsets[k], offsets[k + 1]):
-            ranges[0, b, :] = 0.0  # inside the area: it is at distance 0 in every direction
-        else:
-            cast_polygon(x, y, yaw, polygons[offsets[k]:offsets[k + 1]], ranges[0, b], rays, bearing)
+        _observe_boat(b, (state, istate), course, wind[0], wind[1], rays, (ranges, apparent_wind), bearing)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def observe_runs_kernel(state, istate, polygons, offsets, winds, rays, ranges, apparent_wind):
+    """``observe_kernel`` of several worlds on one course, their boats stacked run after run (boat b of run
+    b // (N / K) for N boats and K = len(winds)), run r in the true wind winds[r]: each boat's numbers are those
+    of its world alone."""
+    course = (polygons, offsets, polygons[offsets[0]:offsets[1]])
+    bearing = np.empty(polygons.shape[0])
+    boats_per_run = state.shape[0] // winds.shape[0]
+    for b in range(state.shape[0]):
+        r = b // boats_per_run
+        _observe_boat(b, (state, istate), course, winds[r, 0], winds[r, 1], rays, (ranges, apparent_wind), bearing)
 
 
 @numba.njit(cache=True)
@@ -271,6 +294,39 @@ def referee_frame(istate, b, contact, sailed, polygons, offsets, p, events):
     return p.reward_step
 
 
+@numba.njit(cache=True, inline="always")
+def _step_boat(b, boats, rate_cmd, course, physics, wind, events):
+    """Advance boat b one frame (its command finite); its reward. ``boats`` is (state, istate, starts), ``course``
+    (polygons, offsets, boundary), ``wind`` (x, y, the direction it blows from)."""
+    state, istate, starts = boats
+    polygons, offsets, boundary = course
+    wind_x, wind_y, wind_from = wind
+    p = physics[0]
+    if istate[b, I_ANCHORED]:  # held: no motion, and from the referee no reward and no events
+        state[b, S_U] = state[b, S_V] = state[b, S_YAW_RATE] = 0.0
+        return referee_frame(istate, b, False, (state[b, S_X], state[b, S_Y], state[b, S_YAW], 0.0, 0.0, wind_from),
+                             polygons, offsets, p, events)
+    rate = min(p.max_yaw_rate_radps, max(-p.max_yaw_rate_radps, rate_cmd))
+    yaw = wrap_angle(state[b, S_YAW] + rate * p.dt_s)
+    u, v = advance_velocity(state[b, S_U], state[b, S_V], yaw, wind_x, wind_y, physics)
+    x0 = state[b, S_X]
+    y0 = state[b, S_Y]
+    x1 = x0 + p.dt_s * (math.cos(yaw) * u - math.sin(yaw) * v)
+    y1 = y0 + p.dt_s * (math.sin(yaw) * u + math.cos(yaw) * v)
+    hit = first_crossing(x0, y0, x1, y1, boundary)
+    contact = hit <= 1.0
+    if contact:  # stopped, put back just inside (or at the start)
+        u = 0.0
+        v = 0.0
+        if p.contact_resets_to_start:
+            x1, y1, yaw = starts[b, 0], starts[b, 1], starts[b, 2]
+        else:
+            x1, y1 = _put_back(x0, y0, x1, y1, hit, p.contact_margin_m)
+    state[b, S_X], state[b, S_Y], state[b, S_YAW] = x1, y1, yaw
+    state[b, S_U], state[b, S_V], state[b, S_YAW_RATE] = u, v, rate
+    return referee_frame(istate, b, contact, (x1, y1, yaw, u, v, wind_from), polygons, offsets, p, events)
+
+
 @numba.njit(cache=True)
 def step_kernel(state, istate, cmd, starts, polygons, offsets, physics, wind):
     """Advance every boat one frame. Returns (bad, reward (B,), events (4, B)): bad is -1, or the
@@ -281,35 +337,31 @@ def step_kernel(state, istate, cmd, starts, polygons, offsets, physics, wind):
     for b in range(n_b):
         if not math.isfinite(cmd[b]):
             return b, reward, events
-    p = physics[0]
-    boundary = polygons[offsets[0]:offsets[1]]
-    wind_from = math.atan2(-wind[1], -wind[0])
+    course = (polygons, offsets, polygons[offsets[0]:offsets[1]])
+    blowing = (wind[0], wind[1], math.atan2(-wind[1], -wind[0]))
     for b in range(n_b):
-        if istate[b, I_ANCHORED]:  # held: no motion, and from the referee no reward and no events
-            state[b, S_U] = state[b, S_V] = state[b, S_YAW_RATE] = 0.0
-            reward[b] = referee_frame(istate, b, False, (state[b, S_X], state[b, S_Y], state[b, S_YAW], 0.0, 0.0,
-                                                         wind_from), polygons, offsets, p, events)
-            continue
-        rate = min(p.max_yaw_rate_radps, max(-p.max_yaw_rate_radps, cmd[b]))
-        yaw = wrap_angle(state[b, S_YAW] + rate * p.dt_s)
-        u, v = advance_velocity(state[b, S_U], state[b, S_V], yaw, wind[0], wind[1], physics)
-        x0 = state[b, S_X]
-        y0 = state[b, S_Y]
-        x1 = x0 + p.dt_s * (math.cos(yaw) * u - math.sin(yaw) * v)
-        y1 = y0 + p.dt_s * (math.sin(yaw) * u + math.cos(yaw) * v)
-        hit = first_crossing(x0, y0, x1, y1, boundary)
-        contact = hit <= 1.0
-        if contact:  # stopped, put back just inside (or at the start)
-            u = 0.0
-            v = 0.0
-            if p.contact_resets_to_start:
-                x1, y1, yaw = starts[b, 0], starts[b, 1], starts[b, 2]
-            else:
-                x1, y1 = _put_back(x0, y0, x1, y1, hit, p.contact_margin_m)
-        state[b, S_X], state[b, S_Y], state[b, S_YAW] = x1, y1, yaw
-        state[b, S_U], state[b, S_V], state[b, S_YAW_RATE] = u, v, rate
-        reward[b] = referee_frame(istate, b, contact, (x1, y1, yaw, u, v, wind_from), polygons, offsets, p, events)
+        reward[b] = _step_boat(b, (state, istate, starts), cmd[b], course, physics, blowing, events)
     return -1, reward, events
+
+
+@numba.njit(cache=True)
+def step_runs_kernel(state, istate, cmd, starts, polygons, offsets, physics, runs):
+    """``step_kernel`` of several worlds on one course and physics, stacked as in ``observe_runs_kernel``:
+    ``runs`` is (winds (K, 2), reward (N,), events (4, N)), the frame's rewards and events written into the
+    last two (events cleared first). Returns -1, or the first boat whose command is not finite (then nothing
+    has changed)."""
+    winds, reward, events = runs
+    for b in range(state.shape[0]):
+        if not math.isfinite(cmd[b]):
+            return b
+    events[:] = False
+    course = (polygons, offsets, polygons[offsets[0]:offsets[1]])
+    boats_per_run = state.shape[0] // winds.shape[0]
+    for r in range(winds.shape[0]):
+        blowing = (winds[r, 0], winds[r, 1], math.atan2(-winds[r, 1], -winds[r, 0]))
+        for b in range(r * boats_per_run, (r + 1) * boats_per_run):
+            reward[b] = _step_boat(b, (state, istate, starts), cmd[b], course, physics, blowing, events)
+    return -1
 
 
 # Within this of the contact margin from the boundary a boat stopped dead has been put back by a contact:

@@ -405,6 +405,56 @@ def _decide(situation, tuning, target, routes, polar, grid, boundary, physics):
     return action, cur, desired
 
 
+# Columns of the teachers' integer memory in ``act_runs``: the current target, the tack, whether a last
+# position is known.
+M_TARGET, M_SIDE, M_HAS_LAST = range(3)
+
+
+@numba.njit(cache=True)
+def act_runs(state, teacher_rows, winds, memory, headings, last_xy, situation, tuning, targets, routes, aims,  # noqa: PLR0913
+             polar, grid, boundary, physics, reset_jump_m, resets_on_contact, actions):
+    # (Arrays as arguments, not packed: a tuple of arrays costs a per-frame kernel call twice the dispatch.)
+    """``Autopilot.act`` of one teacher boat per run, all on one course: run r's boat is row teacher_rows[r] of
+    the sim's stacked ``state`` (x, y, yaw, surge, sway), its wind winds[r], its memory row r (``M_*``
+    columns; headings[r] and last_xy[r] the rest); its action goes into actions[teacher_rows[r]].
+    ``situation`` is scratch of one SITUATION record per run. Each run's numbers are those of ``act``."""
+    n_targets = len(targets)
+    for r in range(teacher_rows.shape[0]):
+        b = teacher_rows[r]
+        x = state[b, 0]
+        y = state[b, 1]
+        if memory[r, M_HAS_LAST] and not resets_on_contact and \
+                (x - last_xy[r, 0]) ** 2 + (y - last_xy[r, 1]) ** 2 > reset_jump_m ** 2:
+            memory[r, M_TARGET] = 0  # a jump: the sim reset the boat (Autopilot.reset)
+            memory[r, M_SIDE] = 0
+            headings[r] = math.nan
+        last_xy[r, 0] = x
+        last_xy[r, 1] = y
+        memory[r, M_HAS_LAST] = 1
+        i = memory[r, M_TARGET]
+        target = targets[i]
+        if point_in_polygon(x, y, target, 0, target.shape[0]):
+            i = (i + 1) % n_targets
+            memory[r, M_TARGET] = i
+        u = state[b, 3]
+        v = state[b, 4]
+        here = situation[r]
+        here.x = x
+        here.y = y
+        here.yaw = state[b, 2]
+        here.speed_mps = math.sqrt(u * u + v * v)
+        here.wind_x = winds[r, 0]
+        here.wind_y = winds[r, 1]
+        here.aim_x = aims[i, 0]
+        here.aim_y = aims[i, 1]
+        here.side = memory[r, M_SIDE]
+        action, side, desired = _decide(situation[r:r + 1], tuning, targets[i], routes[i], polar, grid, boundary,
+                                        physics)
+        memory[r, M_SIDE] = side
+        headings[r] = desired
+        actions[b] = action
+
+
 @numba.njit(cache=True)
 def _pole_of_polygon(verts, n_grid):
     """An interior point far from the outline (grid search): where the teacher aims inside a target."""

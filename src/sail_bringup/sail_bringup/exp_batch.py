@@ -1,0 +1,453 @@
+"""Several runs of the headless trainer in one process, stepped together frame by frame.
+
+``BatchLoop(loops)`` steps K ``FrameLoop``s (each its own world, teacher, agent, schedule and seed) as one
+loop over K x B boats: every frame one call observes all worlds (``observe_runs_kernel``), one call computes
+every boat's state, one kernel (``learn_and_act_runs``) learns and chooses for every run whose frame changes
+nothing but its Q-table and boats, one kernel sails every teacher (``act_runs``), and one kernel steps every
+world (``step_runs_kernel``) and counts the events. A run's frame that may change its schedule or close a
+reward window (a teacher's target, the end of an anchor phase, every ``measure_every_steps`` frames), its
+recording frames, and every frame of the network learners go through its own ``SharedAgent.step``, with the
+same inputs as the run alone. Each run's numbers are those of the run alone, bit for bit: the per-boat
+kernels are the ones a World, NearnessFourier and Autopilot call, its Generator is drawn in the same order
+(a block of each frame's two uniforms per boat at a time; before a frame its agent takes itself, the
+Generator is put back where the run alone would have it), and its nearest generator comes from the same
+matmul of its own boats' states. ``BatchTrainer`` runs K ``Trainer``s this way: each writes the files it
+writes alone (resume files, checkpoints, CSV, tracks, summary.json), which only its wall time tells apart.
+
+Runs share a batch when they differ only in their agent (m, seed, learner, discretiser) and their world's
+seed (``batch_key``): one course, one world physics, perception and teacher. A run with a recorded teacher
+(``--teacher-bag``) trains alone.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numba
+import numpy as np
+from sail_agent.core import Phase
+from sail_agent.core.kernels import (
+    ACTION,
+    CELL,
+    MEMORY_ROWS,
+    PHASE_ANCHOR,
+    PHASE_DONE,
+    PHASE_TEACH,
+    PREV_ACTION,
+    PREV_CELL,
+    SCHEDULE_COLUMNS,
+    learn_and_act_runs,
+)
+from sail_sim.core.kernels import (
+    E_BOUNDARY,
+    E_ROUND,
+    E_STALL,
+    E_TARGET,
+    N_EVENTS,
+    S_YAW_RATE,
+    observe_runs_kernel,
+    step_runs_kernel,
+)
+from sail_teleop.core.autopilot import M_HAS_LAST, M_SIDE, M_TARGET, SITUATION, act_runs
+
+from sail_bringup.exp_config import ExperimentConfig
+from sail_bringup.exp_loop import C_CONTACTS, C_ROUNDS, C_STALLS, C_TARGETS, FrameLoop
+
+BLOCK_FRAMES = 1024  # frames of uniforms drawn from each run's Generator at a time
+_PHASE_CODES = {Phase.TEACH: PHASE_TEACH, Phase.ANCHOR: PHASE_ANCHOR, Phase.DONE: PHASE_DONE}
+
+
+def batch_key(config: ExperimentConfig) -> str | None:
+    """What runs sharing a batch must have in common (None: the run trains alone): everything but the agent,
+    the seeds and the label."""
+    if config.trainer.teacher_bag:
+        return None
+    d = config.as_dict()
+    del d["agent"]
+    d["world"].pop("seed")
+    d["teacher"].pop("seed", None)
+    d["trainer"].pop("label")
+    return repr(sorted((k, sorted(v.items()) if isinstance(v, dict) else v) for k, v in d.items()))
+
+
+@numba.njit(cache=True)
+def _applied_actions(state, turn_rate_radps, applied):
+    """sail_agent's action_of_yaw_rate of every boat's applied yaw rate."""
+    for b in range(state.shape[0]):
+        steps = min(1.0, max(-1.0, np.rint(state[b, S_YAW_RATE] / turn_rate_radps)))
+        applied[b] = 1 - np.int64(steps)
+
+
+@numba.njit(cache=True)
+def _commands(actions, turn_rate_radps, cmd):
+    """sail_agent's yaw_rate_of_action of every boat's action."""
+    for b in range(actions.shape[0]):
+        cmd[b] = turn_rate_radps * np.float64(1 - actions[b])
+
+
+@numba.njit(cache=True)
+def _tally_runs(events, counts):
+    """The frame's events (4, K*B) into the runs' counts (K, 4, B); True when some boat completed a round."""
+    n_boats = counts.shape[2]
+    any_round = False
+    for b in range(events.shape[1]):
+        r, i = b // n_boats, b % n_boats
+        if events[E_TARGET, b]:
+            counts[r, C_TARGETS, i] += 1
+        if events[E_ROUND, b]:
+            counts[r, C_ROUNDS, i] += 1
+            any_round = True
+        if events[E_BOUNDARY, b]:
+            counts[r, C_CONTACTS, i] += 1
+        if events[E_STALL, b]:
+            counts[r, C_STALLS, i] += 1
+    return any_round
+
+
+def check_batchable(loops: list[FrameLoop]) -> None:
+    """ValueError unless the loops' runs may share a batch (``batch_key``) and none has a recorded teacher."""
+    keys = {batch_key(loop.config) for loop in loops}
+    if None in keys or len(keys) != 1 or any(loop.teacher_bag is not None for loop in loops):
+        raise ValueError("runs of one batch must differ only in their agent and seeds, without a teacher bag")
+
+
+class AgentStacks:
+    """The tabular agents' per-frame arrays, stacked over runs: Q-tables, boats' memories and target counts
+    (the agents' own arrays become views of these), and per block the rest (steps, schedules, draws)."""
+
+    def __init__(self, loops: list[FrameLoop]):
+        self.agents = [loop.agent for loop in loops]
+        k, b = len(loops), loops[0].n_boats
+        self.tabular = [a.config.learner == "paper" and not a.config.evaluate for a in self.agents]
+        sizes = np.array([a.config.m if tab else 0 for a, tab in zip(self.agents, self.tabular, strict=True)])
+        self.q_offsets = np.concatenate([[0], np.cumsum(3 * sizes)]).astype(np.int64)
+        self.dot_offsets = np.concatenate([[0], np.cumsum(b * sizes)]).astype(np.int64)
+        self.norm_offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        self.q = np.zeros(self.q_offsets[-1])
+        self.dots = np.zeros(self.dot_offsets[-1])
+        self.norms = np.zeros(self.norm_offsets[-1])
+        self.memory = np.zeros((k, MEMORY_ROWS, b), dtype=np.int64)
+        self.targets = np.stack([a.targets for a in self.agents])
+        self.dot_views, self.gt = [], [None] * k
+        for r, agent in enumerate(self.agents):
+            agent.targets = self.targets[r]
+            if self.tabular[r]:
+                self._bind(r, agent, sizes[r], b)
+            else:
+                self.dot_views.append(None)
+        self.steps = np.zeros(k, dtype=np.int64)
+        self.window_sums = np.zeros(k)
+        self.schedules = np.zeros((k, SCHEDULE_COLUMNS), dtype=np.int64)
+        self.settings = np.zeros((k, 6))
+        self.roles = np.zeros((k, 4, b), dtype=np.bool_)
+        self.fast = np.zeros(k, dtype=np.bool_)
+        self.eventful = np.zeros(k, dtype=np.bool_)
+        self.uniforms = np.zeros((BLOCK_FRAMES, k, b, 2))
+        self.rng_states: list[tuple | None] = [None] * k
+
+    def _bind(self, r: int, agent, m: int, b: int) -> None:
+        """Make run r's Q-table and boats' memory views of the stacks."""
+        ls = agent.learner_step
+        q = self.q[self.q_offsets[r]:self.q_offsets[r + 1]].reshape(m, 3)
+        q[:] = ls.learner.q
+        ls.learner.q = q
+        self.memory[r] = ls.memory
+        ls.memory = self.memory[r]
+        ls.actions, ls.prev_cell, ls.prev_action = ls.memory[ACTION], ls.memory[PREV_CELL], ls.memory[PREV_ACTION]
+        ls._cells = ls.memory[CELL]
+        self.dot_views.append(self.dots[self.dot_offsets[r]:self.dot_offsets[r + 1]].reshape(b, m))
+
+    def load(self, r: int) -> None:
+        """Run r's step count, reward window and schedule (after its own step or a block)."""
+        agent = self.agents[r]
+        self.steps[r] = agent.step_count
+        self.window_sums[r] = agent.summed_reward.window_sum
+        s = agent.schedule
+        c = agent.config
+        self.schedules[r] = (_PHASE_CODES.get(s.phase, 0), s.phase_start_step, c.anchor_steps, c.total_steps,
+                             c.measure_every_steps)
+
+    def store(self, r: int) -> None:
+        """Put run r's step count and reward window back into its agent."""
+        agent = self.agents[r]
+        agent.step_count = int(self.steps[r])
+        agent.summed_reward.window_sum = float(self.window_sums[r])
+
+    def begin_block(self, r: int, frames: int, anchoring_known: bool) -> None:
+        """Whether run r's frames of this block may go through the kernel; if so its draws and constants."""
+        agent = self.agents[r]
+        self.load(r)
+        ls = agent.learner_step
+        self.fast[r] = self.tabular[r] and anchoring_known and ls.discretiser is not None and \
+            agent.schedule.phase in _PHASE_CODES
+        self.rng_states[r] = None
+        if not self.fast[r]:
+            return
+        before = agent.rng.bit_generator.state
+        self.uniforms[:frames, r] = agent.rng.random((frames, ls.memory.shape[1], 2))
+        self.rng_states[r] = (before, agent.rng.bit_generator.state)
+        self._constants(r)
+
+    def _constants(self, r: int) -> None:
+        ls = self.agents[r].learner_step
+        phase = self.agents[r].phase
+        roles = ls._roles[phase]
+        self.roles[r] = (ls.is_teacher, roles[0], roles[1], roles[0])
+        self.settings[r] = ls._settings
+        d = ls.discretiser
+        self.norms[self.norm_offsets[r]:self.norm_offsets[r + 1]] = d.generator_norms
+        self.gt[r] = d.generators_t
+
+    def before_own_step(self, r: int, frame: int) -> None:
+        """Put run r's Generator where the run alone has it at this frame of the block, and its counters."""
+        self.store(r)
+        states = self.rng_states[r]
+        if states is not None:
+            rng = self.agents[r].rng
+            rng.bit_generator.state = states[0]
+            if frame:
+                rng.random(frame * self.uniforms.shape[2] * 2)
+
+    def after_own_step(self, r: int) -> None:
+        self.load(r)
+        if self.fast[r]:
+            if self.agents[r].phase not in _PHASE_CODES:
+                self.fast[r] = False
+            else:
+                self._constants(r)
+
+    def end_block(self, r: int) -> None:
+        self.store(r)
+        states = self.rng_states[r]
+        if states is not None:
+            self.agents[r].rng.bit_generator.state = states[1]
+
+
+class Teachers:
+    """The runs' scripted teachers as ``act_runs`` reads them: their shared chart and tuning, and each one's
+    memory, taken from its Autopilot before a stretch of frames and put back after it."""
+
+    def __init__(self, loops: list[FrameLoop]):
+        self.autopilots = [loop.autopilot for loop in loops]
+        a = self.autopilots[0]
+        n_boats = loops[0].n_boats
+        self.rows = np.array([r * n_boats + loop.teacher for r, loop in enumerate(loops)], dtype=np.int64)
+        self.chart = (a._tuning, a.targets, a._routes, a.aim_points, a.polar_mps, a._grid, a.boundary, a._physics,
+                      float(a.config.reset_jump_m), bool(a._resets_on_contact))
+        k = len(loops)
+        self.memory = np.zeros((k, 3), dtype=np.int64)
+        self.headings = np.zeros(k)
+        self.last_xy = np.zeros((k, 2))
+        self.situation = np.zeros(k, SITUATION)
+
+    def load(self) -> None:
+        for r, a in enumerate(self.autopilots):
+            self.memory[r] = (a.target_index, a.side, a._last_xy is not None)
+            self.headings[r] = a.desired_heading_rad
+            self.last_xy[r] = a._last_xy if a._last_xy is not None else (0.0, 0.0)
+
+    def store(self) -> None:
+        for r, a in enumerate(self.autopilots):
+            a.target_index, a.side = int(self.memory[r, M_TARGET]), int(self.memory[r, M_SIDE])
+            a.desired_heading_rad = float(self.headings[r])
+            a._last_xy = (float(self.last_xy[r, 0]), float(self.last_xy[r, 1])) if self.memory[r, M_HAS_LAST] \
+                else None
+
+    def act(self, state: np.ndarray, winds: np.ndarray, actions: np.ndarray) -> None:
+        """Every teacher's action of this frame into its row of ``actions``."""
+        tuning, targets, routes, aims, polar, grid, boundary, physics, jump, resets = self.chart
+        act_runs(state, self.rows, winds, self.memory, self.headings, self.last_xy, self.situation, tuning, targets,
+                 routes, aims, polar, grid, boundary, physics, jump, resets, actions)
+
+
+class BatchLoop:
+    """K FrameLoops stepped together, frame by frame (see the module docstring); ``run`` as FrameLoop.run."""
+
+    def __init__(self, loops: list[FrameLoop]):
+        check_batchable(loops)
+        self.loops = loops
+        first = loops[0]
+        self.n_boats = b = first.n_boats
+        worlds = [loop.world for loop in loops]
+        self.state = np.concatenate([w._state for w in worlds])
+        self.istate = np.concatenate([w._istate for w in worlds])
+        for r, w in enumerate(worlds):  # each World now reads and writes its rows of the stacks
+            w._state, w._istate = self.state[r * b:(r + 1) * b], self.istate[r * b:(r + 1) * b]
+        self.starts = np.concatenate([w.start_poses for w in worlds])
+        self.winds = np.array([w._wind for w in worlds])
+        self.varying = [(r, w) for r, w in enumerate(worlds)
+                        if w.config.wind_shift_std_deg > 0.0 or w.config.wind_gust_std_fraction > 0.0]
+        self.counts = np.stack([loop.counts for loop in loops])
+        for r, loop in enumerate(loops):
+            loop.counts = self.counts[r]
+        n = len(loops) * b
+        self.rewards = np.zeros(n)
+        self.ranges = np.empty((2, n, first.config.world.n_rays))
+        self.apparent = np.empty((n, 2))
+        self.x = np.empty((n, first.perception.state_size))
+        self.applied = np.zeros(n, dtype=np.int64)
+        self.actions = np.zeros(n, dtype=np.int64)
+        self.cmd = np.zeros(n)
+        self.events = np.zeros((N_EVENTS, n), dtype=np.bool_)
+        self.runs = (self.winds, self.rewards, self.events)
+        self.present = np.ones(b, dtype=np.bool_)
+        self.is_teacher = first.agent.is_teacher.copy()
+        self.agents = AgentStacks(loops)
+        self.teachers = Teachers(loops)
+        w = worlds[0]
+        self.course = (w._polygons, w._offsets, w._rays, w._physics)
+        self.turn_rate_radps = first.turn_rate_radps
+        self.target_reward = float(first.agent.config.target_reward)
+        self.wire = first.config.trainer.wire_exact
+
+    def run(self, n_frames: int, tracks=None) -> None:
+        """Step every run ``n_frames`` frames; ``tracks[r]`` None or (track (T, B, 3), first step, every): keep
+        run r's pose at the frames first + i * every (i < T) as Trainer's tracks do."""
+        loops, agents, b = self.loops, self.agents, self.n_boats
+        for r, loop in enumerate(loops):
+            self.rewards[r * b:(r + 1) * b] = loop.rewards
+        self.teachers.load()
+        _applied_actions(self.state, self.turn_rate_radps, self.applied)
+        tracking = [(r, *t) for r, t in enumerate(tracks or ()) if t is not None]
+        done = 0
+        while done < n_frames:
+            frames = min(BLOCK_FRAMES, n_frames - done)
+            for r, loop in enumerate(loops):
+                agents.begin_block(r, frames, loop.anchoring_known)
+            for j in range(frames):
+                if tracking:
+                    self._keep_poses(tracking)
+                self._frame(j)
+            for r in range(len(loops)):
+                agents.end_block(r)
+            done += frames
+        self.teachers.store()
+        for r, loop in enumerate(loops):
+            loop.rewards = self.rewards[r * b:(r + 1) * b].copy()
+            loop.frame += n_frames
+            loop.world.frame += n_frames
+
+    def _keep_poses(self, tracking) -> None:
+        b = self.n_boats
+        for r, track, first, every in tracking:
+            offset = int(self.agents.agents[r].step_count if not self.agents.fast[r] else self.agents.steps[r]) - first
+            if offset >= 0 and offset % every == 0 and offset // every < track.shape[0]:
+                track[offset // every] = self.state[r * b:(r + 1) * b, :3]
+
+    def _states(self):
+        """Every boat's state of this frame (float32 in wire-exact mode, as the state record carries it) and the
+        rewards as the agent reads them."""
+        polygons, offsets, rays, _ = self.course
+        observe_runs_kernel(self.state, self.istate, polygons, offsets, self.winds, rays, self.ranges, self.apparent)
+        perception = self.loops[0].perception
+        if not self.wire:
+            perception.state(self.ranges[0], self.ranges[1], self.apparent, out=self.x)
+            return self.x, self.x, self.rewards, self.rewards
+        f32 = np.float32
+        x = perception.state(self.ranges[0].astype(f32), self.ranges[1].astype(f32), self.apparent, dtype=f32)
+        self.x[:] = x
+        rewards = self.rewards.astype(f32)
+        return x, self.x, rewards, rewards.astype(np.float64)
+
+    def _frame(self, j: int) -> None:
+        """One frame of every run; ``j`` is the frame's index in the block."""
+        x, x64, rewards, rewards64 = self._states()
+        a, b = self.agents, self.n_boats
+        for r in np.flatnonzero(a.fast):
+            np.matmul(x64[r * b:(r + 1) * b], a.gt[r], out=a.dot_views[r])
+        learn_and_act_runs(a.fast, x64, rewards64, self.applied, self.present, self.is_teacher, self.target_reward,
+                           a.targets, a.steps, a.window_sums, a.schedules, a.q, a.q_offsets, a.dots, a.dot_offsets,
+                           a.norms, a.norm_offsets, a.settings, a.roles, a.memory, a.uniforms[j], self.actions,
+                           a.eventful)
+        for r in np.flatnonzero(~a.fast | a.eventful):
+            self._own_step(r, j, x, rewards)
+        self.teachers.act(self.state, self.winds, self.actions)
+        _commands(self.actions, self.turn_rate_radps, self.cmd)
+        polygons, offsets, _, physics = self.course
+        bad = step_runs_kernel(self.state, self.istate, self.cmd, self.starts, polygons, offsets, physics, self.runs)
+        if bad >= 0:
+            raise ValueError(f"step: the yaw rate of boat {bad % b} of run {bad // b} is not finite")
+        if _tally_runs(self.events, self.counts):
+            self._log_rounds()
+        for r, w in self.varying:  # World.step's wind shifts and gusts, from each world's own Generator
+            w._vary_wind()
+            self.winds[r] = w._wind
+        _applied_actions(self.state, self.turn_rate_radps, self.applied)
+
+    def _own_step(self, r: int, j: int, x, rewards) -> None:
+        """Run r's frame by its own SharedAgent.step, as FrameLoop.run makes it."""
+        b, loop = self.n_boats, self.loops[r]
+        rows = slice(r * b, (r + 1) * b)
+        self.agents.before_own_step(r, j)
+        decision = loop.agent.step(x[rows], rewards[rows], loop._applied(self.state[rows, S_YAW_RATE]))
+        if decision.phase_change is not None or not loop.anchoring_known:
+            loop.apply_anchoring(decision.anchored)
+        self.actions[rows] = decision.actions
+        self.agents.after_own_step(r)
+
+    def _log_rounds(self) -> None:
+        b = self.n_boats
+        for i in np.flatnonzero(self.events[E_ROUND]):
+            r, boat = divmod(int(i), b)
+            loop = self.loops[r]
+            frame = int(self.agents.agents[r].step_count if not self.agents.fast[r] else self.agents.steps[r])
+            loop.round_log.append((frame, boat, int(self.counts[r, C_CONTACTS, boat])))
+
+
+class BatchTrainer:
+    """K Trainers (each built for its run folder: fresh or resumed) trained together in one BatchLoop; each
+    run's files as its Trainer writes them alone (``Trainer.write_results`` after ``train``)."""
+
+    def __init__(self, trainers):
+        check_batchable([t.loop for t in trainers])
+        self.trainers = trainers
+
+    def train(self, progress=None, should_stop=None) -> list:
+        """Train every run up to its total_steps; ``progress(r, step, total)`` after every stretch of frames;
+        when ``should_stop(step)`` turns true, every unfinished run saves its resume file and is 'interrupted'.
+        Returns each run's TrainingOutcome."""
+        from sail_bringup.exp_trainer import TrainingOutcome
+
+        outcomes = [None] * len(self.trainers)
+        started = time.perf_counter()
+        wall_before = [t.wall_time_s for t in self.trainers]
+        for t in self.trainers:
+            t.folder.mkdir(parents=True, exist_ok=True)
+        active = [r for r, t in enumerate(self.trainers) if t.step < t.config.agent.total_steps]
+        for r in set(range(len(self.trainers))) - set(active):
+            outcomes[r] = TrainingOutcome("trained", self.trainers[r].step, self.trainers[r].config.agent.total_steps)
+        while active:
+            loop = BatchLoop([self.trainers[r].loop for r in active])
+            n = min(self._bounds(self.trainers[r]) for r in active)
+            loop.run(n, [self._track(self.trainers[r]) for r in active])
+            stop = should_stop is not None and should_stop(0)
+            for r in active:
+                t = self.trainers[r]
+                total, every = t.config.agent.total_steps, t.config.trainer
+                if every.curve_rounds and t.step % every.curve_every_steps == 0:
+                    t._curve_point()
+                t.wall_time_s = wall_before[r] + time.perf_counter() - started
+                if progress is not None:
+                    progress(r, t.step, total)
+                if t.step >= total:
+                    outcomes[r] = TrainingOutcome("trained", t.step, total)
+                elif t.step % every.checkpoint_every_steps == 0 or stop:
+                    t.save_state()
+                    if stop:
+                        outcomes[r] = TrainingOutcome("interrupted", t.step, total)
+            active = [r for r in active if outcomes[r] is None]
+        return outcomes
+
+    @staticmethod
+    def _bounds(t) -> int:
+        total = t.config.agent.total_steps
+        return t._chunk(t.step, total, total - t.config.trainer.track_last_steps)
+
+    @staticmethod
+    def _track(t):
+        """(track, first step, every) while run ``t`` is in its tracked frames, else None."""
+        tc = t.config.trainer
+        first = t.config.agent.total_steps - tc.track_last_steps
+        if not tc.track_last_steps or t.step < first:
+            return None
+        return t.track, first, tc.track_every_steps

@@ -1,0 +1,107 @@
+"""Runs trained together in one process (exp_batch) write, file for file, what each run writes alone: runs of
+different m, seeds and learners (the paper's and bc) whose schedules diverge, an interrupted batch resumed, and a
+batch's resume file resumed by its run alone."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+import json
+from pathlib import Path
+import shutil
+
+import pytest
+from sail_agent.core import AgentConfig
+from sail_bringup.exp_batch import BatchTrainer, batch_key
+from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
+from sail_bringup.exp_files import CHECKPOINT_NAME, CSV_NAME, RUN_STATE_NAME, SUMMARY_NAME, TRACKS_NAME
+from sail_bringup.exp_trainer import Trainer
+from sail_sim.core import WorldConfig
+
+STEPS = 9_000
+STOP_AT = 3_000  # the batch is interrupted at its first resume file
+TIMING = ("wall_time_s", "boat_steps_per_s")  # the only values a run's files may differ in
+BC = {**LEARNER_VARIANTS["bc"], "pretrain_updates": 50, "hidden_units": 8, "batch_size": 8, "replay_capacity": 2_000}
+
+
+def config(m: int, seed: int, agent: dict, label: str = "") -> ExperimentConfig:
+    """A short run of the paper's schedule; wind shifts and gusts from the world's seed make each run's teacher
+    sail its own rounds."""
+    agent = AgentConfig(m=m, seed=seed, total_steps=STEPS, measure_every_steps=500, **agent)
+    world = WorldConfig(seed=seed, wind_shift_std_deg=10.0, wind_gust_std_fraction=0.2)
+    trainer = TrainerConfig(checkpoint_every_steps=STOP_AT, track_last_steps=1_000, track_every_steps=4, label=label)
+    return ExperimentConfig(agent=agent, world=world, trainer=trainer)
+
+
+# Their schedules diverge: one run is still recording while the others teach, some anchor while others teach.
+CONFIGS = [config(10, 0, {"teach_rounds": 1, "anchor_steps": 700}),
+           config(50, 1, {"teach_rounds": 2, "anchor_steps": 1_100}),
+           config(100, 2, {"record_rounds": 2, "teach_rounds": 1, "anchor_steps": 900}),
+           config(20, 3, {**BC, "teach_rounds": 1, "anchor_steps": 800}, "bc")]
+
+
+def train_alone(cfg: ExperimentConfig, out: Path) -> Path:
+    trainer = Trainer(cfg, out / cfg.run_name)
+    assert trainer.train().status == "trained"
+    trainer.write_results()
+    return trainer.folder
+
+
+def train_batch(configs, out: Path, stop_at: int | None = None) -> list[Path]:
+    trainers = [Trainer(c, out / c.run_name) for c in configs]
+    batch = BatchTrainer(trainers)
+    outcomes = batch.train(should_stop=None if stop_at is None else lambda step: True)
+    for t, outcome in zip(trainers, outcomes, strict=True):
+        if stop_at is None:
+            assert outcome.status == "trained"
+            t.write_results()
+        else:
+            assert (outcome.status, outcome.step) == ("interrupted", stop_at)
+    return [t.folder for t in trainers]
+
+
+def without_timing(summary: dict, resumed: bool) -> dict:
+    """The summary but its timing (and, of a resumed run, the step it was resumed from)."""
+    return {k: v for k, v in summary.items() if k not in TIMING and not (resumed and k == "resumed_from_step")}
+
+
+def assert_same_files(folder: Path, alone: Path, resumed: bool = False) -> None:
+    for name in (CHECKPOINT_NAME, CSV_NAME, TRACKS_NAME):
+        assert (folder / name).read_bytes() == (alone / name).read_bytes(), f"{folder.name}: {name} differs"
+    ours, theirs = (json.loads((f / SUMMARY_NAME).read_text()) for f in (folder, alone))
+    if resumed:
+        assert ours["resumed_from_step"] == STOP_AT
+    assert without_timing(ours, resumed) == without_timing(theirs, resumed), f"{folder.name}: summary.json differs"
+    assert not (folder / RUN_STATE_NAME).exists()
+
+
+@pytest.fixture(scope="module")
+def alone(tmp_path_factory):
+    out = tmp_path_factory.mktemp("alone")
+    return {c.run_name: train_alone(c, out) for c in CONFIGS}
+
+
+def test_the_runs_share_a_batch_and_diverge():
+    assert len({batch_key(c) for c in CONFIGS}) == 1
+    assert batch_key(replace(CONFIGS[0], trainer=replace(CONFIGS[0].trainer, teacher_bag="/x.bag"))) is None
+
+
+def test_batch_writes_the_files_of_each_run_alone(alone, tmp_path):
+    for folder in train_batch(CONFIGS, tmp_path):
+        assert_same_files(folder, alone[folder.name])
+    phases = [json.loads((alone[c.run_name] / SUMMARY_NAME).read_text())["phases"] for c in CONFIGS]
+    assert len({tuple(p["step"] for p in run) for run in phases}) == len(CONFIGS)  # the schedules diverged
+
+
+def test_an_interrupted_batch_resumes_as_a_batch_and_alone(alone, tmp_path):
+    folders = train_batch(CONFIGS, tmp_path / "batch", stop_at=STOP_AT)
+    state_alone = tmp_path / "alone"
+    for folder in folders:  # each resume file also serves its run alone
+        shutil.copytree(folder, state_alone / folder.name)
+    for folder in train_batch(CONFIGS, tmp_path / "batch"):
+        assert_same_files(folder, alone[folder.name], resumed=True)
+    for c in CONFIGS[1:3]:
+        trainer = Trainer(c, state_alone / c.run_name)
+        assert trainer.resumed_from_step == STOP_AT
+        trainer.train()
+        trainer.write_results()
+        assert_same_files(trainer.folder, alone[c.run_name], resumed=True)
