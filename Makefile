@@ -4,6 +4,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.setup-done
 BUILD := build
+# Test worker processes: most of a graph test's time is spent waiting on discovery and on other processes.
+TEST_WORKERS ?= 2
 PACKAGE_SETUPS := $(wildcard src/*/setup.py src/*/setup.cfg)
 
 # DDS stays on this machine; each test process, demo and benchmark claims a free ROS_DOMAIN_ID
@@ -26,8 +28,8 @@ lint: setup
 
 test: setup lint
 	@mkdir -p $(ROS_LOG_DIR)
-	@echo "[test] pytest (each test process on a free ROS domain, logs in $(ROS_LOG_DIR))"
-	@$(PY) -m pytest
+	@echo "[test] pytest in $(TEST_WORKERS) worker processes (each on a free ROS domain, logs in $(ROS_LOG_DIR))"
+	@$(PY) -m pytest -n $(TEST_WORKERS) --dist worksteal
 
 demo: setup
 	@mkdir -p $(ROS_LOG_DIR)
