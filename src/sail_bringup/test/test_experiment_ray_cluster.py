@@ -143,12 +143,19 @@ def cluster():
 
 def test_a_grid_spread_over_two_ray_nodes_equals_the_local_grid(cluster, tmp_path, capsys):
     hosts, head, _ = cluster
+    started = time.monotonic()
     assert main([*GRID, "--jobs", "2", "--out", str(tmp_path / "local")]) == 0
+    local_s = time.monotonic() - started
     capsys.readouterr()
     command = [str(VENV_BIN / "sail-experiment"), *GRID, "--engine", "ray", "--address", head,
                "--out", str(tmp_path / "cluster")]
+    started = time.monotonic()
     done = hosts.run(1, *command, timeout=TIMEOUT_S * 3)
+    cluster_s = time.monotonic() - started
     assert done.returncode == 0, done.stdout + done.stderr
+    with capsys.disabled():  # the figure the README states: the same grid's wall time both ways
+        print(f"\n[figure] grid of {len(RUNS)} runs: --jobs 2 {local_s:.1f} s (in this process), "
+              f"two-node Ray cluster {cluster_s:.1f} s (a new command: its imports and Ray's join included)")
     for run in RUNS:
         assert f"{run} [trained]" in done.stdout
         assert_same_run(tmp_path / "local" / run, tmp_path / "cluster" / run)
