@@ -1,13 +1,18 @@
 """Named QoS profiles of the sailing graph, chosen on purpose.
 
 - ``LOCKSTEP``: reliable, keep-last 10. In lockstep the sim waits for answers,
-  so a lost message would cost a timeout; reliability costs little on loopback.
+  so a lost message would cost a timeout; a reliable one is sent again instead
+  (on a link that loses packets, a frame pays the repair, not the timeout).
 - ``SENSOR``: the ROS sensor-data profile (best effort, keep-last 5). In
   realtime a late frame is worth less than the next one.
 - ``LATCHED``: reliable, transient-local, keep-last 1, for slowly changing
   things a late joiner must still see (course markers, fault counts).
-- ``COMMAND``: reliable, keep-last 1: only the newest command matters, and it
-  must not be dropped (a zero command on shutdown is a safety message).
+- ``COMMAND``: reliable, keep-last 10, for commands and key events: a lost
+  lockstep answer costs its frame the lockstep timeout, a lost key press is a
+  turn never made, and a zero command on shutdown is a safety message. Ten
+  keep the answers that arrive while the sim is busy (behind a stalled node, or
+  a link that came back) until it takes them; it pairs them by stamp and drops
+  the stale ones, counted.
 - ``SERVICE``: reliable, keep-last 1000, for both ends of every service (the
   sim's ``set_anchored`` and ``reset``, the agent's clients). A service's
   request reader and response writer keep its history depth: with ROS's
