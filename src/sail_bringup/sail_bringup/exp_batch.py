@@ -38,6 +38,7 @@ from sail_agent.core.kernels import (
     SCHEDULE_COLUMNS,
     learn_and_act_runs,
 )
+from sail_perception.core import kernels as perception_kernels
 from sail_sim.core.kernels import (
     E_BOUNDARY,
     E_ROUND,
@@ -79,16 +80,19 @@ def _applied_actions(state, turn_rate_radps, applied):
 
 
 @numba.njit(cache=True)
-def _commands(actions, turn_rate_radps, cmd):
-    """sail_agent's yaw_rate_of_action of every boat's action."""
+def _step_runs(actions, turn_rate_radps, cmd, world, runs, counts, applied):
+    """The rest of a frame once every boat has its action: sail_agent's yaw_rate_of_action of each, the worlds'
+    step (``world`` is step_runs_kernel's first seven arguments but the commands), the events into the runs'
+    counts (K, 4, B) and the applied action of each boat's new yaw rate (action_of_yaw_rate) for the next frame.
+    Returns (the first boat whose command is not finite or -1, whether some boat completed a round)."""
     for b in range(actions.shape[0]):
         cmd[b] = turn_rate_radps * np.float64(1 - actions[b])
-
-
-@numba.njit(cache=True)
-def _tally_runs(events, counts):
-    """The frame's events (4, K*B) into the runs' counts (K, 4, B); True when some boat completed a round."""
+    state, istate, starts, polygons, offsets, physics = world
+    bad = step_runs_kernel(state, istate, cmd, starts, polygons, offsets, physics, runs)
+    if bad >= 0:
+        return bad, False
     n_boats = counts.shape[2]
+    events = runs[2]
     any_round = False
     for b in range(events.shape[1]):
         r, i = b // n_boats, b % n_boats
@@ -101,7 +105,8 @@ def _tally_runs(events, counts):
             counts[r, C_CONTACTS, i] += 1
         if events[E_STALL, b]:
             counts[r, C_STALLS, i] += 1
-    return any_round
+    _applied_actions(state, turn_rate_radps, applied)
+    return -1, any_round
 
 
 def check_batchable(loops: list[FrameLoop]) -> None:
@@ -144,6 +149,7 @@ class AgentStacks:
         self.eventful = np.zeros(k, dtype=np.bool_)
         self.uniforms = np.zeros((BLOCK_FRAMES, k, b, 2))
         self.rng_states: list[tuple | None] = [None] * k
+        self.matmuls: list = []
 
     def _bind(self, r: int, agent, m: int, b: int) -> None:
         """Make run r's Q-table and boats' memory views of the stacks."""
@@ -213,8 +219,18 @@ class AgentStacks:
         if self.fast[r]:
             if self.agents[r].phase not in _PHASE_CODES:
                 self.fast[r] = False
+                self.matmuls = self._matmuls()
             else:
                 self._constants(r)
+
+    def _matmuls(self) -> list:
+        """(run, its dots buffer) of every run whose frames go through the kernel."""
+        return [(r, self.dot_views[r]) for r in np.flatnonzero(self.fast)]
+
+    def begin_blocks(self, frames: int, anchoring_known: list[bool]) -> None:
+        for r, known in enumerate(anchoring_known):
+            self.begin_block(r, frames, known)
+        self.matmuls = self._matmuls()
 
     def end_block(self, r: int) -> None:
         self.store(r)
@@ -296,6 +312,10 @@ class BatchLoop:
         self.teachers = Teachers(loops)
         w = worlds[0]
         self.course = (w._polygons, w._offsets, w._rays, w._physics)
+        self.world = (self.state, self.istate, self.starts, w._polygons, w._offsets, w._physics)
+        nf = first.perception
+        basis, harmonics, rotation, self.perception_wind_weight = nf._bases[True]
+        self.perception = (nf._neg_inv_length_scale, np.empty((n, 2 * nf.config.n_rays)), basis, harmonics, rotation)
         self.turn_rate_radps = first.turn_rate_radps
         self.target_reward = float(first.agent.config.target_reward)
         self.wire = first.config.trainer.wire_exact
@@ -312,8 +332,7 @@ class BatchLoop:
         done = 0
         while done < n_frames:
             frames = min(BLOCK_FRAMES, n_frames - done)
-            for r, loop in enumerate(loops):
-                agents.begin_block(r, frames, loop.anchoring_known)
+            agents.begin_blocks(frames, [loop.anchoring_known for loop in loops])
             for j in range(frames):
                 if tracking:
                     self._keep_poses(tracking)
@@ -336,15 +355,20 @@ class BatchLoop:
 
     def _states(self):
         """Every boat's state of this frame (float32 in wire-exact mode, as the state record carries it) and the
-        rewards as the agent reads them."""
+        rewards as the agent reads them: NearnessFourier.state's three steps, without its checks of the inputs
+        (the world's arrays, of the right shapes)."""
         polygons, offsets, rays, _ = self.course
         observe_runs_kernel(self.state, self.istate, polygons, offsets, self.winds, rays, self.ranges, self.apparent)
-        perception = self.loops[0].perception
         if not self.wire:
-            perception.state(self.ranges[0], self.ranges[1], self.apparent, out=self.x)
+            perception_kernels.scaled_exponents_pair(self.ranges[0], self.ranges[1], *self.perception[:2])
+            exponents = self.perception[1]
+            np.exp(exponents, out=exponents)
+            perception_kernels.fold_and_project(exponents, 2, *self.perception[2:], self.apparent,
+                                                self.perception_wind_weight, self.x)
             return self.x, self.x, self.rewards, self.rewards
         f32 = np.float32
-        x = perception.state(self.ranges[0].astype(f32), self.ranges[1].astype(f32), self.apparent, dtype=f32)
+        x = self.loops[0].perception.state(self.ranges[0].astype(f32), self.ranges[1].astype(f32), self.apparent,
+                                           dtype=f32)
         self.x[:] = x
         rewards = self.rewards.astype(f32)
         return x, self.x, rewards, rewards.astype(np.float64)
@@ -353,26 +377,26 @@ class BatchLoop:
         """One frame of every run; ``j`` is the frame's index in the block."""
         x, x64, rewards, rewards64 = self._states()
         a, b = self.agents, self.n_boats
-        for r in np.flatnonzero(a.fast):
-            np.matmul(x64[r * b:(r + 1) * b], a.gt[r], out=a.dot_views[r])
-        learn_and_act_runs(a.fast, x64, rewards64, self.applied, self.present, self.is_teacher, self.target_reward,
-                           a.targets, a.steps, a.window_sums, a.schedules, a.q, a.q_offsets, a.dots, a.dot_offsets,
-                           a.norms, a.norm_offsets, a.settings, a.roles, a.memory, a.uniforms[j], self.actions,
-                           a.eventful)
-        for r in np.flatnonzero(~a.fast | a.eventful):
-            self._own_step(r, j, x, rewards)
+        for r, dots in a.matmuls:
+            np.matmul(x64[r * b:(r + 1) * b], a.gt[r], out=dots)
+        left = learn_and_act_runs(a.fast, x64, rewards64, self.applied, self.present, self.is_teacher,
+                                  self.target_reward, a.targets, a.steps, a.window_sums, a.schedules, a.q, a.q_offsets,
+                                  a.dots, a.dot_offsets, a.norms, a.norm_offsets, a.settings, a.roles, a.memory,
+                                  a.uniforms[j], self.actions, a.eventful)
+        if left:
+            for r in np.flatnonzero(~a.fast | a.eventful):
+                self._own_step(r, j, x, rewards)
         self.teachers.act(self.state, self.winds, self.actions)
-        _commands(self.actions, self.turn_rate_radps, self.cmd)
-        polygons, offsets, _, physics = self.course
-        bad = step_runs_kernel(self.state, self.istate, self.cmd, self.starts, polygons, offsets, physics, self.runs)
+        bad, any_round = _step_runs(self.actions, self.turn_rate_radps, self.cmd, self.world, self.runs, self.counts,
+                                    self.applied)
         if bad >= 0:
             raise ValueError(f"step: the yaw rate of boat {bad % b} of run {bad // b} is not finite")
-        if _tally_runs(self.events, self.counts):
+        if any_round:
             self._log_rounds()
-        for r, w in self.varying:  # World.step's wind shifts and gusts, from each world's own Generator
-            w._vary_wind()
-            self.winds[r] = w._wind
-        _applied_actions(self.state, self.turn_rate_radps, self.applied)
+        if self.varying:
+            for r, w in self.varying:  # World.step's wind shifts and gusts, from each world's own Generator
+                w._vary_wind()
+                self.winds[r] = w._wind
 
     def _own_step(self, r: int, j: int, x, rewards) -> None:
         """Run r's frame by its own SharedAgent.step, as FrameLoop.run makes it."""

@@ -133,21 +133,26 @@ def learn_and_act_runs(fast, states, rewards, applied, present, is_teacher, targ
     Each run's Q-table (m, 3), dots (B, m) and generator norms (m,) are rows ``*_offsets[r]:*_offsets[r + 1]``
     of the flat ``q``, ``dots`` and ``norms``; ``uniforms[r]`` (B, 2) are the frame's draws of its Generator.
     A run whose frame may change its schedule or close a window (``_eventful``), or whose input is faulty, is
-    left untouched with eventful[r] set: SharedAgent.step must take its frame."""
+    left untouched with eventful[r] set: SharedAgent.step must take its frame. Returns the number of runs
+    without fast[r] or with eventful[r]."""
     n_boats = memory.shape[2]
+    left = 0
     for r in range(fast.shape[0]):
         eventful[r] = False
         if not fast[r]:
+            left += 1
             continue
         lo, hi = r * n_boats, (r + 1) * n_boats
         step = steps[r] + 1
         if _eventful(rewards[lo:hi], is_teacher, target_reward, schedules[r], step):
             eventful[r] = True
+            left += 1
             continue
         boat, _, frame_sum = prepare_frame(states[lo:hi], rewards[lo:hi], applied[lo:hi], present, is_teacher,
                                            target_reward, targets[r])
         if boat >= 0:
             eventful[r] = True
+            left += 1
             continue
         steps[r] = step
         window_sums[r] += frame_sum
@@ -158,3 +163,4 @@ def learn_and_act_runs(fast, states, rewards, applied, present, is_teacher, targ
         learn_and_act(run_q, settings[r], rewards[lo:hi], applied[lo:hi], present, roles[r], memory[r], uniforms[r])
         for b in range(n_boats):
             actions[lo + b] = memory[r, ACTION, b]
+    return left
