@@ -15,6 +15,7 @@ from sail_bringup.exp_batch import BatchTrainer, batch_key
 from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
 from sail_bringup.exp_files import CHECKPOINT_NAME, CSV_NAME, RUN_STATE_NAME, SUMMARY_NAME, TRACKS_NAME
 from sail_bringup.exp_trainer import Trainer
+from sail_bringup.experiment import batches, default_runs_per_process, run_batch
 from sail_sim.core import WorldConfig
 
 STEPS = 9_000
@@ -105,3 +106,21 @@ def test_an_interrupted_batch_resumes_as_a_batch_and_alone(alone, tmp_path):
         trainer.train()
         trainer.write_results()
         assert_same_files(trainer.folder, alone[c.run_name], resumed=True)
+
+
+def test_the_grid_is_dealt_out_in_batches_of_alike_work():
+    grid = [config(m, seed, {}) for m in (500, 200, 100, 50, 20, 10) for seed in (0, 1)]
+    bag = replace(grid[0], trainer=replace(grid[0].trainer, teacher_bag="/x.bag"))
+    dealt = batches([*grid, bag], 6)
+    assert [[c.agent.m for c in b] for b in dealt] == [[500], [500, 200, 100, 50, 20, 10], [500, 200, 100, 50, 20, 10]]
+    assert default_runs_per_process(12, 2) == 6 and default_runs_per_process(3, 8) == 1
+
+
+def test_run_batch_trains_then_skips_the_runs(alone, tmp_path):
+    reports = []
+    results = run_batch(CONFIGS[:2], tmp_path, lambda i, step, total: reports.append((i, step)))
+    assert [r["status"] for r in results] == ["trained", "trained"]
+    assert {(0, STEPS), (1, STEPS)} <= set(reports) and (0, 0) in reports
+    for c in CONFIGS[:2]:
+        assert_same_files(tmp_path / c.run_name, alone[c.run_name])
+    assert [r["status"] for r in run_batch(CONFIGS[:2], tmp_path)] == ["skipped", "skipped"]
