@@ -34,12 +34,14 @@ from dataclasses import replace
 import json
 import os
 from pathlib import Path
+import shutil
 import subprocess
 import sys
 import time
 
 REPO = Path(__file__).resolve().parents[1]
-PERIOD_S = 1.0 / 40.0  # the default world's frame period: the realtime deadline
+FRAME_RATE_HZ = 40.0  # the default world's frame rate
+PERIOD_S = 1.0 / FRAME_RATE_HZ  # its frame period: the realtime deadline
 TARGET_INPROCESS_FPS = 400.0
 
 from sail_common.domain import claim_domain  # noqa: E402 - pure Python, before rclpy reads the environment
@@ -49,12 +51,16 @@ os.environ.setdefault("ROS_LOG_DIR", str(REPO / "build" / "ros_log"))
 os.environ.setdefault("NUMBA_CACHE_DIR", str(REPO / "build" / "numba_cache"))
 
 from graph_probe import FrameTimes, GraphCounts, count_of  # noqa: E402 - after the environment above
+from hop_table import format_table, hop_rows  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from sail_bringup.graph import InProcessGraph, NodeSpec, ProcessGraph  # noqa: E402
 from sail_bringup.scenario import GraphConfig, graph_specs  # noqa: E402
+from sail_common.clock import frame_stamp, stamp_ns  # noqa: E402
+from sail_common.hops import ENV as HOPS_ENV  # noqa: E402
+from sail_common.hops import read_hops  # noqa: E402
 from sail_common.testing import spin_until  # noqa: E402
 
 SIM_LATE_ANSWERS = "late_answers:"  # per boat: answers for a frame the sim had already stepped
@@ -93,7 +99,7 @@ def pairing_line(p: dict[str, int]) -> str:
 class Run:
     """A graph (in this process or one process per node) with the benchmark's own probes beside it."""
 
-    def __init__(self, specs: list[NodeSpec], log_dir: Path | None, frame_times: bool):
+    def __init__(self, specs: list[NodeSpec], log_dir: Path | None, frame_times: bool, hops: Path | None = None):
         self.context = Context()
         rclpy.init(context=self.context)
         self.graph = self.processes = None
@@ -102,7 +108,8 @@ class Run:
             self.executor = self.graph.executor
         else:
             self.executor = EventsExecutor(context=self.context)
-            self.processes = ProcessGraph(specs, log_dir)  # the sim first; the others wait for its world
+            env = {**os.environ, HOPS_ENV: str(hops)} if hops is not None else None
+            self.processes = ProcessGraph(specs, log_dir, env=env)  # the sim first; the others wait for its world
         self.counts = GraphCounts(context=self.context)
         self.frames = FrameTimes(context=self.context) if frame_times else None
         self.probes = [n for n in (self.counts, self.frames) if n is not None]
@@ -137,9 +144,14 @@ class Run:
         rclpy.try_shutdown(context=self.context)
 
 
-def lockstep(cfg: GraphConfig, warmup: int, frames: int, log_dir: Path | None) -> tuple[float, dict[str, int]]:
-    """(frames/s, pairing figures) of the lockstep graph, in this process (``log_dir`` None) or one per node."""
-    run = Run(graph_specs(cfg), log_dir, frame_times=log_dir is not None)
+def lockstep(cfg: GraphConfig, warmup: int, frames: int, log_dir: Path | None) -> tuple[float, dict[str, int], list]:
+    """(frames/s, pairing figures, hop rows) of the lockstep graph, in this process (``log_dir`` None; no hop
+    rows) or one per node (each node logs its events of each frame: ``hop_table``)."""
+    hops = None
+    if log_dir is not None:
+        hops = log_dir / "hops"
+        shutil.rmtree(hops, ignore_errors=True)
+    run = Run(graph_specs(cfg), log_dir, frame_times=log_dir is not None, hops=hops)
     try:
         if run.graph is not None:
             sim = run.graph.nodes["sim_node"]
@@ -153,10 +165,15 @@ def lockstep(cfg: GraphConfig, warmup: int, frames: int, log_dir: Path | None) -
         before = run.snapshot()
         start_frame, start = frame(), time.perf_counter()
         run.wait(lambda: frame() >= start_frame + frames, 600.0, f"{frames} frames")
-        fps = (frame() - start_frame) / (time.perf_counter() - start)
-        return fps, pairing_figures(before, run.snapshot())
+        end_frame = frame()
+        fps = (end_frame - start_frame) / (time.perf_counter() - start)
+        pairing = pairing_figures(before, run.snapshot())
     finally:
-        run.close()
+        run.close()  # the nodes flush their hop logs as they stop
+    if hops is None:
+        return fps, pairing, []
+    stamps = {stamp_ns(frame_stamp(k, FRAME_RATE_HZ)) for k in range(start_frame, end_frame)}
+    return fps, pairing, hop_rows(read_hops(hops), list(cfg.boats), cfg.teacher_boat, stamps)
 
 
 def realtime(cfg: GraphConfig, seconds: float, log_dir: Path | None) -> dict:
@@ -247,17 +264,19 @@ def main(argv=None) -> int:
     print(f"[bench_graph] 3 boats, m = {cfg.m}, domain {DOMAIN_ID}, load average {os.getloadavg()[0]:.2f}")
     ok = True
     if "inprocess" not in args.skip:
-        fps, pairing = lockstep(cfg, args.warmup, args.frames, None)
+        fps, pairing, _ = lockstep(cfg, args.warmup, args.frames, None)
         ok &= fps >= TARGET_INPROCESS_FPS and pairing["mispaired"] == 0
         print(f"lockstep in-process:   {fps:7.0f} frames/s over {args.frames} frames = {fps * PERIOD_S:5.1f}x "
               f"real time; target {TARGET_INPROCESS_FPS:.0f} frames/s: ratio {fps / TARGET_INPROCESS_FPS:.2f}")
         print(f"lockstep in-process, pairing: {pairing_line(pairing)}")
     if "processes" not in args.skip:
-        fps, pairing = lockstep(cfg, args.warmup, args.frames, args.logs / "lockstep")
+        fps, pairing, hops = lockstep(cfg, args.warmup, args.frames, args.logs / "lockstep")
         ok &= pairing["mispaired"] == 0
         print(f"lockstep multi-process:{fps:7.0f} frames/s over {args.frames} frames = {fps * PERIOD_S:5.1f}x "
               f"real time (no target); ratio to the in-process target {fps / TARGET_INPROCESS_FPS:.2f}")
         print(f"lockstep multi-process, pairing: {pairing_line(pairing)}")
+        print(f"lockstep multi-process, where a frame's time goes (each node's monotonic clock, same frames):\n"
+              f"{format_table(hops)}")
     if "realtime" not in args.skip:
         where = "in-process" if args.realtime_inprocess else "multi-process"
         r = realtime(cfg, args.seconds, None if args.realtime_inprocess else args.logs / "realtime")

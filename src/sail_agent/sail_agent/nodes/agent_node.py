@@ -23,6 +23,7 @@ from sail_common.clock import NS_PER_S, stamp_ns
 from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
 from sail_common.frames import jump_message
+from sail_common.hops import hop_log
 from sail_common.messages import pose_fault
 from sail_common.params import declare
 from sail_common.qos import COMMAND, LATCHED, stream_qos
@@ -58,6 +59,27 @@ def _time(ns: int) -> Time:
     return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
 
 
+class CommandOutputs:
+    """The robots' ``cmd_vel`` publishers, each with its TwistStamped refilled for every frame (publishing
+    serialises it at once)."""
+
+    def __init__(self, node: Node, boats: list[str], teachers: list[str]):
+        self._outputs = []
+        for i, boat in enumerate(boats):
+            if boat not in teachers:
+                msg = TwistStamped()
+                msg.header.frame_id = f"{boat}/base_link"
+                self._outputs.append((i, node.create_publisher(TwistStamped, f"{boat}/cmd_vel", COMMAND), msg))
+
+    def publish(self, stamp: int, rates: np.ndarray) -> None:
+        """Each robot's yaw rate of ``rates`` (one per boat), stamped with the frame ``stamp`` (ns)."""
+        header_stamp = _time(stamp)
+        for i, pub, msg in self._outputs:
+            msg.header.stamp = header_stamp
+            msg.twist.angular.z = float(rates[i])
+            pub.publish(msg)
+
+
 class AgentNode(Node):
     """Messages to FrameInputs, each released frame to SharedAgent.step, decisions to anchoring and commands."""
 
@@ -78,7 +100,8 @@ class AgentNode(Node):
         self.anchoring: Anchoring | None = None
         self._queue: deque[FrameInput] = deque()
         self._newest_stamp = 0
-        self._cmd_pubs: dict[int, object] = {}
+        self.commands: CommandOutputs | None = None
+        self.hops = hop_log(self.get_fully_qualified_name())
         self._phase_pub = self.create_publisher(String, "~/phase", LATCHED)
         self._reward_pub = self.create_publisher(Float64MultiArray, "~/summed_reward", LATCHED)
         self.create_service(Trigger, "~/save_checkpoint", self._on_save_request)
@@ -104,8 +127,7 @@ class AgentNode(Node):
             self.create_subscription(PointCloud2, f"{boat}/state", lambda m, i=i: self._on_state(i, m), qos)
             self.create_subscription(PointCloud2, f"{boat}/reward", lambda m, i=i: self._on_reward(i, m), qos)
             self.create_subscription(Odometry, f"{boat}/odom", lambda m, i=i: self._on_odom(i, m), qos)
-        self._cmd_pubs = {i: self.create_publisher(TwistStamped, f"{b}/cmd_vel", COMMAND)
-                          for i, b in enumerate(self.boats) if b not in p.teacher_boats}
+        self.commands = CommandOutputs(self, self.boats, list(p.teacher_boats))
         # Steady clock: in lockstep the sim clock stands still while a boat is silent.
         self.create_timer(min(0.05, p.missing_boat_timeout_s), lambda: self._take(self.inputs.poll()),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -132,6 +154,7 @@ class AgentNode(Node):
     def _on_state(self, i: int, msg: PointCloud2) -> None:
         stamp = self._stamp(i, "state", msg)
         if stamp is not None:
+            self.hops.mark(stamp, f"state:{self.boats[i]}")
             fault = record_fault(msg)
             values = None if fault else np.frombuffer(msg.data, dtype=np.float32)
             self._take(self.inputs.state(i, stamp, values, fault))
@@ -163,6 +186,7 @@ class AgentNode(Node):
             self.agent.forget_pending()
 
     def _step(self, frame: FrameInput) -> None:
+        self.hops.mark(frame.stamp, "frame")
         if frame.after_jump:  # no transition spans the break
             self.get_logger().warning(jump_message(self.inputs.assembler))
             self.agent.forget_pending()
@@ -179,14 +203,8 @@ class AgentNode(Node):
         self._take([])
 
     def _publish_commands(self, stamp: int, actions: np.ndarray) -> None:
-        rates = yaw_rate_of_action(actions, self.agent.config.turn_rate_radps)
-        header_stamp = _time(stamp)
-        for i, pub in self._cmd_pubs.items():
-            msg = TwistStamped()
-            msg.header.stamp = header_stamp
-            msg.header.frame_id = f"{self.boats[i]}/base_link"
-            msg.twist.angular.z = float(rates[i])
-            pub.publish(msg)
+        self.commands.publish(stamp, yaw_rate_of_action(actions, self.agent.config.turn_rate_radps))
+        self.hops.mark(stamp, "command")
 
     def _report(self, decision: Decision) -> None:
         if decision.phase_change is not None:

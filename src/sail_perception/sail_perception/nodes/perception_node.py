@@ -18,6 +18,7 @@ from sail_common.clock import stamp_ns
 from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
 from sail_common.frames import FRAME_WINDOW_NS, Frame, FrameAssembler, jump_message
+from sail_common.hops import hop_log
 from sail_common.params import ParamSpec, declare
 from sail_common.qos import STEPPING_MODES, stream_qos
 from sail_common.records import RecordLayout
@@ -90,6 +91,9 @@ class PerceptionNode(Node):
         self.pairing: FrameAssembler | None = None
         self.states_published = 0
         self._state_msg = None  # the state record, refilled for every frame
+        self.hops = hop_log(self.get_fully_qualified_name())
+        boat = self.get_namespace().strip("/")
+        self._hop_events = (f"complete:{boat}", f"state:{boat}")
         self.world = WorldListener(self, self._on_world, self.faults, on_restart=self._on_restart)
 
     def _on_restart(self) -> None:
@@ -157,6 +161,7 @@ class PerceptionNode(Node):
         released = self.pairing.offer(stamp_ns(stamp), part, value)
         self._pairing_faults.report(TOPICS[part])
         for frame in released:  # complete frames only (keep_incomplete=False), oldest first
+            self.hops.mark(frame.stamp, self._hop_events[0])
             if frame.after_jump:
                 self.get_logger().warning(jump_message(self.pairing))
             self._publish(frame)
@@ -169,6 +174,7 @@ class PerceptionNode(Node):
         else:
             self.record.fill(self._state_msg, state, header.stamp).header.frame_id = header.frame_id
         self.publisher.publish(self._state_msg)
+        self.hops.mark(frame.stamp, self._hop_events[1])
         self.states_published += 1
         self.get_logger().debug(f"state of the frame stamped {frame.stamp} ns published")
 

@@ -19,6 +19,7 @@ from rclpy.node import Node
 from sail_common.clock import frame_stamp, stamp_ns
 from sail_common.description import publish_world
 from sail_common.faults import FaultCounter
+from sail_common.hops import hop_log
 from sail_common.params import declare
 from sail_common.qos import COMMAND, LATCHED, SERVICE, stream_qos
 from sail_common.runtime import run
@@ -73,6 +74,7 @@ class SimNode(Node):
         self.outputs = FrameOutputs(self, self.world, stream_qos(p.mode), p.publish_scans, p.publish_referee)
         self.rivals = RivalWatch(self, self.outputs.clock_pub, [b.odom_pub for b in self.outputs.boats])
         self._held = False  # lockstep: a frame is due but another sim publishes the clock too
+        self._answer_events = [f"answer:{b}" for b in p.boats]
         self._cmd_subs = [self._subscribe_cmd(i, b) for i, b in enumerate(p.boats)]
         self.command_types = CommandTypeWatch(self, self._cmd_subs)
         # Each boat's anchoring, latched and published on every change: a client sees changes made by others.
@@ -85,6 +87,7 @@ class SimNode(Node):
         self._diagnostics = SteppingDiagnostics(self, p.mode)
         self._markers_pub = self.create_publisher(MarkerArray, "course/markers", LATCHED)
         self.frames_published = 0
+        self.hops = hop_log(self.get_fully_qualified_name())
         self._stamp_ns = 0  # the newest published frame's stamp
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # Both exist in either mode (the other mode's counts stay 0); the schedule starts before its timer.
@@ -124,7 +127,9 @@ class SimNode(Node):
 
     def _on_stamped(self, i: int, msg: TwistStamped) -> None:
         if self._finite(i, msg.twist.angular.z):
-            self._take(i, *self.answers.offer(i, stamp_ns(msg.header.stamp), msg.twist.angular.z))
+            stamp = stamp_ns(msg.header.stamp)
+            self.hops.mark(stamp, self._answer_events[i])
+            self._take(i, *self.answers.offer(i, stamp, msg.twist.angular.z))
 
     def _on_twist(self, i: int, msg: Twist) -> None:
         if self._finite(i, msg.angular.z):
@@ -193,7 +198,9 @@ class SimNode(Node):
         stamp = frame_stamp(self.world.frame, self.params.frame_rate_hz)
         self._stamp_ns = stamp_ns(stamp)
         self.answers.open(self._stamp_ns)  # before publishing: no answer can come before its frame is open
+        self.hops.mark(self._stamp_ns, "publish")
         self.outputs.publish(stamp, result)
+        self.hops.mark(self._stamp_ns, "published")
         self.frames_published += 1
         self.get_logger().debug(f"frame {self.world.frame} published, stamp {self._stamp_ns} ns")
 

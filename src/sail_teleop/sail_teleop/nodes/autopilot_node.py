@@ -21,6 +21,7 @@ from sail_common.clock import stamp_ns
 from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
 from sail_common.frames import AHEAD, BEHIND, FRAME_WINDOW_NS, FrameAssembler
+from sail_common.hops import hop_log
 from sail_common.messages import pose_fault, yaw_of_quaternion
 from sail_common.params import ParamSpec, declare
 from sail_common.qos import COMMAND, STEPPING_MODES, stream_qos
@@ -65,6 +66,7 @@ class AutopilotNode(Node):
         self.pairing = FrameAssembler(("odom", "wind"), time.monotonic, keep_incomplete=False,
                                       window_ns=FRAME_WINDOW_NS)
         self.commands_sent = 0
+        self.hops = hop_log(self.get_fully_qualified_name())
         self._pose = np.zeros(3)
         self._velocity = np.zeros(2)
         self.world = WorldListener(self, self._on_world, self.faults, on_restart=self.pairing.reset)
@@ -109,6 +111,7 @@ class AutopilotNode(Node):
         if not np.isfinite(velocity).all():
             self.faults.drop(self._odom_topic, "non-finite velocity")
             return
+        self.hops.mark(stamp_ns(msg.header.stamp), "odom")
         self._offer("odom", self._odom_topic, msg.header.stamp, (pose, velocity, msg))
 
     def _offer(self, part: str, topic: str, stamp, value) -> None:
@@ -137,6 +140,7 @@ class AutopilotNode(Node):
         msg.header.frame_id = self._frame_id
         msg.twist.angular.z = float(yaw_rate_radps)
         self.publisher.publish(msg)
+        self.hops.mark(stamp_ns(msg.header.stamp), "command")
         self.get_logger().debug(f"frame stamped {stamp_ns(odom.header.stamp)} ns answered with "
                                 f"{yaw_rate_radps:+.4f} rad/s")
         self.commands_sent += 1
