@@ -2,6 +2,10 @@
 
 ``run(NodeClass, args)`` initialises rclpy, spins the node, ends quietly on
 Ctrl-C or an external shutdown, and always destroys the node and shuts down.
+It spins on rclpy's ``EventsExecutor`` (``rclpy.experimental``): it takes each
+message as DDS announces it, without rebuilding a wait set of every entity of
+the node for each callback as the ``SingleThreadedExecutor`` does, which is most
+of a hot node's time per message (the in-process graph runs on it too).
 A node that must publish a last message (a zero command) gets its ``on_shutdown``
 called while the context is still valid: for that, rclpy's own SIGINT handler
 is replaced by one that only stops spinning.
@@ -17,7 +21,8 @@ import threading
 
 import rclpy
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -28,7 +33,7 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Spin the node made by ``make_node`` until Ctrl-C, SIGTERM or shutdown; return an exit code."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()
 
     def request_stop(signum, frame):  # signal handler signature
         stop.set()
