@@ -1,4 +1,5 @@
-"""make demo's runner, as a user starts it: both compositions, its run folder, Ctrl-C, no process left."""
+"""make demo's runner, as a user starts it: both compositions, its run folder, Ctrl-C, no process left; a real
+boat's graph replaying a recorded NMEA log."""
 
 import csv
 import os
@@ -12,9 +13,17 @@ import time
 import numpy as np
 import pytest
 from sail_agent.core import SharedAgent
+from sail_bringup.demo import parse_args
+from sail_bringup.launch_file import LaunchReader, package_share
+from sail_bringup.nmea_log import sail_round, write_log
+from sail_bringup.scenario import BOAT_LAUNCH_FILE
 from sail_common.testing import ros_env
 
 RUN_FILES = ("agent_checkpoint.npz", "scene.png", "summed_reward.csv", "summed_reward.png")
+# A realtime graph of a process per node may lose a frame on a busy machine (a node that falls behind drops what its
+# queue cannot hold, the agent goes on without a late state; the in-process replay of tests/test_hardware_replay.py
+# counts them exactly): of a replayed log's frames, each node takes at least this share.
+REALTIME_SHARE = 0.9
 
 
 def demo(out: Path, *args: str) -> subprocess.Popen:
@@ -180,3 +189,46 @@ def test_record_bag_writes_the_session_from_frame_0(tmp_path, composition):
             stamps = [cdr_stamp_ns(data) for _, _, data in reader.messages(connections=[topics[name]])]
             assert stamps[:frames - 1] == [k * 25_000_000 for k in range(frames - 1)], name
         assert next(reader.messages(connections=[topics["/world_description"]]), None) is not None
+
+
+def test_a_hardware_replay_runs_boat_launch_on_a_logged_round_and_writes_the_run_folder(tmp_path):
+    """--hardware-replay FILE --processes: boat.launch.xml's nodes, one process each, replay a scripted round's noisy
+    NMEA log (three times its pace, on its own clock) with the agent greedy from the checkpoint the demo trains
+    headless first. The referee judges every fix and the round; the run folder holds the referee's summed rewards
+    and the untouched Q-table; every node process started and ended cleanly."""
+    log = tmp_path / "round.nmea"
+    positions, _, n_lines = write_log(sail_round(), log)
+    fixes, window = sum(p is not None for p in positions), 50
+    proc = demo(tmp_path / "run", "--hardware-replay", str(log), "--processes", "--replay-rate", "3",
+                "--learner", "paper", "--train-steps", "5000", "--measure-every", str(window))
+    out = finish(proc, 300)
+    assert proc.returncode == 0 and "Traceback" not in out, out[-3000:]
+    run = tmp_path / "run"
+    for name in RUN_FILES:
+        assert (run / name).is_file() and (run / name).stat().st_size > 0, name
+    judged = int(re.search(r"robot1: ([\d,]+) frames judged by the referee", out).group(1).replace(",", ""))
+    assert REALTIME_SHARE * fixes <= judged <= fixes, (judged, fixes)  # each fix a frame, the referee's
+    assert "1 rounds (1 clean), 0 contacts" in out, out[-3000:]
+    with open(run / "summed_reward.csv") as f:
+        steps = [int(r["step"]) for r in csv.DictReader(f)]
+    assert steps == list(range(window, judged + 1, window)), steps
+    trained = SharedAgent.load(run / "training" / "paper_seed0" / "checkpoint.npz")
+    shown = SharedAgent.load(run / "agent_checkpoint.npz")
+    np.testing.assert_array_equal(shown.q, trained.q)  # greedy: acted on every frame, learnt nothing
+    assert shown.step_count - trained.step_count >= REALTIME_SHARE * judged  # the agent acted on the frames
+    launch = package_share("sail_bringup") / "launch" / BOAT_LAUNCH_FILE
+    labels = {spec.label for spec in LaunchReader(package_share).specs(launch)}
+    ended = re.search(r"\[demo\] node processes ended: (.*) \(all cleanly\)$", out, re.MULTILINE)
+    assert ended is not None, out[-3000:]
+    assert dict(item.split(" ") for item in ended.group(1).split(", ")) == dict.fromkeys(labels, "0")
+    for label in labels:  # each started as its own process (its log), and ended on the runner's SIGINT (0)
+        assert "Traceback" not in (run / "logs" / f"{label}.log").read_text(), label
+    assert f"replay of {log} done: {n_lines} lines" in (run / "logs" / "nmea_node_robot1.log").read_text()
+
+
+def test_a_hardware_replay_of_a_log_that_is_not_there_is_refused(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        parse_args(["--hardware-replay", str(tmp_path / "none.nmea")])
+    assert exit_info.value.code == 2
+    assert "none.nmea: no such file (without FILE the demo writes a scripted round's log" in capsys.readouterr().err
+

@@ -11,6 +11,7 @@
     udp_port: 10110
     file: ''
     replay: recorded_pace
+    replay_rate: 1.0
     replay_lines_per_poll: 200
     replay_wait_s: 10.0
     log_clock: false

@@ -131,7 +131,8 @@ class FileSource:
         self.error: str | None = None
 
     def describe(self) -> str:
-        mode = "at its recorded pace" if self._pacer.paced else "as fast as possible"
+        rate = "" if self._pacer.rate == 1.0 else f"{self._pacer.rate:g} x "
+        mode = f"at {rate}its recorded pace" if self._pacer.paced else "as fast as possible"
         return f"file {self.path} replayed {mode}"
 
     def read(self, now_s: float) -> list[Parsed]:

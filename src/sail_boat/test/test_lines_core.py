@@ -68,3 +68,11 @@ def test_the_logs_clock_counts_from_its_first_timed_line_at_any_pace(paced):
         times.append(pacer.clock.time_s)
     # untimed before the first time: 0; untimed after one: its time; a 30 s gap and a step back go on from the last
     assert times == [0.0, 0.0, 0.0, 0.25, 0.25, 1.25, 1.25, 1.25]
+
+
+def test_a_faster_rate_divides_the_recorded_intervals():
+    pacer = ReplayPacer(paced=True, rate=4.0)
+    assert [pacer.due(t, now_s=50.0) for t in (43_200.0, 43_201.0, 43_203.0)] == [50.0, 50.25, 50.75]
+    assert pacer.clock.time_s == 3.0  # the log's own time is unchanged
+    with pytest.raises(ValueError, match="positive"):
+        ReplayPacer(paced=True, rate=0.0)

@@ -228,7 +228,8 @@ def test_bad_parameters_are_refused_at_start(ros_context, tmp_path):
              ([Parameter("source", value="tcp")], "not among"),
              ([Parameter("source", value="udp"), Parameter("udp_port", value=0), Parameter("log_clock", value=True)],
               "needs source file"),
-             ([Parameter("fix_sentences", value=["VTG"])], "not among")]
+             ([Parameter("fix_sentences", value=["VTG"])], "not among"),
+             ([Parameter("replay_rate", value=0.0)], "replay_rate")]
     for params, reason in cases:
         with pytest.raises(InvalidParameterValueException, match=reason):
             NmeaNode(context=ros_context, namespace=NS, parameter_overrides=params)

@@ -3,7 +3,8 @@
      referee_node its scans and rewards, perception_node its state, agent_node its cmd_vel (greedy from a
      checkpoint with evaluate:=true resume:=true), and rudder_node turns cmd_vel into the rudder's angle.
      ros2 launch sail_bringup boat.launch.xml course_file:=<course.geojson> serial_port:=/dev/ttyUSB0 \
-         checkpoint:=<checkpoint.npz> -->
+         checkpoint:=<checkpoint.npz>
+     A recorded log instead of the instruments, on the log's own clock: source:=file file:=<log.nmea> log_clock:=true -->
 <launch>
   <arg name="boat" default="robot1" description="the boat's name (its namespace); the agent sails it"/>
   <arg name="course_file" default="$(find-pkg-share sail_sim)/config/course_lake_geo.geojson"
@@ -13,6 +14,8 @@
   <arg name="baud_rate" default="4800" description="its speed"/>
   <arg name="file" default="''" description="a recorded NMEA log (source:=file)"/>
   <arg name="replay" default="recorded_pace" description="recorded_pace or fast (source:=file)"/>
+  <arg name="replay_rate" default="1.0" description="recorded_pace's speed: 2 is twice as fast (source:=file)"/>
+  <arg name="log_clock" default="false" description="stamp the log's readings with its own time, on /clock (source:=file)"/>
   <arg name="mount_offset_deg" default="0.0" description="the wind instrument's zero mark, CCW from the bow"/>
   <arg name="checkpoint" default="''" description="agent checkpoint file, trained for this boat ('' = none)"/>
   <arg name="resume" default="true" description="load the checkpoint at start"/>
@@ -31,6 +34,8 @@
     <param name="baud_rate" value="$(var baud_rate)"/>
     <param name="file" value="$(var file)"/>
     <param name="replay" value="$(var replay)"/>
+    <param name="replay_rate" value="$(var replay_rate)"/>
+    <param name="log_clock" value="$(var log_clock)"/>
   </node>
   <node pkg="sail_boat" exec="odom_node" name="sail_boat_odom" namespace="/$(var boat)">
     <param from="$(find-pkg-share sail_boat)/config/boat.yaml"/>

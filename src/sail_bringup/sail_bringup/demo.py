@@ -18,6 +18,14 @@ sail in a demo's few thousand frames). ``--checkpoint FILE --evaluate`` starts t
 checkpoint (for example one written by ``sail-experiment``) with the robots acting greedily.
 ``--record-bag FOLDER`` records the session's topics into a rosbag2 bag (``bag_recorder_node`` on the
 runner's executor, made before the graph).
+
+``--hardware-replay [FILE]`` runs a real boat's graph instead of the sim: ``boat.launch.xml`` with
+``nmea_node`` replaying the NMEA 0183 log FILE at its recorded pace on the log's own clock (``/clock``),
+and the agent acting for the boat greedily from a checkpoint (``--checkpoint``, else trained headless
+first as above). Without FILE it writes a scripted round's noisy log first (``sail_bringup.nmea_log``).
+The log's fixes need its course's datum: ``--course`` (YAML with a datum, or GeoJSON), else the default
+course about ``nmea_log``'s datum. The replay ends with the log; the run folder's rewards and rounds are
+the referee's.
 """
 
 from __future__ import annotations
@@ -43,13 +51,15 @@ from sail_common.qos import LATCHED
 from std_msgs.msg import String
 
 from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
-from sail_bringup.graph import InProcessGraph, ProcessGraph, parameter_list, venv_prefix
-from sail_bringup.monitor import Monitor
-from sail_bringup.scenario import TEACHERS, GraphConfig, graph_specs
+from sail_bringup.graph import InProcessGraph, NodeSpec, ProcessGraph, parameter_list, venv_prefix
+from sail_bringup.monitor import Monitor, ReplayMonitor
+from sail_bringup.scenario import BOAT_LAUNCH_FILE, TEACHERS, GraphConfig, ReplayConfig, boat_specs, graph_specs
 
 DEFAULT_FRAMES = 24_000  # the first round, ten teaching rounds and the start of anchor mode
 DEFAULT_LEARNER = "bc"  # the learner variant that sails (sail_bringup README, learners)
 DEFAULT_TRAIN_STEPS = 300_000  # the learners grid's budget, in which bc meets its target on every seed
+DEFAULT_MEASURE_EVERY = 1_000  # frames per summed-reward row
+REPLAY_MEASURE_EVERY = 100  # a replay's frames (odoms) per summed-reward row: 10 s of a 10 Hz GNSS
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -63,8 +73,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--discretiser", choices=("random", "kmeans"), default="random")
     p.add_argument("--teach-rounds", type=int, default=10)
     p.add_argument("--anchor-steps", type=int, default=500_000)
-    p.add_argument("--measure-every", type=int, default=1_000,
-                   help="frames per summed-reward row (the paper: 10,000; default %(default)s for a short demo)")
+    p.add_argument("--measure-every", type=int, default=None,
+                   help=f"frames per summed-reward row (the paper: 10,000; default {DEFAULT_MEASURE_EVERY:,} for a "
+                        f"short demo, {REPLAY_MEASURE_EVERY} frames judged in a hardware replay)")
     p.add_argument("--learner", choices=tuple(LEARNER_VARIANTS), default=DEFAULT_LEARNER,
                    help="the learner; other than 'paper' it learns headless first (default %(default)s)")
     p.add_argument("--train-steps", type=int, default=DEFAULT_TRAIN_STEPS,
@@ -82,7 +93,15 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         "sail-experiment --teacher-bag learns from it)")
     p.add_argument("--bag-storage", choices=("mcap", "sqlite3"), default="mcap",
                    help="the bag's storage (default %(default)s)")
+    p.add_argument("--hardware-replay", nargs="?", const="", default=None, metavar="FILE",
+                   help=f"replay the NMEA 0183 log FILE through a real boat's graph ({BOAT_LAUNCH_FILE}) instead of "
+                        "the sim, to its end; without FILE a scripted round's noisy log is written first")
+    p.add_argument("--replay-rate", type=float, default=1.0,
+                   help="the hardware replay's speed: 1 (the default) at the log's recorded pace, 4 four times faster")
     args = p.parse_args(argv)
+    if args.measure_every is None:
+        args.measure_every = DEFAULT_MEASURE_EVERY if args.hardware_replay is None else REPLAY_MEASURE_EVERY
+    check_replay_args(p, args)
     if args.record_bag is not None and args.record_bag.exists():
         p.error(f"--record-bag {args.record_bag}: exists already (a bag is written to a new folder)")
     if args.frames < 1 or args.train_steps < 1:
@@ -97,6 +116,43 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     return args
 
 
+def check_replay_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse what a hardware replay cannot do: a log that is not there, a teacher, a course without a datum."""
+    from sail_sim.core import Course, CourseError
+
+    if args.hardware_replay is None:
+        return
+    if args.hardware_replay and not Path(args.hardware_replay).is_file():
+        p.error(f"--hardware-replay {args.hardware_replay}: no such file (without FILE the demo writes a scripted "
+                "round's log and replays it)")
+    if args.teacher != "autopilot":
+        p.error("--hardware-replay has no teacher: the boat sails the log")
+    if not 0.01 <= args.replay_rate <= 1000.0:
+        p.error(f"--replay-rate {args.replay_rate}: from 0.01 to 1000")
+    if args.course:
+        try:
+            course = Course.from_yaml(args.course)
+        except CourseError as exc:
+            p.error(f"--course {args.course}: {exc}")
+        if course.datum is None:
+            p.error(f"--course {args.course}: no datum, which a replayed log's fixes need (a YAML course with a "
+                    "datum, or GeoJSON)")
+
+
+def checkpoint_settings(checkpoint: Path, run_dir: Path):
+    """Copy ``checkpoint`` to the run folder's ``agent_checkpoint.npz`` (the original stays untouched); its config
+    and the agent_node parameters (name, value) it sets: every setting but ``evaluate`` and the world's values
+    (those are the world's: the agent checks the checkpoint against them)."""
+    shown = SharedAgent.load(checkpoint)
+    saved = shown.config
+    shutil.copyfile(checkpoint, run_dir / "agent_checkpoint.npz")
+    settings = {f.name: getattr(saved, f.name) for f in fields(saved)
+                if f.name != "evaluate" and f.name not in WORLD_FIELDS}
+    method = f"m = {saved.m}, {saved.discretiser} partition" if saved.learner == "paper" else f"learner {saved.learner}"
+    print(f"[demo] agent settings from {checkpoint}: {method}, seed {saved.seed}, step {shown.step_count:,}")
+    return saved, tuple(settings.items())
+
+
 def graph_config(args: argparse.Namespace, run_dir: Path) -> GraphConfig:
     checkpoint = run_dir / "agent_checkpoint.npz"
     cfg = replace(
@@ -109,18 +165,11 @@ def graph_config(args: argparse.Namespace, run_dir: Path) -> GraphConfig:
     if args.checkpoint is None:
         return cfg
     # The agent resumes only a checkpoint of its own configuration: take every setting from it.
-    saved = SharedAgent.load(args.checkpoint).config
-    shutil.copyfile(args.checkpoint, checkpoint)  # the original stays untouched
-    # The world's values are the sim's (the agent checks the checkpoint against them), not parameters.
-    settings = {f.name: getattr(saved, f.name) for f in fields(saved)
-                if f.name != "evaluate" and f.name not in WORLD_FIELDS}
-    method = f"m = {saved.m}, {saved.discretiser} partition" if saved.learner == "paper" else f"learner {saved.learner}"
-    print(f"[demo] agent settings from {args.checkpoint}: {method}, seed {saved.seed}, "
-          f"step {SharedAgent.load(args.checkpoint).step_count:,}")
+    saved, settings = checkpoint_settings(args.checkpoint, run_dir)
     return replace(cfg, m=saved.m, seed=saved.seed, discretiser=saved.discretiser, resume=True,
                    teach_rounds=saved.teach_rounds, anchor_steps=saved.anchor_steps,
                    total_steps=saved.total_steps, measure_every_steps=saved.measure_every_steps,
-                   agent_parameters=tuple(settings.items()))
+                   agent_parameters=settings)
 
 
 class StopFlag:
@@ -153,9 +202,16 @@ def train_headless(args: argparse.Namespace, run_dir: Path) -> Path:
     return run_dir / "training" / result["run"] / "checkpoint.npz"
 
 
-def run(args: argparse.Namespace) -> int:
+def new_run_dir(args: argparse.Namespace) -> Path:
     run_dir = args.out or Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")
     run_dir.mkdir(parents=True, exist_ok=True)
+    return run_dir
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.hardware_replay is not None:
+        return run_replay(args)
+    run_dir = new_run_dir(args)
     if args.checkpoint is None and args.learner != "paper" and args.teacher == "autopilot":
         args.checkpoint, args.evaluate = train_headless(args, run_dir), True
     cfg = graph_config(args, run_dir)
@@ -166,7 +222,7 @@ def run(args: argparse.Namespace) -> int:
     executor = EventsExecutor(context=context)
     monitor = Monitor(list(cfg.boats), cfg.teacher_boat, mode=cfg.mode, context=context)
     executor.add_node(monitor)
-    recorder = start_recorder(args, cfg, context, executor)  # before the graph, so it hears frame 0
+    recorder = start_recorder(args, cfg.boats, cfg.mode, context, executor)  # before the graph: it hears frame 0
     graph = processes = keyboard = None
     print(f"[demo] run folder {run_dir}; {len(specs)} nodes "
           f"({'one process each' if args.processes else 'one executor'}), {cfg.mode} mode, "
@@ -202,14 +258,13 @@ def run(args: argparse.Namespace) -> int:
     return code
 
 
-def start_recorder(args: argparse.Namespace, cfg: GraphConfig, context: Context, executor):
+def start_recorder(args: argparse.Namespace, boats: Sequence[str], mode: str, context: Context, executor):
     """bag_recorder_node on the runner's executor for ``--record-bag`` (None without it)."""
     if args.record_bag is None:
         return None
     from sail_bringup.nodes.bag_recorder_node import BagRecorderNode
 
-    parameters = {"path": str(args.record_bag), "storage": args.bag_storage, "boats": list(cfg.boats),
-                  "mode": cfg.mode}
+    parameters = {"path": str(args.record_bag), "storage": args.bag_storage, "boats": list(boats), "mode": mode}
     recorder = BagRecorderNode(context=context, parameter_overrides=parameter_list(parameters))
     executor.add_node(recorder)
     print(f"[demo] recording the session to {args.record_bag} ({args.bag_storage})")
@@ -299,17 +354,22 @@ def write_outputs(run_dir: Path, monitor: Monitor, cfg: GraphConfig) -> None:
     not from what the monitor happened to hear, so the CSV is complete; the topic's rows stand
     in only when there is no checkpoint.
     """
-    monitor.render_scene(run_dir / "scene.png")
     rows = monitor.summed_reward_rows
     try:
         rows = [tuple(r) for r in SharedAgent.load(cfg.checkpoint_path).measurements.summed_reward]
     except (OSError, CheckpointError) as exc:
         print(f"[demo] no agent checkpoint to read the measurements from ({exc}); using the topic's rows")
+    write_run_files(run_dir, monitor, rows, cfg.measure_every_steps)
+
+
+def write_run_files(run_dir: Path, monitor: Monitor, rows, window: int) -> None:
+    """``scene.png`` from what the monitor saw, and the summed-reward ``rows`` (step, total per ``window``)."""
+    monitor.render_scene(run_dir / "scene.png")
     with open(run_dir / "summed_reward.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["step", "summed_reward"])
         w.writerows([int(step), float(total)] for step, total in rows)
-    plot_summed_reward(rows, run_dir / "summed_reward.png", cfg.measure_every_steps)
+    plot_summed_reward(rows, run_dir / "summed_reward.png", window)
 
 
 def plot_summed_reward(rows, path: Path, window: int) -> None:
@@ -331,6 +391,161 @@ def plot_summed_reward(rows, path: Path, window: int) -> None:
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+# --- a real boat's graph replaying a recorded NMEA log ----------------------------------------------------
+
+BOAT_STREAMS = ("odom", "apparent_wind", "scan/target", "scan/boundary", "reward", "state", "cmd_vel")
+GRAPH_START_TIMEOUT_S = 120.0  # the agent compiles its kernels (or loads numba's cache) before it subscribes
+DRAIN_TIMEOUT_S = 5.0  # after the log's end, at most this long for the agent to answer its last frame
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    """``--hardware-replay``: boat.launch.xml on a recorded log to its end, then the run folder."""
+    run_dir = new_run_dir(args)
+    log, course = replay_inputs(args, run_dir)
+    if args.checkpoint is None:
+        args.checkpoint = train_headless(args, run_dir)
+    _, settings = checkpoint_settings(args.checkpoint, run_dir)
+    specs = boat_specs(ReplayConfig(str(log), str(course), str(run_dir / "agent_checkpoint.npz"),
+                                    replay_rate=args.replay_rate, contact_resets_to_start=args.contact_resets,
+                                    agent_parameters=settings))
+    [source] = [s for s in specs if s.executable == "nmea_node"]
+    boat = source.namespace.strip("/")
+    stop = StopFlag()
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    executor = EventsExecutor(context=context)
+    monitor = ReplayMonitor(boat, args.measure_every, f"{source.namespace}/{source.name}/replay_done",
+                            [f"{s.namespace.rstrip('/')}/{s.name}/input_faults" for s in specs if s.name],
+                            context=context)
+    executor.add_node(monitor)
+    recorder = start_recorder(args, [boat], "realtime", context, executor)
+    print(f"[demo] run folder {run_dir}; {BOAT_LAUNCH_FILE}: {len(specs)} nodes "
+          f"({'one process each' if args.processes else 'one executor'}) for boat {boat}, replaying {log}")
+    graphs, codes, code = [], {}, 0
+    started = time.monotonic()
+    try:
+        graphs.append(start_graph(args, [s for s in specs if s is not source], run_dir, context, executor))
+        code = wait_for_boat_graph(monitor, executor, boat, graphs)
+        if code == 0:  # the source last, once the graph listens: it hears the log from its first line
+            graphs.append(start_graph(args, [source], run_dir, context, executor))
+            code = supervise_replay(args, monitor, executor, stop, graphs)
+    finally:
+        wait_for_world(monitor, executor)
+        for graph in reversed(graphs):
+            codes.update(graph.stop() if isinstance(graph, ProcessGraph) else graph.destroy() or {})
+        if recorder is not None:
+            stop_recorder(recorder, executor, drain=args.processes)
+        write_run_files(run_dir, monitor, monitor.summed_reward_rows, args.measure_every)
+        executor.remove_node(monitor)
+        monitor.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+    return replay_summary(monitor, run_dir, time.monotonic() - started, codes) or code
+
+
+def replay_inputs(args: argparse.Namespace, run_dir: Path) -> tuple[Path, Path]:
+    """The log to replay and its course with the datum: as given, or the scripted round's noisy log
+    (sail_bringup.nmea_log) and the default course about that log's datum, written into the run folder."""
+    from sail_sim.core import default_course
+    import yaml
+
+    from sail_bringup.nmea_log import DATUM, sail_round, write_log
+
+    if args.hardware_replay:
+        log = Path(args.hardware_replay)
+    else:
+        log = run_dir / "round.nmea"
+        positions, garbage, n_lines = write_log(sail_round(), log)
+        print(f"[demo] no log given: wrote {log}, a scripted round as a noisy 10 Hz NMEA log ({n_lines:,} lines, "
+              f"{len(positions)} epochs, {garbage} garbage lines; sail_bringup.nmea_log)")
+    if args.course:
+        return log, Path(args.course)
+    course = run_dir / "course.yaml"
+    course.write_text(yaml.safe_dump(replace(default_course(), datum=DATUM).to_dict(), sort_keys=False))
+    print(f"[demo] course: the default course about the datum {DATUM[0]} N, {DATUM[1]} E, the scripted log's "
+          f"({course}; --course FILE for a log sailed elsewhere)")
+    return log, course
+
+
+def start_graph(args: argparse.Namespace, specs: list[NodeSpec], run_dir: Path, context: Context, executor):
+    """``specs`` each as its own process (``--processes``) or on the runner's executor."""
+    if args.processes:
+        return ProcessGraph(specs, run_dir / "logs")
+    return InProcessGraph(specs, context, executor)
+
+
+def dead_nodes(graphs) -> list[str]:
+    return [label for graph in graphs if isinstance(graph, ProcessGraph) for label in graph.dead()]
+
+
+def wait_for_boat_graph(monitor: ReplayMonitor, executor, boat: str, graphs) -> int:
+    """Spin until each of the boat's per-frame topics has a publisher and a subscriber other than the monitor (the
+    nodes that read the world have configured from it); 1 with the topics still missing after the timeout."""
+    def missing() -> list[str]:
+        out = []
+        for topic in (f"/{boat}/{leaf}" for leaf in BOAT_STREAMS):
+            listeners = [i for i in monitor.get_subscriptions_info_by_topic(topic) if i.node_name != monitor.get_name()]
+            if monitor.count_publishers(topic) == 0 or not listeners:
+                out.append(topic)
+        return out
+
+    deadline = time.monotonic() + GRAPH_START_TIMEOUT_S
+    while missing() and time.monotonic() < deadline and not dead_nodes(graphs):
+        executor.spin_once(timeout_sec=0.05)
+    if missing() or dead_nodes(graphs):
+        print(f"[demo] error: the boat's graph did not come up: {missing() or ''} "
+              f"{'(ended: ' + str(dead_nodes(graphs)) + ')' if dead_nodes(graphs) else ''}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def supervise_replay(args, monitor: ReplayMonitor, executor, stop: StopFlag, graphs) -> int:
+    """Spin until the log is replayed and the agent has answered its last frame (or ``DRAIN_TIMEOUT_S`` after
+    the log's end), Ctrl-C, or a dead node."""
+    started = time.monotonic()
+    next_report, drain_until = started + args.progress_every, None
+    while not stop.set:
+        executor.spin_once(timeout_sec=0.05)
+        now = time.monotonic()
+        if monitor.lines_replayed is not None:
+            drain_until = drain_until or now + DRAIN_TIMEOUT_S
+            if monitor.answered_last_frame or now >= drain_until:
+                break
+        if now >= next_report:
+            print(monitor.progress_line(), flush=True)
+            next_report = now + args.progress_every
+        if dead_nodes(graphs):
+            print(f"[demo] error: node process ended: {dead_nodes(graphs)}", file=sys.stderr)
+            return 1
+    print(monitor.progress_line(), flush=True)
+    print(f"[demo] replay {'interrupted' if stop.set else 'done'} after {time.monotonic() - started:.1f} s: "
+          f"{monitor.lines_replayed or 0:,} lines, log time {monitor.clock_ns / 1e9:.1f} s (frame {monitor.frame:,})")
+    return 0
+
+
+def replay_summary(monitor: ReplayMonitor, run_dir: Path, elapsed_s: float, codes: dict[str, int]) -> int:
+    """Print what the replay did, the nodes' faults and exit codes; 1 if a node process did not end cleanly."""
+    boat = monitor.boats[0]
+    print(f"[demo] {boat}: {monitor.judged:,} frames judged by the referee, {monitor.commands:,} commands from the "
+          f"agent, {monitor.rudder_angles:,} rudder angles; {monitor.rounds[boat]} rounds "
+          f"({monitor.clean_rounds[boat]} clean), {monitor.contacts[boat]} contacts; summed reward "
+          f"{monitor.reward_total:,.0f} in {elapsed_s:.0f} s")
+    for topic, counts in sorted(monitor.faults.items()):
+        if counts:
+            print(f"[demo] input faults of {topic.rsplit('/', 2)[-2]}: "
+                  + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+    unclean = {label: c for label, c in codes.items() if c != 0}
+    if codes:
+        print("[demo] node processes ended: " + ", ".join(f"{label} {c}" for label, c in codes.items())
+              + (" (all cleanly)" if not unclean else ""))
+    print(f"[demo] wrote {run_dir}: agent_checkpoint.npz, scene.png, summed_reward.csv, summed_reward.png")
+    if unclean:
+        print(f"[demo] error: node processes that did not end cleanly: {unclean} (logs in {run_dir / 'logs'})",
+              file=sys.stderr)
+        return 1
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

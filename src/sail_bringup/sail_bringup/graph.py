@@ -88,14 +88,14 @@ def node_class(spec: NodeSpec) -> type[Node]:
 
 
 def parameter_list(parameters: Mapping[str, Any]) -> list[Parameter]:
-    """rclpy Parameters from plain values (lists of strings stay string arrays). An empty list is left out:
-    rclpy types an override by its value and cannot type an empty one (``check_empty_lists`` then makes
-    sure the node's own value is empty too)."""
-    return [Parameter(name, value=value) for name, value in parameters.items() if value != []]
+    """rclpy Parameters from plain values (lists of strings stay string arrays). rclpy types an empty list as a
+    byte array; ``sail_common.params.declare`` takes it as the empty value of a list parameter
+    (``check_empty_lists`` makes sure the node's value did become empty)."""
+    return [Parameter(name, value=value) for name, value in parameters.items()]
 
 
 def check_empty_lists(node: Node, spec: NodeSpec) -> None:
-    """Refuse a spec whose empty-list parameter the node could not take in process (its default is not empty)."""
+    """Refuse a spec whose empty-list parameter the node did not take in process (its value is not empty)."""
     for name, value in spec.parameters.items():
         if value != [] or not node.has_parameter(name):
             continue
@@ -104,8 +104,8 @@ def check_empty_lists(node: Node, spec: NodeSpec) -> None:
         except ParameterUninitializedException:  # declared with its type and no value: empty
             own = []
         if own:
-            raise ValueError(f"{spec.label}: {name} = [] cannot be given to a node in one process (rclpy cannot "
-                             f"type an empty list); its default is {own}")
+            raise ValueError(f"{spec.label}: {name} = [] was not taken by the node in one process (rclpy types an "
+                             f"empty list as a byte array); its value is {own}")
 
 
 class InProcessGraph:

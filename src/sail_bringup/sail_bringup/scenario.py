@@ -1,6 +1,7 @@
 """The standard sailing graph as NodeSpecs, read from sail_bringup's launch files: sim, one perception
 per boat, agent, and a teacher; without the sim's sensors (``sim_sensors`` false) also the referee and
-a chart ranger per boat.
+a chart ranger per boat. ``boat_specs``: a real boat's graph (``boat.launch.xml``) replaying a recorded
+NMEA log on the log's clock.
 
 The teacher is either the scripted tacking teacher (``autopilot``: lockstep, fast) or a human
 at the keyboard (``keyboard``: realtime; ``keyboard_node`` + ``teleop_node``, and ``web_console_node``,
@@ -19,6 +20,7 @@ from sail_bringup.launch_file import LaunchReader, package_share
 TEACHERS = ("autopilot", "keyboard")
 LAUNCH_FILES = {"autopilot": "lockstep.launch.xml", "keyboard": "teacher.launch.xml"}
 SPLIT_LAUNCH_FILE = "split.launch.xml"  # the autopilot's graph without the sim's scans and referee
+BOAT_LAUNCH_FILE = "boat.launch.xml"  # a real boat's graph: no sim
 
 
 @dataclass(frozen=True)
@@ -80,5 +82,34 @@ def graph_specs(cfg: GraphConfig, package_share: Callable[[str], Path] = package
     name = SPLIT_LAUNCH_FILE if cfg.teacher == "autopilot" and not cfg.sim_sensors else LAUNCH_FILES[cfg.teacher]
     launch = package_share("sail_bringup") / "launch" / name
     specs = LaunchReader(package_share).specs(launch, launch_arguments(cfg))
-    extra = dict(cfg.agent_parameters)
+    return with_agent_parameters(specs, cfg.agent_parameters)
+
+
+def with_agent_parameters(specs: list[NodeSpec], parameters: tuple[tuple[str, object], ...]) -> list[NodeSpec]:
+    """``specs`` with more parameters (name, value) for agent_node."""
+    extra = dict(parameters)
     return [replace(s, parameters={**s.parameters, **extra}) if s.executable == "agent_node" else s for s in specs]
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """A recorded NMEA log replayed through a real boat's graph, the agent greedy from a checkpoint."""
+
+    log_file: str
+    course_file: str  # the log's course, with its datum
+    checkpoint_path: str
+    replay: str = "recorded_pace"  # or fast
+    replay_rate: float = 1.0  # recorded_pace's speed
+    contact_resets_to_start: bool = False
+    agent_parameters: tuple[tuple[str, object], ...] = ()  # the checkpoint's settings (name, value)
+
+
+def boat_specs(cfg: ReplayConfig, package_share: Callable[[str], Path] = package_share) -> list[NodeSpec]:
+    """The nodes of ``boat.launch.xml`` (the boat its default) with nmea_node replaying ``cfg.log_file`` on the
+    log's clock (``log_clock``), and the agent evaluating from ``cfg.checkpoint_path``."""
+    launch = package_share("sail_bringup") / "launch" / BOAT_LAUNCH_FILE
+    arguments = {"source": "file", "file": cfg.log_file, "replay": cfg.replay, "replay_rate": float(cfg.replay_rate),
+                 "log_clock": True,
+                 "course_file": cfg.course_file, "checkpoint": cfg.checkpoint_path, "resume": True,
+                 "evaluate": True, "contact_resets_to_start": cfg.contact_resets_to_start}
+    return with_agent_parameters(LaunchReader(package_share).specs(launch, arguments), cfg.agent_parameters)

@@ -84,12 +84,16 @@ class LogClock:
 class ReplayPacer:
     """When each line of a recorded log is due, on the caller's clock (seconds, any origin).
 
-    Paced, a line is due as long after the first line was read as its ``LogClock`` time; unpaced, every
-    line is due at once. Either way ``clock`` keeps the log's own time of the newest line.
+    Paced, a line is due as long after the first line was read as its ``LogClock`` time, divided by ``rate``
+    (2: twice as fast as recorded); unpaced, every line is due at once. Either way ``clock`` keeps the log's
+    own time of the newest line.
     """
 
-    def __init__(self, paced: bool, max_gap_s: float = 10.0):
+    def __init__(self, paced: bool, max_gap_s: float = 10.0, rate: float = 1.0):
+        if not rate > 0.0:
+            raise ValueError(f"rate must be positive, got {rate}")
         self.paced = paced
+        self.rate = rate
         self.clock = LogClock(max_gap_s)
         self._start_s: float | None = None  # the caller's clock when the first line was read
 
@@ -101,4 +105,4 @@ class ReplayPacer:
             return -math.inf
         if self._start_s is None:
             self._start_s = now_s
-        return self._start_s + log_time_s
+        return self._start_s + log_time_s / self.rate

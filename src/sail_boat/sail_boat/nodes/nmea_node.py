@@ -71,6 +71,8 @@ SPECS = [
     ParamSpec("file", "", "a recorded NMEA log (source file)", read_only=True),
     ParamSpec("replay", "recorded_pace", "a file at the pace of its sentences' UTC times, or as fast as polled",
               choices=REPLAY_MODES, read_only=True),
+    ParamSpec("replay_rate", 1.0, "recorded_pace's speed: 2 replays a file twice as fast as it was recorded",
+              low=0.01, high=1000.0, read_only=True),
     ParamSpec("replay_lines_per_poll", 200, "lines of a file replayed per poll at most", low=1, high=100_000,
               read_only=True),
     ParamSpec("replay_wait_s", 10.0, "a file's replay starts once each output topic has a subscriber, or after "
@@ -108,6 +110,7 @@ class NmeaSettings:
     udp_port: int
     file: str
     replay: str
+    replay_rate: float
     replay_lines_per_poll: int
     replay_wait_s: float
     log_clock: bool
@@ -178,7 +181,7 @@ class NmeaNode(Node):
                 return UdpSource(p.udp_address, p.udp_port, parse, p.max_line_chars)
             if not p.file:
                 raise InvalidParameterValueException("file", p.file, "source file needs a file to replay")
-            pacer = ReplayPacer(paced=p.replay == "recorded_pace")
+            pacer = ReplayPacer(paced=p.replay == "recorded_pace", rate=p.replay_rate)
             return FileSource(p.file, pacer, parse, p.max_line_chars, p.replay_lines_per_poll)
         except OSError as exc:
             name = {"udp": "udp_port", "file": "file"}[p.source]
