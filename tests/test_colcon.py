@@ -1,10 +1,11 @@
 """The colcon path that ``ros2 run`` relies on: build, install layout, a node visible to a probe."""
 
+from pathlib import Path
 import sys
 
 from rclpy.node import Node
-from sail_bringup.launch_file import install_share
-from sail_bringup.scenario import GraphConfig, graph_specs
+from sail_bringup.launch_file import LaunchReader, install_share
+from sail_bringup.scenario import BOAT_LAUNCH_FILE, GraphConfig, ReplayConfig, boat_specs, graph_specs
 from sail_common.testing import spin_until
 
 from tests.workspace import EXECUTABLES, NODE_NAMES, PACKAGES
@@ -31,6 +32,22 @@ def test_the_install_holds_the_launch_and_parameter_files_the_runner_reads(colco
     for teacher in ("autopilot", "keyboard"):
         cfg = GraphConfig(teacher=teacher, m=20)
         assert graph_specs(cfg, share) == graph_specs(cfg)  # the installed files start the graph the source's do
+
+
+def test_the_installed_boat_launch_resolves_to_installed_files_and_executables(colcon_install):
+    """boat.launch.xml of the install: its default course and parameter files are the install's, every node it starts
+    is an installed executable, and the hardware replay's graph is the source tree's."""
+    install = colcon_install.install
+    share = install_share({package: install / package for package in PACKAGES})
+    specs = LaunchReader(share).specs(share("sail_bringup") / "launch" / BOAT_LAUNCH_FILE)
+    course = Path(specs[0].parameters["course_file"])
+    assert course.is_file() and course.is_relative_to(install / "sail_sim" / "share"), course
+    for package, config in (("sail_boat", "boat.yaml"), ("sail_agent", "agent.yaml")):
+        assert (share(package) / "config" / config).is_file(), config
+    for spec in specs:
+        assert colcon_install.executable(spec.package, spec.executable).is_file(), spec.label
+    replay = ReplayConfig(log_file="/logs/round.nmea", course_file="/logs/course.yaml", checkpoint_path="/logs/a.npz")
+    assert boat_specs(replay, share) == boat_specs(replay)
 
 
 def test_installed_node_is_visible_to_a_probe(colcon_install, launch, ros_context, executor):
