@@ -179,6 +179,15 @@ def test_a_file_replay_waits_for_a_subscriber_of_each_topic_and_keeps_the_record
     spin_until(executor, lambda: node.timer.is_canceled(), 10.0, "the end of a one-line replay")
 
 
+def test_without_subscribers_a_replay_starts_after_replay_wait_s(ros_context, executor, tmp_path):
+    path = tmp_path / "log.nmea"
+    path.write_text(gga(100.0, *DATUM) + "\n" + hdt(0.5) + "\n")
+    node = start(ros_context, executor, [Parameter("source", value="file"), Parameter("file", value=str(path)),
+                                         Parameter("replay", value="fast"), Parameter("replay_wait_s", value=0.2)])
+    spin_until(executor, lambda: node.timer.is_canceled(), 10.0, "the replay, read to its end without a listener")
+    assert node.source.lines_read == 2 and node.started_s - node._created_s >= 0.2
+
+
 def test_the_logs_clock_stamps_each_reading_with_its_time_in_the_log_and_goes_out_on_clock(ros_context, executor,
                                                                                            tmp_path):
     points = circle_track(30, 0.1, 2.0, math.radians(3.0), start=(0.0, 0.0, 0.0))
