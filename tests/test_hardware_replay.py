@@ -1,7 +1,7 @@
 """Hardware in the loop without hardware: a sim round replayed as a noisy NMEA 0183 log through a real boat's graph.
 
-The scripted teacher sails one whole round on the default course headless (sail_bringup.nmea_log: World + Autopilot, as
-sail_bringup.exp_loop steps them). Its pose, velocity and apparent wind are written at 10 Hz as
+The scripted teacher sails one whole round on the default course headless, and 2 s past it (sail_bringup.nmea_log:
+World + Autopilot, as sail_bringup.exp_loop steps them). Its pose, velocity and apparent wind are written at 10 Hz as
 the instruments of a real boat would send them: GNSS position with 1.5 m sigma, heading with
 0.75 deg sigma, ground velocity with 0.1 m/s and apparent wind with 0.2 m/s sigma (seeded), a few
 fixes dropped and a few wind sentences replaced by garbage. The log goes through nmea_node (file,
