@@ -13,20 +13,25 @@ discovery on the subnet (multicast on the bridge), every host as a static peer (
 links that drop multicast), and Fast DDS's UDPv4 transport only, so that no message takes shared memory
 (which would cross namespaces on one machine but not hosts).
 
-``InNamespace(ns)``: this thread in a namespace until ``leave()``; sockets and threads it makes meanwhile
-stay in it (a test's own rclpy context in the dock, listening from the bridge's address).
+``call_in(ns, fn, *args)``: ``fn(*args)`` in a fresh Python process inside the namespace ``ns``, its result
+(or its failure's traceback, as an AssertionError) back in the caller. A fresh process, because a process
+that has made a DDS participant in one namespace discovers nothing with one it makes later in another
+(Fast DDS keeps process-wide state from its first participant): a test process that has run other ROS
+tests cannot listen in the dock itself.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 import ctypes
+import multiprocessing
 import os
 from pathlib import Path
 import shutil
 import signal
 import subprocess
 import time
+import traceback
 
 SUBNET = "10.78.0"
 DOCK_ADDRESS = 254
@@ -136,7 +141,8 @@ def dds_env(hosts: TestHosts) -> dict[str, str]:
 
 
 class InNamespace:
-    """This thread in a network namespace, and back on ``leave()``."""
+    """This thread in a network namespace (sockets and threads it makes meanwhile stay in it), and back on
+    ``leave()``."""
 
     def __init__(self, ns: str):
         self._libc = ctypes.CDLL(None, use_errno=True)
@@ -159,3 +165,36 @@ class InNamespace:
         self._setns(self._home)
         os.close(self._home)
 
+
+
+def call_in(ns: str, fn, *args, timeout_s: float):
+    """``fn(*args)`` in a fresh process in ``ns`` (``fn`` importable, its arguments and result picklable)."""
+    context = multiprocessing.get_context("spawn")
+    receive, send = context.Pipe(duplex=False)
+    process = context.Process(target=_call_entered, args=(send, ns, fn, args))
+    process.start()
+    send.close()
+    answered = False
+    try:
+        if not receive.poll(timeout_s):
+            raise TimeoutError(f"{fn.__name__} in {ns}: no answer within {timeout_s} s")
+        ok, value = receive.recv()
+        answered = True
+    except EOFError:
+        raise RuntimeError(f"{fn.__name__} in {ns} ended without an answer (exit code {process.exitcode})") from None
+    finally:  # an answered process ends by itself (its own teardown done); any other is killed
+        process.join(30.0 if answered else 0.0)
+        if process.is_alive():
+            process.kill()
+            process.join()
+    if not ok:
+        raise AssertionError(f"{fn.__name__} in {ns}:\n{value}")
+    return value
+
+
+def _call_entered(send, ns: str, fn, args) -> None:
+    try:
+        InNamespace(ns)  # the process's only thread so far: all of it stays in ns
+        send.send((True, fn(*args)))
+    except BaseException:  # a test's failure (pytest's outcomes are BaseExceptions) goes back as its traceback
+        send.send((False, traceback.format_exc()))

@@ -2,7 +2,8 @@
 
 Three test hosts are network namespaces on one bridge (``tests/netns.py``): "boat" runs sim_node and the
 three perception nodes, "shore" the agent, "teacher" the autopilot; each node process is started with
-``ip netns exec <host>``. This test process listens from the bridge's own namespace, the dock. DDS
+``ip netns exec <host>``. The graph is run and watched from a process of its own in the bridge's namespace,
+the dock (``netns.call_in``: this test process may hold DDS participants of earlier tests). DDS
 discovers over that subnet only (multicast on the bridge and every host as a static peer, UDP only: no
 shared memory). The nodes other than the sim start first and the sim once the dock has seen them all:
 their participants have found each other by then, so the pairs of a boat's state (perception and the
@@ -40,7 +41,7 @@ from sail_sim.core import World
 
 from tests import netns
 from tests.graph_helpers import AGENT, AUTOPILOT, SIM, STATE, FaultWatch, perception_node
-from tests.netns import InNamespace, TestHosts
+from tests.netns import TestHosts
 from tests.test_graph import BOATS, FRAMES, Watch
 
 HOSTS = ("boat", "shore", "teacher")
@@ -48,6 +49,7 @@ HOST_OF = {"sim_node": "boat", "perception_node": "boat", "rudder_node": "boat",
            "autopilot_node": "teacher", "teleop_node": "teacher"}
 START_TIMEOUT_S = 120.0  # the nodes' start (imports, compiled kernels) and discovery, on a loaded machine
 RUN_TIMEOUT_S = 400.0
+CALL_TIMEOUT_S = 560.0  # within pytest's timeout of a test (600 s), so that the teardown runs
 NODES = [SIM, AGENT, AUTOPILOT, *(perception_node(b) for b in BOATS)]
 
 
@@ -79,17 +81,17 @@ def headless_agent(cfg: GraphConfig, frames: int) -> SharedAgent:
 
 
 class Dock:
-    """This test's rclpy context in the dock namespace, with a probe node and the runner's Monitor on one
-    executor; ``start`` runs a graph on the hosts. ``close`` stops the graph and leaves the namespace."""
+    """An rclpy context of this process, which runs in the dock namespace (``netns.call_in``), with a probe
+    node and the runner's Monitor on one executor; ``start`` runs a graph on the hosts, ``close`` stops it."""
 
-    def __init__(self, hosts: TestHosts, install, log_dir: Path, mode: str = "lockstep"):
+    def __init__(self, hosts: TestHosts, install, log_dir: Path, domain_id: int, mode: str = "lockstep"):
         self.hosts, self.install, self.log_dir = hosts, install, log_dir
         self.env = {**install.env, **netns.dds_env(hosts)}
+        os.environ.update(netns.dds_env(hosts))  # this process's own context: it listens from the dock
         self.graphs: list[ProcessGraph] = []
-        self.inside = InNamespace(hosts.dock)
         self.context = Context()
         try:
-            rclpy.init(context=self.context, domain_id=DOMAIN_ID)
+            rclpy.init(context=self.context, domain_id=domain_id)
             self.executor = SingleThreadedExecutor(context=self.context)
             self.probe = Node("hosts_probe", context=self.context)
             self.monitor = Monitor(BOATS, "teacher", mode=mode, context=self.context)
@@ -138,61 +140,73 @@ class Dock:
                 node.destroy_node()
         rclpy.try_shutdown(context=self.context)
         self.context.destroy()
-        self.inside.leave()
 
 
 @contextmanager
-def hosts_dock(install, log_dir: Path, monkeypatch, mode: str = "lockstep") -> Iterator[Dock]:
-    """The three test hosts and this test's context in their dock, with the hosts' DDS settings; at the end,
-    whatever happened, the graph stopped and every process, namespace and link removed."""
+def docked(hosts: TestHosts, install, log_dir: Path, domain_id: int, mode: str = "lockstep") -> Iterator[Dock]:
+    made = Dock(hosts, install, log_dir, domain_id, mode)
+    try:
+        yield made
+    finally:
+        made.close()
+
+
+@contextmanager
+def three_hosts() -> Iterator[TestHosts]:
+    """The three test hosts; at the end, whatever happened, every process in them killed, every namespace
+    and link removed."""
     reason = netns.available()
     if reason:
         pytest.skip(reason)
     hosts = TestHosts(f"sailgh{os.getpid()}", HOSTS)
     try:
-        for name, value in netns.dds_env(hosts).items():
-            monkeypatch.setenv(name, value)
-        dock = Dock(hosts, install, log_dir, mode)
-        try:
-            yield dock
-        finally:
-            dock.close()
+        yield hosts
     finally:
         hosts.remove()
 
 
+def in_dock(hosts: TestHosts, fn, *args):
+    """``fn(hosts, *args)`` in a fresh process in the dock."""
+    return netns.call_in(hosts.dock, fn, hosts, *args, timeout_s=CALL_TIMEOUT_S)
+
+
 @pytest.mark.slow
-def test_the_graph_across_three_hosts_learns_what_it_learns_on_one(colcon_install, tmp_path, monkeypatch):
+def test_the_graph_across_three_hosts_learns_what_it_learns_on_one(colcon_install, tmp_path):
     checkpoint = tmp_path / "agent.npz"
     cfg = graph_config(checkpoint, FRAMES)
     reference = headless_agent(cfg, FRAMES)
-    with hosts_dock(colcon_install, tmp_path / "logs", monkeypatch) as dock:
-        elapsed_s = run_and_check(dock, cfg, checkpoint, reference)
+    with three_hosts() as hosts:
+        elapsed_s, (steps, generators, q) = in_dock(hosts, run_and_check, colcon_install, tmp_path / "logs",
+                                                    DOMAIN_ID, cfg, checkpoint)
+    assert steps == FRAMES
+    np.testing.assert_array_equal(generators, reference.discretiser.generators)
+    assert np.count_nonzero(reference.q) > 0
+    np.testing.assert_array_equal(q, reference.q)
     print(f"\n{FRAMES} lockstep frames on three hosts: {FRAMES / elapsed_s:.0f} frames/s "
           f"({elapsed_s:.0f} s from the first node's start)")
 
 
-def run_and_check(dock: Dock, cfg: GraphConfig, checkpoint: Path, reference: SharedAgent) -> float:
-    """Run ``cfg``'s graph on the hosts to its checkpoint at step FRAMES and check it; the seconds it took."""
-    hosts = dock.hosts
-    watch = Watch(dock.probe, dock.monitor)
-    faults = FaultWatch(dock.probe, NODES)
-    bytes_before = {h: hosts.link_bytes(h) for h in HOSTS}
-    started = time.monotonic()
-    dock.start(host_specs(cfg))
-    dock.spin_until(lambda: checkpoint.is_file(), RUN_TIMEOUT_S, f"the checkpoint at step {FRAMES}")
-    elapsed_s = time.monotonic() - started
-    agent = SharedAgent.load(checkpoint)
-    assert agent.step_count == FRAMES
-    dock.spin_until(lambda: dock.monitor.frame >= FRAMES and watch.agent_faults.messages and watch.sim_faults.messages
-                    and set(faults.latest) == set(NODES), 30.0, "the monitor and the fault topics")
-    watch.check()
-    for name in NODES:
-        assert faults.counts(name) == {}, name
-    # Every host's messages crossed its link (more than a hundred bytes a frame).
-    for host in HOSTS:
-        assert hosts.link_bytes(host) - bytes_before[host] > 100 * FRAMES, host
-    np.testing.assert_array_equal(agent.discretiser.generators, reference.discretiser.generators)
-    assert np.count_nonzero(reference.q) > 0
-    np.testing.assert_array_equal(agent.q, reference.q)
-    return elapsed_s
+def run_and_check(hosts: TestHosts, install, log_dir: Path, domain_id: int, cfg: GraphConfig,
+                  checkpoint: Path) -> tuple[float, tuple[int, np.ndarray, np.ndarray]]:
+    """In the dock: run ``cfg``'s graph on the hosts to its checkpoint at step FRAMES and check what the graph
+    showed; the seconds it took and the checkpoint's step count, generators and Q-table (read at once: the
+    agent saves again when it stops)."""
+    with docked(hosts, install, log_dir, domain_id) as dock:
+        watch = Watch(dock.probe, dock.monitor)
+        faults = FaultWatch(dock.probe, NODES)
+        bytes_before = {h: hosts.link_bytes(h) for h in HOSTS}
+        started = time.monotonic()
+        dock.start(host_specs(cfg))
+        dock.spin_until(lambda: checkpoint.is_file(), RUN_TIMEOUT_S, f"the checkpoint at step {FRAMES}")
+        elapsed_s = time.monotonic() - started
+        agent = SharedAgent.load(checkpoint)
+        dock.spin_until(lambda: dock.monitor.frame >= FRAMES and watch.agent_faults.messages
+                        and watch.sim_faults.messages and set(faults.latest) == set(NODES), 30.0,
+                        "the monitor and the fault topics")
+        watch.check()
+        for name in NODES:
+            assert faults.counts(name) == {}, name
+        # Every host's messages crossed its link (more than a hundred bytes a frame).
+        for host in HOSTS:
+            assert hosts.link_bytes(host) - bytes_before[host] > 100 * FRAMES, host
+    return elapsed_s, (agent.step_count, agent.discretiser.generators, agent.q)

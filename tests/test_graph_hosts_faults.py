@@ -24,10 +24,11 @@ from sail_boat.core.rudder import RudderConfig
 from sail_bringup.graph import NodeSpec
 from sail_bringup.scenario import GraphConfig
 from sail_common.qos import COMMAND
+from sail_common.testing import DOMAIN_ID
 from std_msgs.msg import Float64
 
 from tests.graph_helpers import SIM, FaultWatch
-from tests.test_graph_hosts import headless_agent, host_specs, hosts_dock
+from tests.test_graph_hosts import docked, headless_agent, host_specs, in_dock, three_hosts
 
 ROBOTS = ("robot1", "robot2")
 TIMEOUT_FAULT = "cmd_vel:no answer within lockstep_timeout"
@@ -46,32 +47,38 @@ def timeouts(faults: FaultWatch) -> dict[str, int]:
 
 
 @pytest.mark.slow
-def test_a_cut_shore_link_costs_counted_lockstep_frames_and_the_graph_recovers(colcon_install, tmp_path,
-                                                                                monkeypatch):
+def test_a_cut_shore_link_costs_counted_lockstep_frames_and_the_graph_recovers(colcon_install, tmp_path):
     cfg = replace(GraphConfig(), m=30, lockstep_timeout_s=1.0, checkpoint_interval_steps=0,
                   agent_parameters=(("missing_boat_timeout_s", 1.0),))
-    with hosts_dock(colcon_install, tmp_path / "logs", monkeypatch) as dock:
+    with three_hosts() as hosts:
+        while_cut, lost = in_dock(hosts, lockstep_cut, colcon_install, tmp_path / "logs", DOMAIN_ID, cfg)
+    print(f"\nshore cut: {while_cut} frames stepped, lost {lost} answers (timeouts per boat) until the link was "
+          f"back; none in the {AFTER_RESTORE} frames after")
+
+
+def lockstep_cut(hosts, install, log_dir, domain_id: int, cfg: GraphConfig) -> tuple[int, dict[str, int]]:
+    """In the dock: the frames stepped while the shore was cut, and the answers lost until it was back."""
+    with docked(hosts, install, log_dir, domain_id) as dock:
         faults = FaultWatch(dock.probe, [SIM])
         monitor = dock.monitor
         dock.start(host_specs(cfg))
         dock.spin_until(lambda: monitor.frame >= 100 and SIM in faults.latest, 120.0, "100 frames")
         assert timeouts(faults) == dict.fromkeys(timeouts(faults), 0)
 
-        dock.hosts.cut("shore")
+        hosts.cut("shore")
         cut_at = monitor.frame
         dock.spin_until(lambda: min(timeouts(faults)[r] for r in ROBOTS) >= LOST_WHILE_CUT, 60.0,
                         f"{LOST_WHILE_CUT} frames stepped without the robots")
         while_cut = monitor.frame - cut_at
         assert timeouts(faults)["teacher"] == 0
 
-        dock.hosts.restore("shore")
+        hosts.restore("shore")
         restored_at = monitor.frame
         dock.spin_until(lambda: monitor.frame >= restored_at + 50, 60.0, "50 frames after the link is back")
         settled, settled_at = timeouts(faults), monitor.frame
         dock.spin_until(lambda: monitor.frame >= settled_at + AFTER_RESTORE, 60.0, f"{AFTER_RESTORE} more frames")
         assert timeouts(faults) == settled, (settled, faults.counts(SIM))
-    print(f"\nshore cut: {while_cut} frames stepped, lost {settled} answers (timeouts per boat) until the link was "
-          f"back; none in the {AFTER_RESTORE} frames after")
+    return while_cut, settled
 
 
 def realtime_specs(cfg: GraphConfig) -> list[NodeSpec]:
@@ -107,20 +114,27 @@ class BoatSide:
 
 
 @pytest.mark.slow
-def test_while_the_shore_is_unreachable_the_boat_centres_its_rudder_and_steps_on(colcon_install, tmp_path,
-                                                                                   monkeypatch):
+def test_while_the_shore_is_unreachable_the_boat_centres_its_rudder_and_steps_on(colcon_install, tmp_path):
     checkpoint = tmp_path / "agent.npz"
     cfg = replace(GraphConfig(), m=30, checkpoint_path=str(checkpoint), resume=True, evaluate=True,
                   checkpoint_interval_steps=0)
     headless_agent(cfg, 2_000).save(checkpoint)  # past the record phase: a partition to act greedily on
-    with hosts_dock(colcon_install, tmp_path / "logs", monkeypatch, mode="realtime") as dock:
+    with three_hosts() as hosts:
+        centred_s, unanswered = in_dock(hosts, realtime_cut, colcon_install, tmp_path / "logs", DOMAIN_ID, cfg)
+    print(f"\nrealtime, shore cut: the rudder centred {centred_s:.1f} s after the cut, {unanswered} frames stepped "
+          f"without robot1")
+
+
+def realtime_cut(hosts, install, log_dir, domain_id: int, cfg: GraphConfig) -> tuple[float, int]:
+    """In the dock: the seconds from the cut to the rudder centred, and the frames stepped without robot1."""
+    with docked(hosts, install, log_dir, domain_id, mode="realtime") as dock:
         boat = BoatSide(dock.probe)
         dock.start(realtime_specs(cfg))
         rudder_log = partial(dock.graphs[0].log_text, "rudder_node_robot1")
         dock.spin_until(lambda: boat.commands >= 100, 120.0, "robot1's commands at the dock")
         assert CLOSED_LOOP in rudder_log(), rudder_log()
 
-        dock.hosts.cut("shore")
+        hosts.cut("shore")
         cut_at, unanswered = time.monotonic(), boat.unanswered
         dock.spin_until(lambda: CENTRED in rudder_log().split(CLOSED_LOOP, 1)[1] and boat.unanswered >= unanswered
                         + 40, 60.0, "the rudder centred and 40 frames stepped without robot1")
@@ -130,8 +144,7 @@ def test_while_the_shore_is_unreachable_the_boat_centres_its_rudder_and_steps_on
         assert all(angle == 0.0 for at, angle in boat.rudder if at > back_at), "the rudder moved while centred"
         commands = boat.commands
 
-        dock.hosts.restore("shore")
+        hosts.restore("shore")
         dock.spin_until(lambda: boat.commands >= commands + 40 and CLOSED_LOOP in rudder_log().rsplit(CENTRED, 1)[1],
                         60.0, "robot1's commands and the rudder's closed loop back")
-    print(f"\nrealtime, shore cut: the rudder centred {centred_at - cut_at:.1f} s after the cut, "
-          f"{boat.unanswered - unanswered} frames stepped without robot1")
+        return centred_at - cut_at, boat.unanswered - unanswered
