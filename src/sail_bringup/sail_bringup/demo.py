@@ -520,8 +520,9 @@ def supervise_replay(args, monitor: ReplayMonitor, executor, stop: StopFlag, gra
             print(f"[demo] error: node process ended: {dead_nodes(graphs)}", file=sys.stderr)
             return 1
     print(monitor.progress_line(), flush=True)
+    lines = "" if monitor.lines_replayed is None else f"{monitor.lines_replayed:,} lines, "
     print(f"[demo] replay {'interrupted' if stop.set else 'done'} after {time.monotonic() - started:.1f} s: "
-          f"{monitor.lines_replayed or 0:,} lines, log time {monitor.clock_ns / 1e9:.1f} s (frame {monitor.frame:,})")
+          f"{lines}log time {monitor.clock_ns / 1e9:.1f} s (frame {monitor.frame:,})")
     return 0
 
 
