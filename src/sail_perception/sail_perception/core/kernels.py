@@ -108,20 +108,28 @@ def _project(folded, basis, n_harmonics, rotation, out, col):  # pragma: no cove
         sin_row = basis[1, k]
         ck = rotation[k, 0]
         sk = rotation[k, 1]
-        for b in range(folded.shape[0]):
-            cos_part = folded[b, odd]
-            sin_part = folded[b, 3 - odd]
-            a = 0.0
-            c = 0.0
+        n_boats = folded.shape[0]
+        for b0 in range(0, n_boats, 2):
+            b1 = min(b0 + 1, n_boats - 1)
+            cos0 = folded[b0, odd]
+            sin0 = folded[b0, 3 - odd]
+            cos1 = folded[b1, odd]
+            sin1 = folded[b1, 3 - odd]
+            a0 = 0.0
+            c0 = 0.0
+            a1 = 0.0
+            c1 = 0.0
             for i in range(padded):
-                a += cos_part[i] * cos_row[i]
-                c += sin_part[i] * sin_row[i]
-            if k == 0:
-                out[b, col] = a
-                continue
-            a, c = a * ck - c * sk, a * sk + c * ck
-            out[b, col + 2 * k - 1] = a
-            out[b, col + 2 * k] = c
+                a0 += cos0[i] * cos_row[i]
+                c0 += sin0[i] * sin_row[i]
+                a1 += cos1[i] * cos_row[i]
+                c1 += sin1[i] * sin_row[i]
+            for b, a, c in ((b0, a0, c0), (b1, a1, c1)):
+                if k == 0:
+                    out[b, col] = a
+                    continue
+                out[b, col + 2 * k - 1] = a * ck - c * sk
+                out[b, col + 2 * k] = a * sk + c * ck
 
 
 @numba.njit(cache=True, fastmath={"reassoc", "contract"})
