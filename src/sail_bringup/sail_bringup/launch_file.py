@@ -9,8 +9,9 @@ attribute (never ignores it):
 - ``<launch>`` holding ``<arg name default? description?/>``, ``<node>``, ``<include file>``
   (with ``<arg name value/>`` children) and ``<let name value/>``;
 - ``<node pkg exec name? namespace? output? if? unless?>`` with ``<param name value/>``,
-  ``<param from="FILE"/>`` (a parameter file: the ``ros__parameters`` of the node's name, or of
-  ``/**``) and ``<remap from to/>`` children;
+  ``<param from="FILE"/>`` (a parameter file: the ``ros__parameters`` of every key that matches the
+  node's qualified name as rcl matches it, ``*`` and ``**`` wildcards included, later keys winning)
+  and ``<remap from to/>`` children;
 - substitutions ``$(var NAME)``, ``$(find-pkg-share PKG)``, ``$(env NAME [DEFAULT])``;
 - ``if`` / ``unless``: the value, after substitution, is true for ``true`` / ``1`` and false for
   ``false`` / ``0`` (anything else is an error, as in ``ros2 launch``).
@@ -140,7 +141,7 @@ class LaunchReader:
         remaps: list[tuple[str, str]] = []
         for child in element:
             if child.tag == "param":
-                parameters.update(self._param(child, name, scope, where))
+                parameters.update(self._param(child, _node_path(namespace, name), scope, where))
             elif child.tag == "remap":
                 r = _attributes(child, {"from", "to"}, {"from", "to"}, where)
                 remaps.append((self.substitute(r["from"], scope, where), self.substitute(r["to"], scope, where)))
@@ -149,10 +150,10 @@ class LaunchReader:
         return NodeSpec(a["pkg"], a["exec"], namespace=namespace, parameters=parameters, remaps=tuple(remaps),
                         name=name or "")
 
-    def _param(self, child, node_name: str | None, scope, where: str) -> dict[str, object]:
+    def _param(self, child, node_path: str | None, scope, where: str) -> dict[str, object]:
         if "from" in child.attrib:
             p = _attributes(child, {"from"}, {"from"}, where)
-            return _parameter_file(Path(self.substitute(p["from"], scope, where)), node_name, where)
+            return _parameter_file(Path(self.substitute(p["from"], scope, where)), node_path, where)
         p = _attributes(child, {"name", "value"}, {"name", "value"}, where)
         return {p["name"]: _typed(self.substitute(p["value"], scope, where))}
 
@@ -184,14 +185,35 @@ def _typed(text: str) -> object:
     return value if isinstance(value, (bool, int, float, str, list)) else text
 
 
-def _parameter_file(path: Path, node_name: str | None, where: str) -> dict[str, object]:
+def _node_path(namespace: str, name: str | None) -> str | None:
+    """The node's fully qualified name (``/robot1/sail_perception``); None when the launch file names no node."""
+    if not name:
+        return None
+    return "/" + "/".join(t for t in (*namespace.split("/"), name) if t)
+
+
+def _key_matches(key: str, node_path: str | None) -> bool:
+    """Whether a parameter file's node key matches the node as rcl matches it: ``*`` one name token, ``**``
+    any number of them (``/**``, ``/**/sail_nmea``, ``/robot1/*``); a key without a leading slash is absolute."""
+    tokens = [t for t in key.split("/") if t]
+    if node_path is None:
+        return all(t == "**" for t in tokens)
+    pattern = "".join("(?:/[^/]+)*" if t == "**" else "/" + re.escape(t).replace(r"\*", "[^/]*") for t in tokens)
+    return re.fullmatch(pattern or "/", node_path) is not None
+
+
+def _parameter_file(path: Path, node_path: str | None, where: str) -> dict[str, object]:
+    """The values a parameter file gives the node: every section whose key matches it, later ones winning."""
     try:
         data = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise LaunchFileError(f"{where}: parameter file {path}: {exc}") from None
-    sections = [data.get(key, {}) for key in ("/**", node_name) if key and isinstance(data, dict)]
+    if not isinstance(data, dict):
+        raise LaunchFileError(f"{where}: parameter file {path}: not a mapping of node names")
     values: dict[str, object] = {}
-    for section in sections:
+    for key, section in data.items():
+        if not _key_matches(str(key), node_path):
+            continue
         if not isinstance(section, dict) or not isinstance(section.get("ros__parameters", {}), dict):
             raise LaunchFileError(f"{where}: parameter file {path}: no ros__parameters mapping")
         values.update(section.get("ros__parameters", {}))

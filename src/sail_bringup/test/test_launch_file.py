@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 from sail_bringup.launch_file import LaunchFileError, LaunchReader, package_share
-from sail_bringup.scenario import GraphConfig, graph_specs
+from sail_bringup.scenario import GraphConfig, graph_specs, launch_arguments
 
 SHARE = {"demo_pkg": Path("/opt/demo_pkg_share")}
 
@@ -70,6 +70,36 @@ def test_conditions_parameter_files_and_includes(tmp_path):
     assert e.executable == "e"
 
 
+def test_a_parameter_file_reaches_a_node_by_its_qualified_name_and_wildcards(tmp_path):
+    (tmp_path / "p.yaml").write_text(
+        "/**:\n  ros__parameters:\n    a: 0\n    b: 0\n"
+        "/**/n:\n  ros__parameters:\n    a: 1\n"
+        "/robot1/*:\n  ros__parameters:\n    b: 2\n"
+        "/robot2/n:\n  ros__parameters:\n    c: 3\n"
+        "n:\n  ros__parameters:\n    d: 4\n")
+    path = write(tmp_path, "a.launch.xml", """
+      <node pkg="p" exec="e" name="n" namespace="/robot1"><param from="$(find-pkg-share here)/p.yaml"/></node>
+      <node pkg="p" exec="e" name="n" namespace="robot2"><param from="$(find-pkg-share here)/p.yaml"/></node>
+      <node pkg="p" exec="e" name="n"><param from="$(find-pkg-share here)/p.yaml"/></node>
+      <node pkg="p" exec="e" name="m" namespace="/robot1"><param from="$(find-pkg-share here)/p.yaml"/></node>
+      <node pkg="p" exec="e"><param from="$(find-pkg-share here)/p.yaml"/></node>""")
+    robot1, robot2, plain, other, unnamed = reader(tmp_path).specs(path)
+    assert robot1.parameters == {"a": 1, "b": 2}
+    assert robot2.parameters == {"a": 1, "b": 0, "c": 3}
+    assert plain.parameters == {"a": 1, "b": 0, "d": 4}  # a key without a leading slash is absolute
+    assert other.parameters == {"a": 0, "b": 2}
+    assert unnamed.parameters == {"a": 0, "b": 0}  # only what matches any name
+
+
+def test_the_boat_launch_gives_each_driver_its_section_of_the_boat_parameters():
+    specs = {s.name: s for s in LaunchReader(package_share).specs(package_share("sail_bringup") / "launch" /
+                                                                   "boat.launch.xml", {"source": "file"})}
+    assert specs["sail_nmea"].parameters["source"] == "file"  # the launch file's value after the file's
+    assert specs["sail_nmea"].parameters["require_checksum"] is True
+    assert "mount_offset_deg" in specs["sail_boat_wind"].parameters
+    assert "source" not in specs["sail_boat_wind"].parameters
+
+
 @pytest.mark.parametrize("body, words", [
     ('<group><node pkg="p" exec="e"/></group>', "element <group> not supported"),
     ('<node pkg="p" exec="e" respawn="true"/>', "attribute(s) ['respawn'] not supported"),
@@ -126,3 +156,12 @@ def test_the_graph_runner_reads_the_shipped_launch_files():
 def test_a_graph_the_launch_files_cannot_run_is_refused():
     with pytest.raises(ValueError, match="three boats"):
         graph_specs(GraphConfig(boats=("teacher", "robot1")))
+
+
+def test_shared_perception_is_one_perception_node_for_every_boat():
+    launch = package_share("sail_bringup") / "launch" / "lockstep.launch.xml"
+    specs = LaunchReader(package_share).specs(launch, {**launch_arguments(GraphConfig()), "shared_perception": True})
+    perception = [s for s in specs if s.executable == "perception_node"]
+    assert [(s.namespace, s.parameters) for s in perception] == [
+        ("", {"mode": "lockstep", "boats": ["teacher", "robot1", "robot2"]})]
+    assert [s.executable for s in specs] == ["sim_node", "perception_node", "agent_node", "autopilot_node"]
