@@ -38,4 +38,5 @@ sail_agent:
     resume: false  # load checkpoint_path at start if it exists (it must match these parameters and the world)
     missing_boat_timeout_s: 0.5  # steady-clock time after a frame's first message after which it goes on without the boats still missing
     service_timeout_s: 1.0  # steady-clock time a set_anchored call waits for its reply before it is sent again
+    anchoring: true  # whether the boats' world anchors them (a sim's <boat>/set_anchored and <boat>/anchored); false on a real boat, whose boats always sail
     service_retries: 2  # times a set_anchored call without a reply is sent again before its frame goes on without it (the next frame asks again)

@@ -5,7 +5,7 @@ reports and restored, there and in the graph of test_agent_graph with the real s
 import pytest
 from rclpy.parameter import Parameter
 from sail_agent.core import Phase
-from sail_agent.nodes.anchoring import LOST_REPLY, OUTSIDE_CHANGE
+from sail_agent.nodes.anchoring import LOST_REPLY, NO_ANCHORING, OUTSIDE_CHANGE
 from sail_common.qos import LATCHED, SERVICE
 from sail_common.testing import spin_until, wait_for_count
 from std_msgs.msg import Bool
@@ -129,3 +129,14 @@ def test_on_the_real_sim_the_teacher_anchored_from_outside_is_released_and_recor
     assert agent.anchoring.outside_changes == 1 and agent.anchoring.timeouts == 0
     assert {k: n for k, n in agent.faults.counts.items() if "anchored" in k} == {
         f"/teacher/anchored:{OUTSIDE_CHANGE}": 1}
+
+
+def test_without_anchoring_the_agent_never_calls_and_counts_each_wish_to_anchor(ros_context, executor):
+    agent, harness, node = start(ros_context, executor, [*PARAMS, Parameter("anchoring", value=False)])
+    assert not any(n.endswith("set_anchored") for n, _ in agent.get_service_names_and_types_by_node(
+        agent.get_name(), agent.get_namespace()))
+    for _ in range(3):
+        harness.frame_answered()  # record: the teacher sails and the robots are wished anchored
+    assert anchor_log(harness, "teacher") == anchor_log(harness, "robot1") == anchor_log(harness, "robot2") == []
+    assert agent.anchoring.clients == [] and agent.anchoring.reports == []
+    assert agent.faults.counts == {f"robot1/set_anchored:{NO_ANCHORING}": 3, f"robot2/set_anchored:{NO_ANCHORING}": 3}

@@ -55,6 +55,7 @@
     <param name="checkpoint_path" value="$(var checkpoint)"/>
     <param name="resume" value="$(var resume)"/>
     <param name="evaluate" value="$(var evaluate)"/>
+    <param name="anchoring" value="false"/>
   </node>
   <node pkg="sail_boat" exec="rudder_node" name="sail_rudder" namespace="/$(var boat)">
     <param from="$(find-pkg-share sail_boat)/config/boat.yaml"/>

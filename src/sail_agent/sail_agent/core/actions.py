@@ -7,6 +7,8 @@ step per frame), so every caller passes it.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 TURN_LEFT = 0
@@ -26,6 +28,10 @@ def action_of_yaw_rate(yaw_rate_radps, turn_rate_radps: float):
     Used for the teacher, whose applied yaw rate the sim reports in ``odom``; a non-finite yaw
     rate is refused with ValueError.
     """
+    if isinstance(yaw_rate_radps, float):  # one boat's (agent_node, every frame): no array on the way
+        if not math.isfinite(yaw_rate_radps):
+            raise ValueError(f"yaw rate must be finite, got {yaw_rate_radps!r}")
+        return 1 - max(-1, min(1, round(yaw_rate_radps / turn_rate_radps)))  # round: half to even, as np.rint
     w = np.asarray(yaw_rate_radps, dtype=np.float64)
     if not np.all(np.isfinite(w)):
         raise ValueError(f"yaw rate must be finite, got {yaw_rate_radps!r}")

@@ -29,6 +29,8 @@ from sail_common.params import declare
 from sail_common.qos import COMMAND, LATCHED, stream_qos
 from sail_common.records import REWARD, RecordLayout
 from sail_common.runtime import run
+from sail_common.wire import reader
+from sail_common.wire_out import TwistTemplate
 from sail_common.world import WorldDescription, WorldMismatch
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, String
@@ -60,8 +62,8 @@ def _time(ns: int) -> Time:
 
 
 class CommandOutputs:
-    """The robots' ``cmd_vel`` publishers, each with its TwistStamped refilled for every frame (publishing
-    serialises it at once)."""
+    """The robots' ``cmd_vel`` publishers, each with its TwistStamped serialised once (``sail_common.wire_out``),
+    its stamp and yaw rate patched in for every frame."""
 
     def __init__(self, node: Node, boats: list[str], teachers: list[str]):
         self._outputs = []
@@ -69,15 +71,14 @@ class CommandOutputs:
             if boat not in teachers:
                 msg = TwistStamped()
                 msg.header.frame_id = f"{boat}/base_link"
-                self._outputs.append((i, node.create_publisher(TwistStamped, f"{boat}/cmd_vel", COMMAND), msg))
+                self._outputs.append((i, node.create_publisher(TwistStamped, f"{boat}/cmd_vel", COMMAND),
+                                      TwistTemplate(msg)))
 
     def publish(self, stamp: int, rates: np.ndarray) -> None:
         """Each robot's yaw rate of ``rates`` (one per boat), stamped with the frame ``stamp`` (ns)."""
         header_stamp = _time(stamp)
-        for i, pub, msg in self._outputs:
-            msg.header.stamp = header_stamp
-            msg.twist.angular.z = float(rates[i])
-            pub.publish(msg)
+        for i, pub, template in self._outputs:
+            pub.publish(template.bytes_of(header_stamp, float(rates[i])))
 
 
 class AgentNode(Node):
@@ -121,12 +122,16 @@ class AgentNode(Node):
         compile_kernels(self.agent.config, self.boats, p.teacher_boats, p.state_size)  # before it listens
         self.inputs = FrameInputs(self.boats, p.state_size, self.agent.config.turn_rate_radps, time.monotonic,
                                   p.missing_boat_timeout_s, self.faults.drop)
-        self.anchoring = Anchoring(self, self.boats, self.faults, p.service_timeout_s, p.service_retries)
+        self.anchoring = Anchoring(self, self.boats, self.faults, p.service_timeout_s, p.service_retries,
+                                   p.anchoring)
         qos = stream_qos(p.mode)
+        record, odom = reader(PointCloud2), reader(Odometry)  # raw: read from the bytes (sail_common.wire)
         for i, boat in enumerate(self.boats):
-            self.create_subscription(PointCloud2, f"{boat}/state", lambda m, i=i: self._on_state(i, m), qos)
-            self.create_subscription(PointCloud2, f"{boat}/reward", lambda m, i=i: self._on_reward(i, m), qos)
-            self.create_subscription(Odometry, f"{boat}/odom", lambda m, i=i: self._on_odom(i, m), qos)
+            self.create_subscription(PointCloud2, f"{boat}/state", lambda d, i=i: self._on_state(i, record(d)), qos,
+                                     raw=True)
+            self.create_subscription(PointCloud2, f"{boat}/reward", lambda d, i=i: self._on_reward(i, record(d)), qos,
+                                     raw=True)
+            self.create_subscription(Odometry, f"{boat}/odom", lambda d, i=i: self._on_odom(i, odom(d)), qos, raw=True)
         self.commands = CommandOutputs(self, self.boats, list(p.teacher_boats))
         # Steady clock: in lockstep the sim clock stands still while a boat is silent.
         self.create_timer(min(0.05, p.missing_boat_timeout_s), lambda: self._take(self.inputs.poll()),

@@ -70,6 +70,8 @@ NODE_SPECS = [
               "goes on without the boats still missing", low=0.001, high=60.0, read_only=True),
     ParamSpec("service_timeout_s", 1.0, "steady-clock time a set_anchored call waits for its reply before it is "
               "sent again", low=0.01, high=60.0, read_only=True),
+    ParamSpec("anchoring", True, "whether the boats' world anchors them (a sim's <boat>/set_anchored and "
+              "<boat>/anchored); false on a real boat, whose boats always sail", read_only=True),
     ParamSpec("service_retries", 2, "times a set_anchored call without a reply is sent again before its frame "
               "goes on without it (the next frame asks again)", low=0, high=100, read_only=True),
 ]
@@ -90,6 +92,7 @@ class AgentNodeParams:
     resume: bool
     missing_boat_timeout_s: float
     service_timeout_s: float
+    anchoring: bool
     service_retries: int
     learner: dict  # every LEARNER_SPECS value, by name
 

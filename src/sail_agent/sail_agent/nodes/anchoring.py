@@ -8,6 +8,8 @@ report ``/<boat>/anchored`` (std_msgs/Bool, latched, published on every change).
   that boat is in flight, is a change made by another node: counted, logged, and the next frame sends the
   schedule's wish again. A report heard while a call is in flight is judged when its reply comes (the newest
   such report against the state just acknowledged).
+- A world without anchoring (a real boat's: ``enabled`` False) has neither: its boats always sail, and a
+  schedule's wish to anchor one is counted and warned about (throttled), never sent.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from std_srvs.srv import SetBool
 
 LOST_REPLY = "no reply within service_timeout_s"
 OUTSIDE_CHANGE = "changed from outside the agent"
+NO_ANCHORING = "anchoring wanted in a world without anchoring"
 
 
 @dataclass
@@ -43,14 +46,17 @@ class Anchoring:
     """Requests each change of a boat's anchoring, calls back once every call is answered or given up, and
     notices anchoring changed by others."""
 
-    def __init__(self, node: Node, boats: Sequence[str], faults: FaultCounter, timeout_s: float, retries: int):
+    def __init__(self, node: Node, boats: Sequence[str], faults: FaultCounter, timeout_s: float, retries: int,
+                 enabled: bool = True):
         self._node, self._faults = node, faults
         self.boats = list(boats)
         self.timeout_s, self.retries = timeout_s, retries
-        self.clients = [node.create_client(SetBool, f"{b}/set_anchored", qos_profile=SERVICE) for b in self.boats]
+        served = self.boats if enabled else []
+        self.clients = [node.create_client(SetBool, f"{b}/set_anchored", qos_profile=SERVICE) for b in served]
         self.reports = [node.create_subscription(Bool, f"{b}/anchored", lambda m, i=i: self._on_report(i, m.data),
-                                                 LATCHED) for i, b in enumerate(self.boats)]
-        self._known: list[bool | None] = [None] * len(self.boats)  # the sim's anchoring as acknowledged/reported
+                                                 LATCHED) for i, b in enumerate(served)]
+        # the sim's anchoring as acknowledged/reported; a world without anchoring never anchors a boat
+        self._known: list[bool | None] = [None if enabled else False] * len(self.boats)
         self._calls: dict[int, _Call] = {}
         self._heard: dict[int, bool] = {}  # the newest report of a boat whose call is in flight
         self._then: Callable[[], None] | None = None
@@ -73,6 +79,10 @@ class Anchoring:
         not called). A boat whose service is not available, or whose call fails, is requested again next time."""
         for i, want in enumerate(bool(a) for a in anchored):
             if self._known[i] == want:
+                continue
+            if not self.clients:
+                self._faults.count(f"{self.boats[i]}/set_anchored", NO_ANCHORING,
+                                   f"{self.boats[i]} sails on: this world has no anchoring (anchoring:=false)")
                 continue
             client = self.clients[i]
             if not client.service_is_ready():

@@ -117,7 +117,8 @@ class ChartRangerNode(Node):
             return
         x, y, yaw, stamp, frame_id = frame.parts["odom"]
         if frame_id != self._frame_id:  # the scans are in the body frame the odom names
-            self._frame_id = self.outputs.target.header.frame_id = self.outputs.boundary.header.frame_id = frame_id
+            self._frame_id = frame_id
+            self.outputs.set_frame_id(frame_id)
         self.outputs.publish(stamp, *self.ranger.scans(x, y, yaw))
         self.scans_published += 1
         self.get_logger().debug(f"scans of the frame stamped {frame.stamp} ns published")

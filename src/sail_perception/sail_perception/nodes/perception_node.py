@@ -23,6 +23,8 @@ from sail_common.params import ParamSpec, declare
 from sail_common.qos import STEPPING_MODES, stream_qos
 from sail_common.records import RecordLayout
 from sail_common.runtime import run
+from sail_common.wire import reader
+from sail_common.wire_out import RecordTemplate
 from sail_common.world import WorldDescription, WorldMismatch
 from sensor_msgs.msg import LaserScan, PointCloud2
 
@@ -90,7 +92,7 @@ class PerceptionNode(Node):
         self.core: NearnessFourier | None = None
         self.pairing: FrameAssembler | None = None
         self.states_published = 0
-        self._state_msg = None  # the state record, refilled for every frame
+        self._state = None  # the state record's template (sail_common.wire_out) and its frame id
         self.hops = hop_log(self.get_fully_qualified_name())
         boat = self.get_namespace().strip("/")
         self._hop_events = (f"complete:{boat}", f"state:{boat}")
@@ -118,9 +120,12 @@ class PerceptionNode(Node):
         self._pairing_faults = PairingFaults(self.pairing, self.faults)
         qos = stream_qos(s.mode)
         self.publisher = self.create_publisher(PointCloud2, "state", qos)
-        self.create_subscription(LaserScan, TOPICS["target"], lambda m: self.on_scan("target", m), qos)
-        self.create_subscription(LaserScan, TOPICS["boundary"], lambda m: self.on_scan("boundary", m), qos)
-        self.create_subscription(Vector3Stamped, TOPICS["wind"], self.on_wind, qos)
+        # Raw: each message read from its bytes (sail_common.wire), not built as rclpy's Python message.
+        scan, wind = reader(LaserScan), reader(Vector3Stamped)
+        self.create_subscription(LaserScan, TOPICS["target"], lambda d: self.on_scan("target", scan(d)), qos, raw=True)
+        self.create_subscription(LaserScan, TOPICS["boundary"], lambda d: self.on_scan("boundary", scan(d)), qos,
+                                 raw=True)
+        self.create_subscription(Vector3Stamped, TOPICS["wind"], lambda d: self.on_wind(wind(d)), qos, raw=True)
         self.get_logger().info(
             f"{s.mode}: {self.core.state_size} values from {world.n_rays}-ray scans "
             f"(N+ = {s.harmonics_target}, N- = {s.harmonics_boundary}, lambda = {s.length_scale_m} m)")
@@ -169,11 +174,9 @@ class PerceptionNode(Node):
     def _publish(self, frame: Frame) -> None:
         target, header = frame.parts["target"]
         state = self.core.state(target, frame.parts["boundary"], frame.parts["wind"], dtype=np.float32)
-        if self._state_msg is None:
-            self._state_msg = self.record.message(state, header.stamp, header.frame_id)
-        else:
-            self.record.fill(self._state_msg, state, header.stamp).header.frame_id = header.frame_id
-        self.publisher.publish(self._state_msg)
+        if self._state is None or self._state[1] != header.frame_id:
+            self._state = (RecordTemplate(self.record.message(state, header.stamp, header.frame_id)), header.frame_id)
+        self.publisher.publish(self._state[0].bytes_of(header.stamp, state))
         self.hops.mark(frame.stamp, self._hop_events[1])
         self.states_published += 1
         self.get_logger().debug(f"state of the frame stamped {frame.stamp} ns published")

@@ -1,9 +1,10 @@
 """One frame of the world on the graph: per boat odom, apparent wind, both scans, reward and events;
-``/clock`` and the true wind. Messages are built once and refilled every frame."""
+``/clock`` and the true wind. Each per-frame message is serialised once into a template
+(``sail_common.wire_out``) whose changing values are patched in every frame and published as bytes:
+rclpy's conversion of a Python message costs more than the frame's physics."""
 
 from __future__ import annotations
 
-import array
 import math
 
 from geometry_msgs.msg import Vector3Stamped
@@ -12,8 +13,8 @@ import numpy as np
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sail_common.messages import set_yaw
 from sail_common.records import REWARD
+from sail_common.wire_out import ClockTemplate, OdometryTemplate, RecordTemplate, ScanTemplate, VectorTemplate
 from sensor_msgs.msg import LaserScan, PointCloud2
 from std_msgs.msg import Header, String
 
@@ -31,7 +32,7 @@ def stream_publisher(node: Node, kind, topic: str, qos):
                                  event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
 
 
-def _scan(frame_id: str, n_rays: int) -> LaserScan:
+def _scan(frame_id: str, n_rays: int) -> ScanTemplate:
     msg = LaserScan()
     msg.header.frame_id = frame_id
     msg.angle_min = 0.0
@@ -39,7 +40,8 @@ def _scan(frame_id: str, n_rays: int) -> LaserScan:
     msg.angle_max = msg.angle_increment * (n_rays - 1)
     msg.range_min = 0.0
     msg.range_max = RANGE_MAX_M
-    return msg
+    msg.ranges = [0.0] * n_rays
+    return ScanTemplate(msg)
 
 
 class ScanOutputs:
@@ -49,16 +51,19 @@ class ScanOutputs:
     def __init__(self, node: Node, prefix: str, frame_id: str, n_rays: int, qos):
         self.target_pub = stream_publisher(node, LaserScan, f"{prefix}scan/target", qos)
         self.boundary_pub = stream_publisher(node, LaserScan, f"{prefix}scan/boundary", qos)
-        self.target = _scan(frame_id, n_rays)
-        self.boundary = _scan(frame_id, n_rays)
+        self.n_rays = n_rays
+        self.set_frame_id(frame_id)
+
+    def set_frame_id(self, frame_id: str) -> None:
+        """The frame of the scans from now on (chart_ranger_node's follows its odom's)."""
+        self.frame_id = frame_id
+        self.target = _scan(frame_id, self.n_rays)
+        self.boundary = _scan(frame_id, self.n_rays)
 
     def publish(self, stamp, target: np.ndarray, boundary: np.ndarray) -> None:
         """Both scans of float32 ranges (n_rays,), stamped ``stamp``."""
-        for msg, pub, values in ((self.target, self.target_pub, target), (self.boundary, self.boundary_pub,
-                                                                          boundary)):
-            msg.header.stamp = stamp
-            msg.ranges = array.array("f", values.tobytes())
-            pub.publish(msg)
+        self.target_pub.publish(self.target.bytes_of(stamp, target))
+        self.boundary_pub.publish(self.boundary.bytes_of(stamp, boundary))
 
 
 class RefereeOutputs:
@@ -68,15 +73,13 @@ class RefereeOutputs:
     def __init__(self, node: Node, prefix: str, qos):
         self.reward_pub = stream_publisher(node, PointCloud2, f"{prefix}reward", qos)
         self.event_pub = stream_publisher(node, String, f"{prefix}event", qos)
-        self.reward = REWARD.message(np.zeros(REWARD.size), Header().stamp)
+        self.reward = RecordTemplate(REWARD.message(np.zeros(REWARD.size), Header().stamp))
 
     def publish(self, reward: float, events: list[str], stamp) -> None:
         """The reward of the frame that ended at ``stamp``, after its events."""
         for event in events:
             self.event_pub.publish(String(data=event))
-        self.reward.header.stamp = stamp
-        self.reward.data = np.float32(reward).tobytes()
-        self.reward_pub.publish(self.reward)
+        self.reward_pub.publish(self.reward.bytes_of(stamp, np.array((reward,))))
 
 
 class BoatOutputs:
@@ -89,11 +92,13 @@ class BoatOutputs:
         base = f"{boat}/base_link"
         self.scans = ScanOutputs(node, f"{boat}/", base, n_rays, qos) if scans else None
         self.referee = RefereeOutputs(node, f"{boat}/", qos) if referee else None
-        self.odom = Odometry()
-        self.odom.header.frame_id = "map"
-        self.odom.child_frame_id = base
-        self.wind = Vector3Stamped()
-        self.wind.header.frame_id = base
+        odom = Odometry()
+        odom.header.frame_id = "map"
+        odom.child_frame_id = base
+        self.odom = OdometryTemplate(odom)
+        wind = Vector3Stamped()
+        wind.header.frame_id = base
+        self.wind = VectorTemplate(wind)
         others = ([] if scans else ["scan/target", "scan/boundary"]) + ([] if referee else ["reward"])
         self.left_to_others = [node.resolve_topic_name(f"{boat}/{leaf}") for leaf in others]
 
@@ -105,19 +110,14 @@ class BoatOutputs:
 
     def publish(self, obs: Observation, b: int, stamp, ranges: tuple[np.ndarray, np.ndarray] | None) -> None:
         """Boat ``b``'s odom, apparent wind and (with ``ranges``) scans of ``obs``, stamped ``stamp``."""
-        odom = self.odom
-        odom.header.stamp = stamp
-        odom.pose.pose.position.x = float(obs.pose[b, 0])
-        odom.pose.pose.position.y = float(obs.pose[b, 1])
-        set_yaw(odom.pose.pose.orientation, float(obs.pose[b, 2]))
-        odom.twist.twist.linear.x = float(obs.velocity_body[b, 0])
-        odom.twist.twist.linear.y = float(obs.velocity_body[b, 1])
-        odom.twist.twist.angular.z = float(obs.applied_yaw_rate_radps[b])
-        self.odom_pub.publish(odom)
-        self.wind.header.stamp = stamp
-        self.wind.vector.x = float(obs.apparent_wind_body[b, 0])
-        self.wind.vector.y = float(obs.apparent_wind_body[b, 1])
-        self.wind_pub.publish(self.wind)
+        half_yaw = 0.5 * float(obs.pose[b, 2])  # a pure rotation about z (sail_common.messages.set_yaw)
+        self.odom_pub.publish(self.odom.bytes_of(
+            stamp, (float(obs.pose[b, 0]), float(obs.pose[b, 1]), 0.0),
+            (0.0, 0.0, math.sin(half_yaw), math.cos(half_yaw)),
+            (float(obs.velocity_body[b, 0]), float(obs.velocity_body[b, 1]), 0.0),
+            (0.0, 0.0, float(obs.applied_yaw_rate_radps[b]))))
+        self.wind_pub.publish(self.wind.bytes_of(stamp, float(obs.apparent_wind_body[b, 0]),
+                                                 float(obs.apparent_wind_body[b, 1])))
         if self.scans is not None:
             self.scans.publish(stamp, ranges[0][b], ranges[1][b])
 
@@ -132,19 +132,18 @@ class FrameOutputs:
         self.boats = [BoatOutputs(node, b, qos, world.config.n_rays, scans, referee) for b in world.boat_names]
         self.clock_pub = stream_publisher(node, ClockMsg, "/clock", qos)
         self._true_wind_pub = stream_publisher(node, Vector3Stamped, "wind", qos)
-        self._clock = ClockMsg()
-        self._true_wind = Vector3Stamped()
-        self._true_wind.header.frame_id = "map"
+        self._clock = ClockTemplate(ClockMsg())
+        true_wind = Vector3Stamped()
+        true_wind.header.frame_id = "map"
+        self._true_wind = VectorTemplate(true_wind)
 
     def publish(self, stamp, result: StepResult | None) -> None:
         """The world's current frame, stamped ``stamp``, with the rewards and events of ``result`` (the
         step that led to it; None for frame 0: reward 0, no events)."""
         obs = self.world.observe()
-        self._clock.clock = stamp
-        self.clock_pub.publish(self._clock)
-        self._true_wind.header.stamp = stamp
-        self._true_wind.vector.x, self._true_wind.vector.y = float(obs.true_wind_map[0]), float(obs.true_wind_map[1])
-        self._true_wind_pub.publish(self._true_wind)
+        self.clock_pub.publish(self._clock.bytes_of(stamp))
+        self._true_wind_pub.publish(self._true_wind.bytes_of(stamp, float(obs.true_wind_map[0]),
+                                                             float(obs.true_wind_map[1])))
         ranges = (obs.target_ranges.astype(np.float32), obs.boundary_ranges.astype(np.float32)) if self.scans else None
         for b, boat in enumerate(self.boats):
             if boat.referee is not None:

@@ -23,6 +23,7 @@ from sail_common.hops import hop_log
 from sail_common.params import declare
 from sail_common.qos import COMMAND, LATCHED, SERVICE, stream_qos
 from sail_common.runtime import run
+from sail_common.wire import reader
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
@@ -111,11 +112,14 @@ class SimNode(Node):
         return self.lockstep.timeouts
 
     def _subscribe_cmd(self, i: int, boat: str):
-        twist = boat in self.params.twist_boats
-        return self.create_subscription(
-            Twist if twist else TwistStamped, f"{boat}/cmd_vel",
-            (lambda m, i=i: self._on_twist(i, m)) if twist else (lambda m, i=i: self._on_stamped(i, m)), COMMAND,
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+        """A boat's cmd_vel; a stamped one raw, read from its bytes (sail_common.wire)."""
+        no_events = SubscriptionEventCallbacks(use_default_callbacks=False)
+        if boat in self.params.twist_boats:
+            return self.create_subscription(Twist, f"{boat}/cmd_vel", lambda m: self._on_twist(i, m), COMMAND,
+                                            event_callbacks=no_events)
+        read = reader(TwistStamped)
+        return self.create_subscription(TwistStamped, f"{boat}/cmd_vel", lambda d: self._on_stamped(i, read(d)),
+                                        COMMAND, event_callbacks=no_events, raw=True)
 
     # --- inputs --------------------------------------------------------------------------
 

@@ -26,6 +26,8 @@ from sail_common.messages import pose_fault, yaw_of_quaternion
 from sail_common.params import ParamSpec, declare
 from sail_common.qos import COMMAND, STEPPING_MODES, stream_qos
 from sail_common.runtime import run
+from sail_common.wire import reader
+from sail_common.wire_out import TwistTemplate
 from sail_common.world import WorldDescription, WorldMismatch
 from sail_sim.core import world_of
 
@@ -85,9 +87,12 @@ class AutopilotNode(Node):
         self.autopilot.reset()
         qos = stream_qos(self.settings.mode)
         self._odom_topic = f"{boat}/odom"
-        self._frame_id = f"{boat}/base_link"
-        self.create_subscription(Odometry, self._odom_topic, self._on_odom, qos)
-        self.create_subscription(Vector3Stamped, "wind", self._on_wind, qos)
+        command = TwistStamped()
+        command.header.frame_id = f"{boat}/base_link"
+        self._command = TwistTemplate(command)  # serialised once, stamp and yaw rate patched in (sail_common.wire_out)
+        odom, wind = reader(Odometry), reader(Vector3Stamped)  # raw: read from the bytes (sail_common.wire)
+        self.create_subscription(Odometry, self._odom_topic, lambda d: self._on_odom(odom(d)), qos, raw=True)
+        self.create_subscription(Vector3Stamped, "wind", lambda d: self._on_wind(wind(d)), qos, raw=True)
         # Created after the subscriptions: the sim's lockstep start gate waits for this publisher.
         self.publisher = self.create_publisher(TwistStamped, f"{boat}/cmd_vel", COMMAND)
         self.get_logger().info(
@@ -135,12 +140,8 @@ class AutopilotNode(Node):
             self._send(self.autopilot.yaw_rates_radps[action], odom)
 
     def _send(self, yaw_rate_radps: float, odom: Odometry) -> None:
-        msg = TwistStamped()
-        msg.header.stamp = odom.header.stamp  # the frame this command answers
-        msg.header.frame_id = self._frame_id
-        msg.twist.angular.z = float(yaw_rate_radps)
-        self.publisher.publish(msg)
-        self.hops.mark(stamp_ns(msg.header.stamp), "command")
+        self.publisher.publish(self._command.bytes_of(odom.header.stamp, float(yaw_rate_radps)))  # the frame answered
+        self.hops.mark(stamp_ns(odom.header.stamp), "command")
         self.get_logger().debug(f"frame stamped {stamp_ns(odom.header.stamp)} ns answered with "
                                 f"{yaw_rate_radps:+.4f} rad/s")
         self.commands_sent += 1
