@@ -11,7 +11,9 @@ same inputs as the run alone. Each run's numbers are those of the run alone, bit
 kernels are the ones a World, NearnessFourier and Autopilot call, its Generator is drawn in the same order
 (a block of each frame's two uniforms per boat at a time; before a frame its agent takes itself, the
 Generator is put back where the run alone would have it), and its nearest generator comes from the same
-matmul of its own boats' states. ``BatchTrainer`` runs K ``Trainer``s this way: each writes the files it
+product of its own boats' states as ``np.matmul`` makes it alone: one compiled loop calls numpy's own
+``cblas_dgemm`` for every run (``numpy_dgemm``; without it, or where numpy would not call it, np.matmul
+per run). ``BatchTrainer`` runs K ``Trainer``s this way: each writes the files it
 writes alone (resume files, checkpoints, CSV, tracks, summary.json), which only its wall time tells apart.
 
 Runs share a batch when they differ only in their agent (m, seed, learner, discretiser) and their world's
@@ -21,6 +23,8 @@ seed (``batch_key``): one course, one world physics, perception and teacher. A r
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import time
 
 import numba
@@ -56,6 +60,54 @@ from sail_bringup.exp_loop import C_CONTACTS, C_ROUNDS, C_STALLS, C_TARGETS, Fra
 
 BLOCK_FRAMES = 1024  # frames of uniforms drawn from each run's Generator at a time
 _PHASE_CODES = {Phase.TEACH: PHASE_TEACH, Phase.ANCHOR: PHASE_ANCHOR, Phase.DONE: PHASE_DONE}
+_ROW_MAJOR, _NO_TRANS = 101, 111  # CBLAS enums
+_DGEMM_SYMBOL = "scipy_cblas_dgemm64_"  # numpy's bundled OpenBLAS (64-bit integers, prefixed names)
+
+
+def numpy_dgemm():
+    """The ``cblas_dgemm`` that np.matmul calls for a product of two C-contiguous float64 matrices of more than
+    one row and column (from the OpenBLAS loaded with numpy), as a ctypes function, or None when numpy is built
+    otherwise or the routine does not give np.matmul's products bit for bit."""
+    with open("/proc/self/maps") as maps:
+        paths = {line.split()[-1] for line in maps if "openblas" in line and line.rstrip().endswith(".so")}
+    for path in sorted(paths):
+        function = getattr(ctypes.CDLL(path), _DGEMM_SYMBOL, None)
+        if function is None:
+            continue
+        i32, i64, f64, ptr = ctypes.c_int, ctypes.c_int64, ctypes.c_double, ctypes.c_void_p
+        dgemm = ctypes.CFUNCTYPE(None, i32, i32, i32, i64, i64, i64, f64, ptr, i64, ptr, i64, f64, ptr, i64)(
+            ctypes.cast(function, ctypes.c_void_p).value)
+        rng = np.random.default_rng(0)
+        for rows, cols in ((3, 500), (2, 10), (5, 37)):
+            a, b = rng.normal(size=(rows, 72)), rng.normal(size=(72, cols))
+            c = np.empty((rows, cols))
+            dgemm(_ROW_MAJOR, _NO_TRANS, _NO_TRANS, rows, cols, 72, 1.0, a.ctypes.data, 72, b.ctypes.data, cols, 0.0,
+                  c.ctypes.data, cols)
+            if not np.array_equal(c, a @ b):
+                return None
+        return dgemm
+    return None
+
+
+@functools.cache
+def dots_kernel():
+    """A compiled loop of np.matmul's products of every listed run (runs (n,), its boats' rows of ``x`` (N, D)
+    against its generators_t (D, m), flat in ``generators_t`` from D * norm_offsets[r], into its dots), by
+    ``numpy_dgemm``; None without it."""
+    dgemm = numpy_dgemm()
+    if dgemm is None:
+        return None
+
+    @numba.njit
+    def dots_of_runs(runs, x, generators_t, norm_offsets, dots, dot_offsets):  # pragma: no cover - compiled
+        d = x.shape[1]
+        n_boats = x.shape[0] // (norm_offsets.shape[0] - 1)
+        for r in runs:
+            m = norm_offsets[r + 1] - norm_offsets[r]
+            dgemm(_ROW_MAJOR, _NO_TRANS, _NO_TRANS, n_boats, m, d, 1.0, x[r * n_boats:].ctypes.data, d,
+                  generators_t[d * norm_offsets[r]:].ctypes.data, m, 0.0, dots[dot_offsets[r]:].ctypes.data, m)
+
+    return dots_of_runs
 
 
 def batch_key(config: ExperimentConfig) -> str | None:
@@ -130,6 +182,8 @@ class AgentStacks:
         self.norm_offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         self.q = np.zeros(self.q_offsets[-1])
         self.dots = np.zeros(self.dot_offsets[-1])
+        self.generators_t = np.zeros(loops[0].perception.state_size * self.norm_offsets[-1])
+        self.partitions = [None] * k  # the Discretiser whose generators are in a run's rows of generators_t
         self.norms = np.zeros(self.norm_offsets[-1])
         self.memory = np.zeros((k, MEMORY_ROWS, b), dtype=np.int64)
         self.targets = np.stack([a.targets for a in self.agents])
@@ -150,6 +204,9 @@ class AgentStacks:
         self.uniforms = np.zeros((BLOCK_FRAMES, k, b, 2))
         self.rng_states: list[tuple | None] = [None] * k
         self.matmuls: list = []
+        self.fast_runs = np.zeros(0, dtype=np.int64)
+        one_column = any(m == 1 for m, tab in zip(sizes, self.tabular, strict=True) if tab)
+        self.dots_of_runs = dots_kernel() if b > 1 and not one_column else None  # else np.matmul calls gemv
 
     def _bind(self, r: int, agent, m: int, b: int) -> None:
         """Make run r's Q-table and boats' memory views of the stacks."""
@@ -201,8 +258,12 @@ class AgentStacks:
         self.roles[r] = (ls.is_teacher, roles[0], roles[1], roles[0])
         self.settings[r] = ls._settings
         d = ls.discretiser
-        self.norms[self.norm_offsets[r]:self.norm_offsets[r + 1]] = d.generator_norms
+        lo, hi = self.norm_offsets[r], self.norm_offsets[r + 1]
+        self.norms[lo:hi] = d.generator_norms
         self.gt[r] = d.generators_t
+        if self.partitions[r] is not d:
+            self.partitions[r] = d
+            self.generators_t[d.state_size * lo:d.state_size * hi] = d.generators_t.ravel()
 
     def before_own_step(self, r: int, frame: int) -> None:
         """Put run r's Generator where the run alone has it at this frame of the block, and its counters."""
@@ -225,7 +286,18 @@ class AgentStacks:
 
     def _matmuls(self) -> list:
         """(run, its dots buffer) of every run whose frames go through the kernel."""
-        return [(r, self.dot_views[r]) for r in np.flatnonzero(self.fast)]
+        self.fast_runs = np.flatnonzero(self.fast)
+        return [(r, self.dot_views[r]) for r in self.fast_runs]
+
+    def nearest_products(self, x: np.ndarray) -> None:
+        """Every kernel run's products x . g_j of its boats' states (float64 (N, D), C-contiguous), as np.matmul
+        makes them."""
+        if self.dots_of_runs is not None:
+            self.dots_of_runs(self.fast_runs, x, self.generators_t, self.norm_offsets, self.dots, self.dot_offsets)
+            return
+        b = x.shape[0] // len(self.agents)
+        for r, dots in self.matmuls:
+            np.matmul(x[r * b:(r + 1) * b], self.gt[r], out=dots)
 
     def begin_blocks(self, frames: int, anchoring_known: list[bool]) -> None:
         for r, known in enumerate(anchoring_known):
@@ -377,8 +449,7 @@ class BatchLoop:
         """One frame of every run; ``j`` is the frame's index in the block."""
         x, x64, rewards, rewards64 = self._states()
         a, b = self.agents, self.n_boats
-        for r, dots in a.matmuls:
-            np.matmul(x64[r * b:(r + 1) * b], a.gt[r], out=dots)
+        a.nearest_products(x64)
         left = learn_and_act_runs(a.fast, x64, rewards64, self.applied, self.present, self.is_teacher,
                                   self.target_reward, a.targets, a.steps, a.window_sums, a.schedules, a.q, a.q_offsets,
                                   a.dots, a.dot_offsets, a.norms, a.norm_offsets, a.settings, a.roles, a.memory,

@@ -9,9 +9,10 @@ import json
 from pathlib import Path
 import shutil
 
+import numpy as np
 import pytest
 from sail_agent.core import AgentConfig
-from sail_bringup.exp_batch import BatchTrainer, batch_key
+from sail_bringup.exp_batch import BatchTrainer, batch_key, dots_kernel
 from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
 from sail_bringup.exp_files import CHECKPOINT_NAME, CSV_NAME, RUN_STATE_NAME, SUMMARY_NAME, TRACKS_NAME
 from sail_bringup.exp_trainer import Trainer
@@ -124,3 +125,24 @@ def test_run_batch_trains_then_skips_the_runs(alone, tmp_path):
     for c in CONFIGS[:2]:
         assert_same_files(tmp_path / c.run_name, alone[c.run_name])
     assert [r["status"] for r in run_batch(CONFIGS[:2], tmp_path)] == ["skipped", "skipped"]
+
+
+def test_the_batch_products_are_np_matmul_s():
+    """The compiled loop over runs gives every run's x . g_j as np.matmul of its own rows gives them, bit for bit
+    (numpy's own cblas_dgemm: a product's last bits depend on the BLAS kernel, and a cell on them in a near-tie)."""
+    kernel = dots_kernel()
+    if kernel is None:
+        pytest.skip("numpy is not built with the OpenBLAS whose cblas_dgemm exp_batch calls: np.matmul per run")
+    rng = np.random.default_rng(0)
+    m, n_boats, d = np.array([500, 10, 37, 2]), 3, 72
+    norm_offsets = np.concatenate([[0], np.cumsum(m)])
+    gts = [rng.normal(size=(d, k)) for k in m]
+    x = rng.normal(size=(len(m) * n_boats, d)).astype(np.float32).astype(np.float64)
+    dots = np.full(n_boats * norm_offsets[-1], np.nan)
+    kernel(np.array([0, 1, 3]), x, np.concatenate([g.ravel() for g in gts]), norm_offsets, dots, n_boats * norm_offsets)
+    for r in range(len(m)):
+        mine = dots[n_boats * norm_offsets[r]:n_boats * norm_offsets[r + 1]].reshape(n_boats, m[r])
+        if r == 2:  # not listed: untouched
+            assert np.isnan(mine).all()
+        else:
+            assert mine.tobytes() == np.matmul(x[r * n_boats:(r + 1) * n_boats], gts[r]).tobytes()
