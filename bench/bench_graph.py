@@ -43,6 +43,7 @@ REPO = Path(__file__).resolve().parents[1]
 FRAME_RATE_HZ = 40.0  # the default world's frame rate
 PERIOD_S = 1.0 / FRAME_RATE_HZ  # its frame period: the realtime deadline
 TARGET_INPROCESS_FPS = 400.0
+TARGET_MULTIPROCESS_FPS = 300.0
 
 from sail_common.domain import claim_domain  # noqa: E402 - pure Python, before rclpy reads the environment
 
@@ -56,8 +57,10 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
+from realtime_stalls import stall_figures, stall_line  # noqa: E402
 from sail_bringup.graph import InProcessGraph, NodeSpec, ProcessGraph  # noqa: E402
-from sail_bringup.scenario import GraphConfig, graph_specs  # noqa: E402
+from sail_bringup.launch_file import LaunchReader, package_share  # noqa: E402
+from sail_bringup.scenario import LAUNCH_FILES, GraphConfig, graph_specs, launch_arguments  # noqa: E402
 from sail_common.clock import frame_stamp, stamp_ns  # noqa: E402
 from sail_common.hops import ENV as HOPS_ENV  # noqa: E402
 from sail_common.hops import read_hops  # noqa: E402
@@ -67,10 +70,19 @@ SIM_LATE_ANSWERS = "late_answers:"  # per boat: answers for a frame the sim had 
 SIM_UNKNOWN_ANSWERS = "unknown_answers:"  # per boat: answers for a frame the sim never published
 
 
-def realtime_specs(cfg: GraphConfig) -> list[NodeSpec]:
+def specs_of(cfg: GraphConfig, shared_perception: bool = False) -> list[NodeSpec]:
+    """The standard graph; with ``shared_perception`` one perception_node for every boat (the launch file's
+    ``shared_perception:=true``) instead of one per boat."""
+    if not shared_perception:
+        return graph_specs(cfg)
+    launch = package_share("sail_bringup") / "launch" / LAUNCH_FILES[cfg.teacher]
+    return LaunchReader(package_share).specs(launch, {**launch_arguments(cfg), "shared_perception": True})
+
+
+def realtime_specs(cfg: GraphConfig, shared_perception: bool = False) -> list[NodeSpec]:
     """The standard graph with every node in realtime mode (the autopilot still teaches)."""
     return [replace(s, parameters={**s.parameters, "mode": "realtime"}) if "mode" in s.parameters else s
-            for s in graph_specs(cfg)]
+            for s in specs_of(cfg, shared_perception)]
 
 
 def pairing_figures(before: dict[str, dict[str, int]], after: dict[str, dict[str, int]]) -> dict[str, int]:
@@ -144,14 +156,15 @@ class Run:
         rclpy.try_shutdown(context=self.context)
 
 
-def lockstep(cfg: GraphConfig, warmup: int, frames: int, log_dir: Path | None) -> tuple[float, dict[str, int], list]:
+def lockstep(cfg: GraphConfig, warmup: int, frames: int, log_dir: Path | None,
+             shared_perception: bool = False) -> tuple[float, dict[str, int], list]:
     """(frames/s, pairing figures, hop rows) of the lockstep graph, in this process (``log_dir`` None; no hop
     rows) or one per node (each node logs its events of each frame: ``hop_table``)."""
     hops = None
     if log_dir is not None:
         hops = log_dir / "hops"
         shutil.rmtree(hops, ignore_errors=True)
-    run = Run(graph_specs(cfg), log_dir, frame_times=log_dir is not None, hops=hops)
+    run = Run(specs_of(cfg, shared_perception), log_dir, frame_times=log_dir is not None, hops=hops)
     try:
         if run.graph is not None:
             sim = run.graph.nodes["sim_node"]
@@ -176,9 +189,13 @@ def lockstep(cfg: GraphConfig, warmup: int, frames: int, log_dir: Path | None) -
     return fps, pairing, hop_rows(read_hops(hops), list(cfg.boats), cfg.teacher_boat, stamps)
 
 
-def realtime(cfg: GraphConfig, seconds: float, log_dir: Path | None) -> dict:
+def realtime(cfg: GraphConfig, seconds: float, log_dir: Path | None, shared_perception: bool = False) -> dict:
     """Deadlines, arrivals and latency of ``seconds`` of realtime, with the reference loop alongside."""
-    run = Run(realtime_specs(cfg), log_dir, frame_times=True)
+    hops = None
+    if log_dir is not None:
+        hops = log_dir / "hops"
+        shutil.rmtree(hops, ignore_errors=True)
+    run = Run(realtime_specs(cfg, shared_perception), log_dir, frame_times=True, hops=hops)
     obs = run.frames
     try:
         # Warm-up: every node up and the agent answering robot1 (its commands arrive).
@@ -198,6 +215,11 @@ def realtime(cfg: GraphConfig, seconds: float, log_dir: Path | None) -> dict:
     result["sim"] = {k: v - before["sim"].get(k, 0) for k, v in after["sim"].items()}
     result["pairing"] = pairing_figures(before, after)
     result["reference"] = reference_result
+    if hops is not None:  # the robots' misses counted as the reference counts its own (realtime_stalls)
+        stamps = [stamp_ns(frame_stamp(k, FRAME_RATE_HZ)) for k in range(obs.frames[0][0], obs.frames[-1][0])]
+        events = read_hops(hops)
+        result["stalls"] = {b: stall_figures(events, b, reference_result["missed"], stamps, round(PERIOD_S * 1e9))
+                            for b in cfg.boats if b != cfg.teacher_boat}
     return result
 
 
@@ -245,6 +267,8 @@ def print_realtime(r: dict, seconds: float, where: str) -> bool:
           f"({r['unpaired']} commands whose odom did not arrive here); the frame period is 25 ms: "
           f"p99 ratio {r['latency_p99_ms'] / (PERIOD_S * 1e3):.2f}")
     print(f"realtime {where}, pairing: {pairing_line(r['pairing'])}")
+    for boat, figures in r.get("stalls", {}).items():
+        print(f"realtime {where}, stalls: {stall_line(boat, figures)}")
     return sim_missed == 0
 
 
@@ -257,6 +281,8 @@ def main(argv=None) -> int:
                         help="realtime with every node in this process (default: one process per node)")
     parser.add_argument("--skip", choices=("inprocess", "processes", "realtime"), action="append", default=[],
                         help="leave out a part (repeatable)")
+    parser.add_argument("--shared-perception", action="store_true",
+                        help="one perception_node for every boat (default: one per boat, each its own process)")
     parser.add_argument("--logs", type=Path, default=REPO / "build" / "bench_graph_logs")
     args = parser.parse_args(argv)
     # lockstep_timeout also bounds the sim's wait for the answers to a frame: generous on a busy machine.
@@ -270,16 +296,19 @@ def main(argv=None) -> int:
               f"real time; target {TARGET_INPROCESS_FPS:.0f} frames/s: ratio {fps / TARGET_INPROCESS_FPS:.2f}")
         print(f"lockstep in-process, pairing: {pairing_line(pairing)}")
     if "processes" not in args.skip:
-        fps, pairing, hops = lockstep(cfg, args.warmup, args.frames, args.logs / "lockstep")
-        ok &= pairing["mispaired"] == 0
-        print(f"lockstep multi-process:{fps:7.0f} frames/s over {args.frames} frames = {fps * PERIOD_S:5.1f}x "
-              f"real time (no target); ratio to the in-process target {fps / TARGET_INPROCESS_FPS:.2f}")
+        fps, pairing, hops = lockstep(cfg, args.warmup, args.frames, args.logs / "lockstep", args.shared_perception)
+        ok &= fps >= TARGET_MULTIPROCESS_FPS and pairing["mispaired"] == 0
+        perception = "one perception process for every boat" if args.shared_perception else "a perception per boat"
+        print(f"lockstep multi-process ({perception}):{fps:7.0f} frames/s over {args.frames} frames = "
+              f"{fps * PERIOD_S:5.1f}x real time; target {TARGET_MULTIPROCESS_FPS:.0f} frames/s: ratio "
+              f"{fps / TARGET_MULTIPROCESS_FPS:.2f}")
         print(f"lockstep multi-process, pairing: {pairing_line(pairing)}")
         print(f"lockstep multi-process, where a frame's time goes (each node's monotonic clock, same frames):\n"
               f"{format_table(hops)}")
     if "realtime" not in args.skip:
         where = "in-process" if args.realtime_inprocess else "multi-process"
-        r = realtime(cfg, args.seconds, None if args.realtime_inprocess else args.logs / "realtime")
+        r = realtime(cfg, args.seconds, None if args.realtime_inprocess else args.logs / "realtime",
+                     args.shared_perception)
         ok &= print_realtime(r, args.seconds, where) and r["pairing"]["mispaired"] == 0
     print(f"[bench_graph] load average at the end {os.getloadavg()[0]:.2f}")
     return 0 if ok else 1

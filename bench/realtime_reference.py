@@ -2,7 +2,9 @@
 
 A process of its own that does nothing but sleep to each slot ``t0 + k / rate`` and note how
 late it woke; after a late wake-up it takes every slot due by then at once (as sim_node's
-catch-up does). A slot handled more than one period after it was due missed its deadline.
+catch-up does). A slot handled more than one period after it was due missed its deadline; each
+missed slot is listed as [due, handled] on the monotonic clock (s), the clock the graph's hop logs
+use, so that a benchmark can tell which of the graph's misses fell in a stall this loop suffered too.
 Whatever this loop misses, no node can meet on the same machine at the same time: bench_graph
 runs it alongside the graph and prints the graph's misses against it.
 
@@ -21,6 +23,7 @@ def run(seconds: float, rate_hz: float = 40.0) -> dict:
     start = time.monotonic()
     slots = int(seconds * rate_hz)
     lateness = []
+    missed = []  # [due, handled] of each slot that missed its deadline
     k = 0
     while k < slots:
         delay = start + k * period - time.monotonic()
@@ -29,10 +32,12 @@ def run(seconds: float, rate_hz: float = 40.0) -> dict:
         now = time.monotonic()
         while k < slots and start + k * period <= now:
             lateness.append(now - (start + k * period))
+            if lateness[-1] > period:
+                missed.append([round(start + k * period, 6), round(now, 6)])
             k += 1
     worst = max(lateness)
-    return {"slots": slots, "missed_deadline": sum(late > period for late in lateness),
-            "max_lateness_ms": round(worst * 1e3, 2)}
+    return {"slots": slots, "missed_deadline": len(missed), "max_lateness_ms": round(worst * 1e3, 2),
+            "missed": missed}
 
 
 def main(argv=None) -> int:

@@ -1,4 +1,5 @@
-<!-- The sailing graph without its teacher: the sim, one perception node per boat, the agent; with
+<!-- The sailing graph without its teacher: the sim, one perception node per boat (or one for all of them:
+     shared_perception:=true), the agent; with
      sim_sensors:=false also the referee and a chart ranger per boat, in place of the sim's scans and rewards.
      Included by lockstep.launch.xml (the scripted teacher), split.launch.xml and teacher.launch.xml (a
      human at the keyboard); the world (course, contact rule) is configured on the sim alone. -->
@@ -22,6 +23,8 @@
   <arg name="lockstep_timeout" default="2.0" description="seconds lockstep waits for an answer"/>
   <arg name="contact_resets_to_start" default="false" description="a boat touching the boundary restarts"/>
   <arg name="boats" default="[$(var teacher_boat), $(var robot1), $(var robot2)]" description="every boat"/>
+  <arg name="shared_perception" default="false"
+       description="false: a perception_node per boat, each its own process; true: one perception_node serving every boat"/>
   <arg name="sim_sensors" default="true"
        description="true: the sim publishes scans, rewards, events; false: its physics only, and a chart_ranger_node per boat and referee_node make them (a real boat's path)"/>
 
@@ -51,14 +54,21 @@
         unless="$(var sim_sensors)">
     <param name="mode" value="$(var mode)"/>
   </node>
-  <node pkg="sail_perception" exec="perception_node" name="sail_perception" namespace="/$(var teacher_boat)">
+  <node pkg="sail_perception" exec="perception_node" name="sail_perception" namespace="/$(var teacher_boat)"
+        unless="$(var shared_perception)">
     <param name="mode" value="$(var mode)"/>
   </node>
-  <node pkg="sail_perception" exec="perception_node" name="sail_perception" namespace="/$(var robot1)">
+  <node pkg="sail_perception" exec="perception_node" name="sail_perception" namespace="/$(var robot1)"
+        unless="$(var shared_perception)">
     <param name="mode" value="$(var mode)"/>
   </node>
-  <node pkg="sail_perception" exec="perception_node" name="sail_perception" namespace="/$(var robot2)">
+  <node pkg="sail_perception" exec="perception_node" name="sail_perception" namespace="/$(var robot2)"
+        unless="$(var shared_perception)">
     <param name="mode" value="$(var mode)"/>
+  </node>
+  <node pkg="sail_perception" exec="perception_node" name="sail_perception" if="$(var shared_perception)">
+    <param name="mode" value="$(var mode)"/>
+    <param name="boats" value="$(var boats)"/>
   </node>
   <node pkg="sail_agent" exec="agent_node" name="sail_agent">
     <param from="$(find-pkg-share sail_agent)/config/agent.yaml"/>

@@ -445,3 +445,38 @@ def test_the_handlers_never_raise_on_arbitrary_messages(rig):
             assert len(node.pairing.open_stamps) <= node.settings.pairing_buffer
 
     feed()
+
+
+def test_one_node_serves_several_boats_each_on_its_own_topics_and_pairing(ros_context, executor):
+    driver = Node("driver", context=ros_context)
+    publisher = publish_world(driver, describe(WorldConfig(), default_course(), BOATS))  # noqa: F841 - kept alive
+    served = ["teacher", "robot2"]
+    node = PerceptionNode(context=ros_context, parameter_overrides=[Parameter("mode", value="lockstep"),
+                                                                     Parameter("boats", value=served)])
+    executor.add_node(node)
+    executor.add_node(driver)
+    qos = stream_qos("lockstep")
+    spin_until(executor, lambda: node.pairing is not None, 10.0, "the world description")
+    pubs = {(b, part): driver.create_publisher(kind, f"/{b}/{topic}", qos) for b in served
+            for part, kind, topic in (("target", LaserScan, "scan/target"), ("boundary", LaserScan, "scan/boundary"),
+                                      ("wind", Vector3Stamped, "apparent_wind"))}
+    states = {b: MessageCollector(driver, PointCloud2, f"/{b}/state", qos) for b in served}
+    faults = MessageCollector(driver, String, "/sail_perception/input_faults", LATCHED)
+    for pub in pubs.values():
+        wait_for_count(executor, pub.get_subscription_count, 1, what=f"subscribers of {pub.topic_name}")
+    inputs = {b: (random_ranges(), random_ranges(0.0), (float(i), -1.0)) for i, b in enumerate(served)}
+    pubs["robot2", "wind"].publish(wind(1, math.nan, 0.0))  # dropped and counted under robot2's topic
+    for k in (1, 2):
+        for b in reversed(served):  # the boats' parts interleaved: each boat pairs its own
+            target, boundary, (x, y) = inputs[b]
+            pubs[b, "target"].publish(scan(k, target))
+            pubs[b, "wind"].publish(wind(k, x, y))
+        for b in served:
+            pubs[b, "boundary"].publish(scan(k, inputs[b][1]))
+    for b in served:
+        msgs = states[b].wait(executor, 2)
+        assert [stamp_ns(m.header.stamp) for m in msgs] == [stamp_ns(stamp(k)) for k in (1, 2)]
+        for msg in msgs:
+            np.testing.assert_array_equal(values(msg), expected_state(*inputs[b]))
+    spin_until(executor, lambda: bool(faults.messages) and json.loads(faults.messages[-1].data) == {
+        "robot2/apparent_wind:non-finite apparent wind": 1}, 10.0, "robot2's counted fault")

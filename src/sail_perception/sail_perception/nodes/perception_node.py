@@ -1,4 +1,5 @@
-"""perception_node: one boat's scans and apparent wind, paired by stamp, to its stamped state record.
+"""perception_node: a boat's scans and apparent wind, paired by stamp, to its stamped state record; one boat
+(its namespace's) or, with ``boats``, several in one process.
 
 Topics, parameters, pairing and validation are described in the package README.
 """
@@ -55,6 +56,9 @@ SPECS = [
               low=1e-6, high=1e6, read_only=True),
     ParamSpec("pairing_buffer", 8, "frames waiting for a missing part at most; opening one more drops the oldest",
               low=1, high=10000, read_only=True),
+    ParamSpec("boats", [], "boats served, each on /<boat>/scan/target, ... -> /<boat>/state (one process for "
+              "them all); [] = one boat, the node's namespace, on relative topics", read_only=True,
+              check=lambda v: None if len(set(v)) == len(v) and all(v) else f"boats must be unique names, got {v}"),
 ]
 
 
@@ -68,6 +72,7 @@ class PerceptionSettings:
     weight_harmonics: float
     weight_wind: float
     pairing_buffer: int
+    boats: list
 
     def config(self, n_rays: int) -> PerceptionConfig:
         """The core's config for the world's ``n_rays``-ray scans (ValueError if they cannot go together)."""
@@ -82,28 +87,51 @@ class PerceptionSettings:
         )
 
 
+class BoatPerception:
+    """One boat's pairing by stamp and its state publisher, on topics under ``prefix`` ('' = the node's own)."""
+
+    def __init__(self, node: PerceptionNode, index: int, prefix: str, boat: str, qos):
+        self.prefix = prefix
+        self.pairing = FrameAssembler(PARTS, time.monotonic, keep_incomplete=False,
+                                      capacity=node.settings.pairing_buffer, window_ns=FRAME_WINDOW_NS)
+        self.pairing_faults = PairingFaults(self.pairing, node.faults)
+        self.publisher = node.create_publisher(PointCloud2, f"{prefix}state", qos)
+        self.state = None  # the state record's template (sail_common.wire_out) and its frame id
+        self.hop_events = (f"complete:{boat}", f"state:{boat}")
+        # Raw: each message read from its bytes (sail_common.wire), not built as rclpy's Python message.
+        scan, wind = reader(LaserScan), reader(Vector3Stamped)
+        for part in ("target", "boundary"):
+            node.create_subscription(LaserScan, prefix + TOPICS[part],
+                                     lambda d, part=part: node.on_scan(part, scan(d), index), qos, raw=True)
+        node.create_subscription(Vector3Stamped, prefix + TOPICS["wind"], lambda d: node.on_wind(wind(d), index),
+                                 qos, raw=True)
+
+
 class PerceptionNode(Node):
-    """Pairs one boat's scans and wind by stamp and publishes its state record with that stamp."""
+    """Pairs each boat's scans and wind by stamp and publishes its state record with that stamp: one boat (its
+    namespace's, relative topics) or, with ``boats``, every boat named (topics under ``/<boat>/``)."""
 
     def __init__(self, **kwargs):
         super().__init__("sail_perception", **kwargs)
         self.settings = declare(self, SPECS, PerceptionSettings)
         self.faults = FaultCounter(self)
         self.core: NearnessFourier | None = None
-        self.pairing: FrameAssembler | None = None
+        self.served: list[BoatPerception] = []
+        self.pairing: FrameAssembler | None = None  # the first boat's (the only one without ``boats``)
         self.states_published = 0
-        self._state = None  # the state record's template (sail_common.wire_out) and its frame id
         self.hops = hop_log(self.get_fully_qualified_name())
-        boat = self.get_namespace().strip("/")
-        self._hop_events = (f"complete:{boat}", f"state:{boat}")
         self.world = WorldListener(self, self._on_world, self.faults, on_restart=self._on_restart)
 
     def _on_restart(self) -> None:
-        if self.pairing is not None:
-            self.pairing.reset()
+        for boat in self.served:
+            boat.pairing.reset()
 
     def _on_world(self, world: WorldDescription) -> None:
         s = self.settings
+        unknown = [b for b in s.boats if b not in world.boats]
+        if unknown:
+            raise WorldMismatch(f"boats: the world has {list(world.boats)}, perception_node serves {s.boats} "
+                                f"({unknown} not in the world)")
         try:
             self.core = NearnessFourier(s.config(world.n_rays))
         except ValueError as exc:
@@ -115,32 +143,27 @@ class PerceptionNode(Node):
         no_hits = np.frombuffer(array.array("f", [math.inf] * world.n_rays), dtype=np.float32)
         self.core.state(no_hits, no_hits, np.zeros(2), dtype=np.float32)
         self.record = RecordLayout(self.core.layout)
-        self.pairing = FrameAssembler(PARTS, time.monotonic, keep_incomplete=False, capacity=s.pairing_buffer,
-                                      window_ns=FRAME_WINDOW_NS)
-        self._pairing_faults = PairingFaults(self.pairing, self.faults)
         qos = stream_qos(s.mode)
-        self.publisher = self.create_publisher(PointCloud2, "state", qos)
-        # Raw: each message read from its bytes (sail_common.wire), not built as rclpy's Python message.
-        scan, wind = reader(LaserScan), reader(Vector3Stamped)
-        self.create_subscription(LaserScan, TOPICS["target"], lambda d: self.on_scan("target", scan(d)), qos, raw=True)
-        self.create_subscription(LaserScan, TOPICS["boundary"], lambda d: self.on_scan("boundary", scan(d)), qos,
-                                 raw=True)
-        self.create_subscription(Vector3Stamped, TOPICS["wind"], lambda d: self.on_wind(wind(d)), qos, raw=True)
+        served = [(f"{b}/", b) for b in s.boats] or [("", self.get_namespace().strip("/"))]
+        self.served = [BoatPerception(self, i, prefix, boat, qos) for i, (prefix, boat) in enumerate(served)]
+        self.pairing, self.publisher = self.served[0].pairing, self.served[0].publisher
         self.get_logger().info(
             f"{s.mode}: {self.core.state_size} values from {world.n_rays}-ray scans "
-            f"(N+ = {s.harmonics_target}, N- = {s.harmonics_boundary}, lambda = {s.length_scale_m} m)")
+            f"(N+ = {s.harmonics_target}, N- = {s.harmonics_boundary}, lambda = {s.length_scale_m} m)"
+            + (f" for boats {list(s.boats)}" if s.boats else ""))
 
-    def on_scan(self, part: str, msg: LaserScan) -> None:
-        """A target or boundary scan: validate, then offer it as that part of its frame."""
+    def on_scan(self, part: str, msg: LaserScan, boat: int = 0) -> None:
+        """A target or boundary scan of the ``boat``-th boat served: validate, then offer it as that part of its
+        frame."""
         fault = self._scan_geometry_fault(msg)
         if fault is None:
             ranges = np.frombuffer(msg.ranges, dtype=np.float32)  # no copy; the message is not reused
             fault = scan_fault(ranges, self.n_rays, msg.range_min)
         if fault is not None:
-            self.faults.drop(TOPICS[part], fault)
+            self.faults.drop(self.served[boat].prefix + TOPICS[part], fault)
             return
         # The target part carries the header: the state takes its stamp and frame.
-        self._offer(part, msg.header.stamp, (ranges, msg.header) if part == "target" else ranges)
+        self._offer(boat, part, msg.header.stamp, (ranges, msg.header) if part == "target" else ranges)
 
     def _scan_geometry_fault(self, msg: LaserScan) -> str | None:
         """Why the scan's header fields are not the world's scan (comparisons written so that NaN fails)."""
@@ -154,30 +177,31 @@ class PerceptionNode(Node):
             return "range_min and range_max not 0 <= range_min <= range_max"
         return None
 
-    def on_wind(self, msg: Vector3Stamped) -> None:
+    def on_wind(self, msg: Vector3Stamped, boat: int = 0) -> None:
         """The apparent wind (x, y) in the boat frame: validate, then offer it as its frame's wind."""
         x, y = msg.vector.x, msg.vector.y
         if not (math.isfinite(x) and math.isfinite(y)):
-            self.faults.drop(TOPICS["wind"], "non-finite apparent wind")
+            self.faults.drop(self.served[boat].prefix + TOPICS["wind"], "non-finite apparent wind")
             return
-        self._offer("wind", msg.header.stamp, np.array((x, y)))
+        self._offer(boat, "wind", msg.header.stamp, np.array((x, y)))
 
-    def _offer(self, part: str, stamp, value) -> None:
-        released = self.pairing.offer(stamp_ns(stamp), part, value)
-        self._pairing_faults.report(TOPICS[part])
+    def _offer(self, boat: int, part: str, stamp, value) -> None:
+        served = self.served[boat]
+        released = served.pairing.offer(stamp_ns(stamp), part, value)
+        served.pairing_faults.report(served.prefix + TOPICS[part])
         for frame in released:  # complete frames only (keep_incomplete=False), oldest first
-            self.hops.mark(frame.stamp, self._hop_events[0])
+            self.hops.mark(frame.stamp, served.hop_events[0])
             if frame.after_jump:
-                self.get_logger().warning(jump_message(self.pairing))
-            self._publish(frame)
+                self.get_logger().warning(jump_message(served.pairing))
+            self._publish(served, frame)
 
-    def _publish(self, frame: Frame) -> None:
+    def _publish(self, served: BoatPerception, frame: Frame) -> None:
         target, header = frame.parts["target"]
         state = self.core.state(target, frame.parts["boundary"], frame.parts["wind"], dtype=np.float32)
-        if self._state is None or self._state[1] != header.frame_id:
-            self._state = (RecordTemplate(self.record.message(state, header.stamp, header.frame_id)), header.frame_id)
-        self.publisher.publish(self._state[0].bytes_of(header.stamp, state))
-        self.hops.mark(frame.stamp, self._hop_events[1])
+        if served.state is None or served.state[1] != header.frame_id:
+            served.state = (RecordTemplate(self.record.message(state, header.stamp, header.frame_id)), header.frame_id)
+        served.publisher.publish(served.state[0].bytes_of(header.stamp, state))
+        self.hops.mark(frame.stamp, served.hop_events[1])
         self.states_published += 1
         self.get_logger().debug(f"state of the frame stamped {frame.stamp} ns published")
 
