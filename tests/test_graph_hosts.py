@@ -46,8 +46,8 @@ from tests.test_graph import BOATS, FRAMES, Watch
 
 HOSTS = ("boat", "shore", "teacher")
 HOST_OF = {"sim_node": "boat", "perception_node": "boat", "rudder_node": "boat", "agent_node": "shore",
-           "autopilot_node": "teacher", "teleop_node": "teacher"}
-START_TIMEOUT_S = 120.0  # the nodes' start (imports, compiled kernels) and discovery, on a loaded machine
+           "autopilot_node": "teacher"}
+START_TIMEOUT_S = 120.0  # the nodes' start (imports, their kernels compiled on a cold cache) and discovery
 RUN_TIMEOUT_S = 400.0
 CALL_TIMEOUT_S = 560.0  # within pytest's timeout of a test (600 s), so that the teardown runs
 NODES = [SIM, AGENT, AUTOPILOT, *(perception_node(b) for b in BOATS)]
