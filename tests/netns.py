@@ -6,7 +6,8 @@ address ``SUBNET.<i>`` (1, 2, ... in the order given) and its loopback up (DDS o
 when it talks over eth0). No namespace has a default route: a packet to any other address has nowhere to
 go. ``cut(host)`` and ``restore(host)`` take the host's bridge port down and up (a cable pulled at the
 switch). ``remove()`` kills every process still in the namespaces and deletes them, and with them the
-veths and the bridge; the ``test_hosts`` fixture calls it at teardown, whatever the test did.
+veths and the bridge; the tests call it at teardown, whatever happened (``three_hosts`` of
+``tests/test_graph_hosts.py``).
 
 ``dds_env(hosts)``: what a ROS 2 process on a host needs to find the others over the bridge alone:
 discovery on the subnet (multicast on the bridge), every host as a static peer (unicast discovery, for
