@@ -28,6 +28,7 @@ from sail_agent.core import (
     update_q,
     yaw_rate_of_action,
 )
+from sail_agent.core.discretiser import cells_from_dots
 from scipy.stats import chisquare
 
 BOATS = ["teacher", "robot1", "robot2"]
@@ -160,6 +161,27 @@ def test_nearest_matches_brute_force():
     queries = rng.normal(size=(64, 72))
     brute = np.argmin(((queries[:, None, :] - part.generators[None]) ** 2).sum(-1), axis=1)
     np.testing.assert_array_equal(part.nearest(queries), brute)
+
+
+def test_cells_from_dots_is_the_first_least_value_in_order():
+    """The four interleaved searches give the cell of one pass over the generators in order: the first least
+    ||g||^2 - 2 x.g, ties to the lowest index, NaN never chosen, 0 when nothing is below +inf."""
+    rng = np.random.default_rng(9)
+    for trial in range(1_500):
+        m = int(rng.integers(1, 23))
+        dots = rng.integers(-2, 3, size=(3, m)) * 0.5  # coarse values: many ties
+        norms = rng.integers(-2, 3, size=m) * 1.0
+        for value, share in ((np.nan, 0.2), (np.inf, 0.2), (-np.inf, 0.1), (-0.0, 0.3)):
+            if trial % 4 == 0:
+                dots[rng.random(dots.shape) < share] = value
+        expected = []
+        for row in norms - 2.0 * dots:
+            best, index = math.inf, 0
+            for j, v in enumerate(row):
+                if v < best:
+                    best, index = v, j
+            expected.append(index)
+        assert cells_from_dots(dots, norms, np.empty(3, dtype=np.int64)).tolist() == expected, (dots, norms)
 
 
 def test_kmeans_has_lower_within_cell_distance_than_random_picks():

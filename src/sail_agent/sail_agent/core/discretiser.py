@@ -30,16 +30,38 @@ def cells_from_dots(dots, generator_norms, cells):
 
     ``dots`` (B, m) holds x_b . g_j (numpy's matmul into a preallocated buffer is the
     fastest way to get it here). Ties go to the lowest index; NaN rows fall to cell 0.
+    The generators are searched as four interleaved sequences (j mod 4), each keeping its first
+    least value, then the four compared (least value, then lowest index) and the last m mod 4
+    added: the same cell as one pass in order, with four independent comparison chains.
     """
     n_boats, m = dots.shape
+    whole = m - m % 4
     for b in range(n_boats):
+        row = dots[b]
+        b0 = b1 = b2 = b3 = np.inf
+        i0 = i1 = i2 = i3 = 0
+        for j in range(0, whole, 4):
+            v0 = generator_norms[j] - 2.0 * row[j]
+            v1 = generator_norms[j + 1] - 2.0 * row[j + 1]
+            v2 = generator_norms[j + 2] - 2.0 * row[j + 2]
+            v3 = generator_norms[j + 3] - 2.0 * row[j + 3]
+            if v0 < b0:
+                b0, i0 = v0, j
+            if v1 < b1:
+                b1, i1 = v1, j + 1
+            if v2 < b2:
+                b2, i2 = v2, j + 2
+            if v3 < b3:
+                b3, i3 = v3, j + 3
         best = np.inf
         best_index = 0
-        for j in range(m):
-            v = generator_norms[j] - 2.0 * dots[b, j]
+        for v, i in ((b0, i0), (b1, i1), (b2, i2), (b3, i3)):
+            if v < best or (v == best and v < np.inf and i < best_index):
+                best, best_index = v, i
+        for j in range(whole, m):
+            v = generator_norms[j] - 2.0 * row[j]
             if v < best:
-                best = v
-                best_index = j
+                best, best_index = v, j
         cells[b] = best_index
     return cells
 
