@@ -179,17 +179,20 @@ def cast_polygon(px, py, yaw, polygon, out, rays, bearing):
         first = math.ceil(lo)
         end = math.floor(lo + delta) + 1
         # lo is above -half a turn and a span below half a turn: one wrap at most, either way
-        _hit_rays(out, rays, c, s, ex, ey, qcross, max(first, -n_rays) + n_rays, min(end, 0) + n_rays)
-        _hit_rays(out, rays, c, s, ex, ey, qcross, max(first, 0), min(end, n_rays))
-        _hit_rays(out, rays, c, s, ex, ey, qcross, max(first, n_rays) - n_rays, min(end, 2 * n_rays) - n_rays)
+        edge = (ex, ey, qcross)
+        _hit_rays(out, rays, c, s, edge, max(first, -n_rays) + n_rays, min(end, 0) + n_rays)
+        _hit_rays(out, rays, c, s, edge, max(first, 0), min(end, n_rays))
+        _hit_rays(out, rays, c, s, edge, max(first, n_rays) - n_rays, min(end, 2 * n_rays) - n_rays)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _hit_rays(out, rays, c, s, ex, ey, qcross, start, stop):
-    """The rays start..stop - 1 (body frame, turned by the heading's cos c and sin s) against one edge e from a
-    point at cross(a - p, e) = qcross: out[j] lowered to the range t where the ray meets the edge at t >= 0.
+def _hit_rays(out, rays, c, s, edge, start, stop):
+    """The rays start..stop - 1 (body frame, turned by the heading's cos c and sin s) against one edge
+    ``edge`` = (e_x, e_y, cross(a - p, e)) seen from a point p: out[j] lowered to the range t where the ray
+    meets the edge at t >= 0.
     A ray parallel to the edge (denominator 0) gives an infinite or NaN t, which lowers nothing: no branch,
     so the loop vectorises."""
+    ex, ey, qcross = edge
     for j in range(np.uint64(max(start, 0)), np.uint64(max(stop, start, 0))):
         dx = c * rays[0, j] - s * rays[1, j]
         dy = s * rays[0, j] + c * rays[1, j]
