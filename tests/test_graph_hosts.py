@@ -11,8 +11,8 @@ agent) are matched before the sim's start gate sees both of their ends, and fram
 The graph runs in lockstep for FRAMES frames: the one-host graph test's checks (the teacher completes
 rounds, the robots are released and move, no node counts an input fault), every host's link carried the
 messages, and the agent's checkpoint at step FRAMES holds the partition (made of the states the graph's
-perception computed; equal to a float32 rounding) and, bit for bit, the Q-table of the wire-exact headless
-trainer with the same seed, which is bit-exact with the graph on one host (``tests/test_equivalence.py``).
+perception computed) and the Q-table of the wire-exact headless trainer with the same seed, bit for bit
+(the trainer is bit-exact with the graph on one host: ``tests/test_equivalence.py``).
 """
 
 from __future__ import annotations
@@ -51,7 +51,6 @@ START_TIMEOUT_S = 120.0  # the nodes' start (imports, their kernels compiled on 
 RUN_TIMEOUT_S = 400.0
 CALL_TIMEOUT_S = 560.0  # within pytest's timeout of a test (600 s), so that the teardown runs
 NODES = [SIM, AGENT, AUTOPILOT, *(perception_node(b) for b in BOATS)]
-FLOAT32_ULP = 2.0**-23  # relative: the states are float32 on the wire
 
 
 def graph_config(checkpoint: Path, frames: int) -> GraphConfig:
@@ -180,9 +179,7 @@ def test_the_graph_across_three_hosts_learns_what_it_learns_on_one(colcon_instal
         elapsed_s, (steps, generators, q) = in_dock(hosts, run_and_check, colcon_install, tmp_path / "logs",
                                                     DOMAIN_ID, cfg, checkpoint)
     assert steps == FRAMES
-    # The generators are recorded states: perception's float64 sums, rounded to float32, may round differently
-    # in another process where a coefficient is near zero (seen: 2.74e-18 against 2.39e-18 once in four runs).
-    np.testing.assert_allclose(generators, reference.discretiser.generators, rtol=FLOAT32_ULP, atol=1e-15)
+    np.testing.assert_array_equal(generators, reference.discretiser.generators)
     assert np.count_nonzero(reference.q) > 0
     np.testing.assert_array_equal(q, reference.q)
     print(f"\n{FRAMES} lockstep frames on three hosts: {FRAMES / elapsed_s:.0f} frames/s "
