@@ -111,7 +111,9 @@ def pairing_line(p: dict[str, int]) -> str:
 class Run:
     """A graph (in this process or one process per node) with the benchmark's own probes beside it."""
 
-    def __init__(self, specs: list[NodeSpec], log_dir: Path | None, frame_times: bool, hops: Path | None = None):
+    def __init__(self, specs: list[NodeSpec], log_dir: Path | None, frame_times: bool, hops: Path | None = None,
+                 prefix: tuple[str, ...] = ()):
+        """``prefix``: a command each node process runs under (``chrt -f N``: realtime priority)."""
         self.context = Context()
         rclpy.init(context=self.context)
         self.graph = self.processes = None
@@ -121,7 +123,8 @@ class Run:
         else:
             self.executor = EventsExecutor(context=self.context)
             env = {**os.environ, HOPS_ENV: str(hops)} if hops is not None else None
-            self.processes = ProcessGraph(specs, log_dir, env=env)  # the sim first; the others wait for its world
+            wrap = (lambda _spec: list(prefix)) if prefix else None
+            self.processes = ProcessGraph(specs, log_dir, env=env, wrap=wrap)  # the sim first; the others wait
         self.counts = GraphCounts(context=self.context)
         self.frames = FrameTimes(context=self.context) if frame_times else None
         self.probes = [n for n in (self.counts, self.frames) if n is not None]
@@ -189,19 +192,26 @@ def lockstep(cfg: GraphConfig, warmup: int, frames: int, log_dir: Path | None,
     return fps, pairing, hop_rows(read_hops(hops), list(cfg.boats), cfg.teacher_boat, stamps)
 
 
-def realtime(cfg: GraphConfig, seconds: float, log_dir: Path | None, shared_perception: bool = False) -> dict:
+def priority_prefix(priority: int) -> tuple[str, ...]:
+    """The command that runs a process at SCHED_FIFO ``priority`` (none for 0: the default scheduling)."""
+    return ("chrt", "-f", str(priority)) if priority else ()
+
+
+def realtime(cfg: GraphConfig, seconds: float, log_dir: Path | None, shared_perception: bool = False,
+             priority: int = 0) -> dict:
     """Deadlines, arrivals and latency of ``seconds`` of realtime, with the reference loop alongside."""
     hops = None
     if log_dir is not None:
         hops = log_dir / "hops"
         shutil.rmtree(hops, ignore_errors=True)
-    run = Run(realtime_specs(cfg, shared_perception), log_dir, frame_times=True, hops=hops)
+    prefix = priority_prefix(priority)  # the graph's processes and the reference alike
+    run = Run(realtime_specs(cfg, shared_perception), log_dir, frame_times=True, hops=hops, prefix=prefix)
     obs = run.frames
     try:
         # Warm-up: every node up and the agent answering robot1 (its commands arrive).
         run.wait(lambda: obs.commands > 80 and run.counts.sim, 180.0, "the agent's commands for robot1")
         before = run.snapshot()
-        reference = subprocess.Popen([sys.executable, str(REPO / "bench" / "realtime_reference.py"),
+        reference = subprocess.Popen([*prefix, sys.executable, str(REPO / "bench" / "realtime_reference.py"),
                                       "--seconds", str(seconds)], stdout=subprocess.PIPE, text=True)
         obs.record()
         end = time.monotonic() + seconds
@@ -283,6 +293,9 @@ def main(argv=None) -> int:
                         help="leave out a part (repeatable)")
     parser.add_argument("--shared-perception", action="store_true",
                         help="one perception_node for every boat (default: one per boat, each its own process)")
+    parser.add_argument("--realtime-priority", type=int, default=0,
+                        help="realtime part: every node process and the reference at this SCHED_FIFO priority "
+                             "(chrt -f; 0 = the default scheduling, the default)")
     parser.add_argument("--logs", type=Path, default=REPO / "build" / "bench_graph_logs")
     args = parser.parse_args(argv)
     # lockstep_timeout also bounds the sim's wait for the answers to a frame: generous on a busy machine.
@@ -307,8 +320,9 @@ def main(argv=None) -> int:
               f"{format_table(hops)}")
     if "realtime" not in args.skip:
         where = "in-process" if args.realtime_inprocess else "multi-process"
+        where += f" (SCHED_FIFO {args.realtime_priority}, the reference too)" if args.realtime_priority else ""
         r = realtime(cfg, args.seconds, None if args.realtime_inprocess else args.logs / "realtime",
-                     args.shared_perception)
+                     args.shared_perception, args.realtime_priority)
         ok &= print_realtime(r, args.seconds, where) and r["pairing"]["mispaired"] == 0
     print(f"[bench_graph] load average at the end {os.getloadavg()[0]:.2f}")
     return 0 if ok else 1

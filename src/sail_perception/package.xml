@@ -17,7 +17,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
 
-  <test_depend>builtin_interfaces</test_depend>
+  <depend>builtin_interfaces</depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

@@ -5,10 +5,11 @@ built and checked field by field, which costs a node far more than the values it
 is a dozen objects and two 36-value covariance arrays). ``reader(msg_type)`` gives a function that
 reads the serialised form (CDR, little-endian, as Fast DDS writes it) of one of the hot per-frame
 types into a light object with the same attribute names a node reads (``header.stamp``, ``ranges``,
-``pose.pose.position.x`` ...), stamps as ``builtin_interfaces/Time``; any other encoding, or bytes
-that do not parse, go through rclpy's own ``deserialize_message``, so a reader never changes what a
-node sees, only what it costs. The values are the message's own: float32 arrays as numpy views,
-float64 as Python floats.
+``pose.pose.position.x`` ...), a stamp as a ``Stamp`` (``sec``, ``nanosec``: what ``stamp_ns`` and the
+templates of ``sail_common.wire_out`` read; a ROS message's header takes a ``Time`` made of them); any
+other encoding, or bytes that do not parse, go through rclpy's own ``deserialize_message``, so a
+reader never changes what a node sees, only what it costs. The values are the message's own: float32
+arrays as numpy views, float64 as Python floats.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from collections.abc import Callable
 import struct
 from types import SimpleNamespace
 
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -35,6 +35,16 @@ _F64X7 = struct.Struct("<7d")
 _COVARIANCE_BYTES = 36 * 8
 
 
+class Stamp:
+    """A header's stamp as read from the bytes."""
+
+    __slots__ = ("sec", "nanosec")
+
+    def __init__(self, sec: int, nanosec: int):
+        self.sec = sec
+        self.nanosec = nanosec
+
+
 def _align(pos: int, n: int) -> int:
     return pos + (-(pos - _BASE) % n)
 
@@ -50,7 +60,7 @@ def _string(data: bytes, pos: int) -> tuple[str, int]:
 def _header(data: bytes) -> tuple[SimpleNamespace, int]:
     sec, nanosec = _STAMP.unpack_from(data, _BASE)
     frame_id, pos = _string(data, _BASE + 8)
-    return SimpleNamespace(stamp=Time(sec=sec, nanosec=nanosec), frame_id=frame_id), pos
+    return SimpleNamespace(stamp=Stamp(sec, nanosec), frame_id=frame_id), pos
 
 
 def _floats(data: bytes, pos: int) -> tuple[np.ndarray, int]:

@@ -12,6 +12,7 @@ import math
 import sys
 import time
 
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 from rclpy.node import Node
@@ -199,7 +200,9 @@ class PerceptionNode(Node):
         target, header = frame.parts["target"]
         state = self.core.state(target, frame.parts["boundary"], frame.parts["wind"], dtype=np.float32)
         if served.state is None or served.state[1] != header.frame_id:
-            served.state = (RecordTemplate(self.record.message(state, header.stamp, header.frame_id)), header.frame_id)
+            first = self.record.message(state, Time(sec=header.stamp.sec, nanosec=header.stamp.nanosec),
+                                        header.frame_id)
+            served.state = (RecordTemplate(first), header.frame_id)
         served.publisher.publish(served.state[0].bytes_of(header.stamp, state))
         self.hops.mark(frame.stamp, served.hop_events[1])
         self.states_published += 1

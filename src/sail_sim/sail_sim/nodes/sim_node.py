@@ -75,7 +75,6 @@ class SimNode(Node):
         self.outputs = FrameOutputs(self, self.world, stream_qos(p.mode), p.publish_scans, p.publish_referee)
         self.rivals = RivalWatch(self, self.outputs.clock_pub, [b.odom_pub for b in self.outputs.boats])
         self._held = False  # lockstep: a frame is due but another sim publishes the clock too
-        self._answer_events = [f"answer:{b}" for b in p.boats]
         self._cmd_subs = [self._subscribe_cmd(i, b) for i, b in enumerate(p.boats)]
         self.command_types = CommandTypeWatch(self, self._cmd_subs)
         # Each boat's anchoring, latched and published on every change: a client sees changes made by others.
@@ -101,7 +100,7 @@ class SimNode(Node):
             self.create_timer(min(0.05, p.lockstep_timeout / 4.0), self._on_lockstep_check, clock=steady)
         self.create_timer(1.0 / p.markers_rate_hz, self._publish_markers, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        self._publish_markers()
+        self._publish_markers(always=True)
         self.get_logger().info(
             f"{p.mode} world with boats {p.boats}, wind {p.true_wind_speed_mps} m/s from {p.true_wind_from_deg} deg"
             + (f", lockstep on {p.lockstep}" if p.mode == "lockstep" else ""))
@@ -132,7 +131,7 @@ class SimNode(Node):
     def _on_stamped(self, i: int, msg: TwistStamped) -> None:
         if self._finite(i, msg.twist.angular.z):
             stamp = stamp_ns(msg.header.stamp)
-            self.hops.mark(stamp, self._answer_events[i])
+            self.hops.mark(stamp, f"answer:{self.params.boats[i]}")
             self._take(i, *self.answers.offer(i, stamp, msg.twist.angular.z))
 
     def _on_twist(self, i: int, msg: Twist) -> None:
@@ -216,7 +215,9 @@ class SimNode(Node):
             self.answers, self.params.boats), self.rivals.check(), self.command_types.check(),
             frame_stamp(self.world.frame, self.params.frame_rate_hz))
 
-    def _publish_markers(self) -> None:
+    def _publish_markers(self, always: bool = False) -> None:
+        if not always and self._markers_pub.get_subscription_count() == 0:  # none listens: the latched ones stay
+            return
         self._markers_pub.publish(course_markers(self.world, frame_stamp(self.world.frame, self.params.frame_rate_hz)))
 
 
