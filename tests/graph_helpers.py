@@ -31,8 +31,10 @@ from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP
 from sail_common.records import REWARD, RecordLayout
+from sail_common.wire import UNREADABLE
 from sail_perception.core import NAN_RANGE, NEGATIVE_RANGE, WRONG_RAY_COUNT, NearnessFourier
 from sensor_msgs.msg import LaserScan, PointCloud2, PointField
 from std_msgs.msg import String
@@ -124,6 +126,12 @@ def _odom_nan() -> Odometry:
     return msg
 
 
+def _truncated(msg) -> bytes:
+    """A valid message's serialised bytes cut in half: what no reader, rclpy's included, can deserialise."""
+    data = serialize_message(msg)
+    return data[: len(data) // 2]
+
+
 Drops = Callable[[str, str], list[tuple[str, str]]]  # (boat, teacher boat) -> [(node, 'topic:fault')]
 
 
@@ -155,6 +163,7 @@ def _scan_kinds(leaf: str) -> list[Malformed]:
         Malformed(leaf, "0.5 deg increment", drops("wrong angle_increment"),
                   lambda s: _scan(s, good, angle_increment=math.radians(0.5))),
         Malformed(leaf, "angle_min -pi", drops("wrong angle_min"), lambda s: _scan(s, good, angle_min=-math.pi)),
+        Malformed(leaf, "truncated bytes", drops(UNREADABLE), lambda s: _truncated(_scan(s, good))),
     ]
 
 
@@ -165,9 +174,13 @@ def _agent(leaf: str, fault: str | None) -> Drops:
 
 
 def _odom_drops(boat: str, teacher: str) -> list[tuple[str, str]]:
-    drops = _agent("odom", "non-finite position")(boat, teacher)
+    return _odom_fault(boat, teacher, "non-finite position", _agent("odom", "non-finite position"))
+
+
+def _odom_fault(boat: str, teacher: str, fault: str, agent: Drops) -> list[tuple[str, str]]:
+    drops = agent(boat, teacher)
     if boat == teacher:  # the autopilot drives the teacher boat from its odom
-        drops.append((AUTOPILOT, f"{boat}/odom:non-finite position"))
+        drops.append((AUTOPILOT, f"{boat}/odom:{fault}"))
     return drops
 
 
@@ -183,6 +196,7 @@ MALFORMED_KINDS: dict[str, list[Malformed]] = {
                   lambda _s: _command(FRAME_0, 0.0)),
         Malformed("cmd_vel", "an answer to no frame", _sim("answer to a frame never published"),
                   lambda _s: _command(NO_FRAME, 0.0)),
+        Malformed("cmd_vel", "truncated bytes", _sim(UNREADABLE), lambda s: _truncated(_command(s, 0.0))),
     ],
     "scan/target": _scan_kinds("scan/target"),
     "scan/boundary": _scan_kinds("scan/boundary"),
@@ -190,7 +204,8 @@ MALFORMED_KINDS: dict[str, list[Malformed]] = {
         Malformed("apparent_wind", name, _by(perception_node, lambda _b: "apparent_wind:non-finite apparent wind"),
                   lambda s, xy=xy: _wind(s, *xy))
         for name, xy in (("NaN x", (math.nan, 1.0)), ("inf y", (2.0, math.inf)), ("-inf x", (-math.inf, 0.0)))
-    ],
+    ] + [Malformed("apparent_wind", "truncated bytes", _by(perception_node, lambda _b: f"apparent_wind:{UNREADABLE}"),
+                   lambda s: _truncated(_wind(s, 1.0, 1.0)))],
     "state": [
         Malformed("state", "71 values", _agent("state", f"71 values, expected {STATE.size}"),
                   lambda _s: _record(STATE.blocks[:2] + (("apparent_wind", 1),), [0.1] * 71)),
@@ -202,6 +217,8 @@ MALFORMED_KINDS: dict[str, list[Malformed]] = {
                   _agent("state", f"fields {[(n, c) for n, c in STATE.blocks]} are not float32 blocks"),
                   lambda _s: _float64_state()),
         Malformed("state", "a valid state of frame 0", _agent("state", None), lambda _s: _state_with(None)),
+        Malformed("state", "truncated bytes", _by(AGENT, lambda b: f"{b}/state:{UNREADABLE}"),
+                  lambda _s: _truncated(_state_with(None))),
     ],
     "reward": [
         *(Malformed("reward", f"reward {v}", _agent("reward", "non-finite reward"),
@@ -211,13 +228,19 @@ MALFORMED_KINDS: dict[str, list[Malformed]] = {
                   lambda _s: _record([("reward", 2)], [1.0, 2.0])),
         Malformed("reward", "a valid reward of frame 0", _agent("reward", None),
                   lambda _s: REWARD.message(np.array([-1.0]), FRAME_0)),
+        Malformed("reward", "truncated bytes", _by(AGENT, lambda b: f"{b}/reward:{UNREADABLE}"),
+                  lambda _s: _truncated(REWARD.message(np.array([-1.0]), FRAME_0))),
     ],
-    "odom": [Malformed("odom", "NaN pose and yaw rate", _odom_drops, lambda _s: _odom_nan())],
+    "odom": [Malformed("odom", "NaN pose and yaw rate", _odom_drops, lambda _s: _odom_nan()),
+             Malformed("odom", "truncated bytes",
+                       lambda b, t: _odom_fault(b, t, UNREADABLE, _by(AGENT, lambda b: f"{b}/odom:{UNREADABLE}")),
+                       lambda _s: _truncated(_odom_nan()))],
     # The true wind, which the autopilot reads.
     "/wind": [
         Malformed("/wind", name, _by(AUTOPILOT, lambda _b: "wind:non-finite wind"), lambda s, xy=xy: _wind(s, *xy))
         for name, xy in (("NaN x", (math.nan, 1.0)), ("inf y", (2.0, math.inf)))
-    ],
+    ] + [Malformed("/wind", "truncated bytes", _by(AUTOPILOT, lambda _b: f"wind:{UNREADABLE}"),
+                   lambda s: _truncated(_wind(s, 1.0, 1.0)))],
 }
 WORLD_TOPICS = ("/wind",)
 

@@ -9,7 +9,10 @@ types into a light object with the same attribute names a node reads (``header.s
 templates of ``sail_common.wire_out`` read; a ROS message's header takes a ``Time`` made of them); any
 other encoding, or bytes that do not parse, go through rclpy's own ``deserialize_message``, so a
 reader never changes what a node sees, only what it costs. The values are the message's own: float32
-arrays as numpy views, float64 as Python floats.
+arrays as numpy views, float64 as Python floats. Bytes that rclpy cannot deserialise either (a
+truncated or forged sample: any publisher may send bytes) read as None. ``subscribe`` makes such a
+subscription and drops those, counted as ``UNREADABLE`` on the node's fault counter, where rclpy would
+log and drop them for an ordinary subscription.
 """
 
 from __future__ import annotations
@@ -52,8 +55,8 @@ def _align(pos: int, n: int) -> int:
 def _string(data: bytes, pos: int) -> tuple[str, int]:
     pos = _align(pos, 4)
     (n,) = _U32.unpack_from(data, pos)
-    if n == 0 or pos + 4 + n > len(data):
-        raise ValueError("string out of bounds")
+    if n == 0 or pos + 4 + n > len(data) or data[pos + 3 + n] != 0:
+        raise ValueError("string out of bounds or not terminated")
     return data[pos + 4: pos + 3 + n].decode(), pos + 4 + n
 
 
@@ -153,8 +156,12 @@ READERS = {LaserScan: read_laser_scan, Vector3Stamped: read_vector3_stamped, Twi
            Odometry: read_odometry, PointCloud2: read_point_cloud2}
 
 
+UNREADABLE = "bytes that do not deserialise"
+
+
 def reader(msg_type) -> Callable[[bytes], object]:
-    """bytes -> the message's values, for a subscription with ``raw=True`` to ``msg_type`` (one of ``READERS``)."""
+    """bytes -> the message's values, for a subscription with ``raw=True`` to ``msg_type`` (one of ``READERS``);
+    None for bytes that neither this reader nor rclpy can deserialise."""
     fast = READERS[msg_type]
 
     def read(data: bytes):
@@ -163,6 +170,26 @@ def reader(msg_type) -> Callable[[bytes], object]:
                 return fast(data)
             except (struct.error, ValueError, IndexError, UnicodeDecodeError):
                 pass
-        return deserialize_message(data, msg_type)  # another encoding, or bytes only rclpy can judge
+        try:
+            return deserialize_message(data, msg_type)  # another encoding, or bytes only rclpy can judge
+        except RuntimeError:  # rclpy's RMWError: not a message of this type
+            return None
 
     return read
+
+
+def subscribe(node, msg_type, topic: str, callback: Callable[[object], None], qos,
+              drop: Callable[[str, str], None], **kwargs):
+    """``node``'s subscription to ``topic`` that reads each ``msg_type`` from its bytes (``reader``) and calls
+    ``callback`` with it; unreadable bytes are ``drop(topic, UNREADABLE)``. ``kwargs`` go to
+    ``create_subscription``."""
+    read = reader(msg_type)
+
+    def on_bytes(data: bytes) -> None:
+        msg = read(data)
+        if msg is None:
+            drop(topic, UNREADABLE)
+        else:
+            callback(msg)
+
+    return node.create_subscription(msg_type, topic, on_bytes, qos, raw=True, **kwargs)

@@ -7,9 +7,11 @@ from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from rclpy.serialization import serialize_message
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message, serialize_message
 from sail_common.records import REWARD, RecordLayout
-from sail_common.wire import READERS, reader
+from sail_common.testing import spin_until, wait_for_count
+from sail_common.wire import READERS, UNREADABLE, reader, subscribe
 from sensor_msgs.msg import LaserScan, PointCloud2
 
 
@@ -79,8 +81,6 @@ CASES = [_scan(360, "robot1/base_link"), _scan(7, ""), _odometry("map"), _odomet
 
 @pytest.mark.parametrize("msg", CASES, ids=lambda m: type(m).__name__)
 def test_a_read_message_has_every_value_of_the_deserialised_one(msg):
-    from rclpy.serialization import deserialize_message
-
     data = serialize_message(msg)
     _same(reader(type(msg))(data), deserialize_message(data, type(msg)))
 
@@ -91,10 +91,45 @@ def test_a_record_read_from_bytes_passes_the_records_own_check():
     assert RECORD.fault(fast) is None and np.array_equal(RECORD.values(fast), np.arange(72.0, dtype=np.float32))
 
 
-def test_bytes_that_do_not_parse_go_to_rclpy_which_refuses_them():
+def test_bytes_that_do_not_parse_go_to_rclpy_and_what_it_refuses_reads_as_none():
     data = serialize_message(_scan(360, "x"))
-    with pytest.raises(RuntimeError, match="deserialize"):  # rclpy's RMWError, as a plain subscription would meet
-        reader(LaserScan)(data[:200])
+    with pytest.raises(RuntimeError, match="deserialize"):  # rclpy's RMWError
+        deserialize_message(data[:200], LaserScan)
+    assert reader(LaserScan)(data[:200]) is None
+
+
+@pytest.mark.parametrize("msg", CASES, ids=lambda m: type(m).__name__)
+def test_every_cut_and_every_flipped_byte_reads_as_rclpy_reads_it_or_as_none(msg):
+    """Forged bytes: each prefix, and each byte set to 0xff, read as rclpy deserialises them, or None where
+    rclpy refuses them; never an exception."""
+    data = serialize_message(msg)
+    read = reader(type(msg))
+    forged = [data[:n] for n in range(len(data))]
+    forged += [data[:k] + b"\xff" + data[k + 1:] for k in range(0, len(data), max(1, len(data) // 97))]
+    for bytes_ in forged:
+        fast = read(bytes_)
+        try:
+            slow = deserialize_message(bytes_, type(msg))
+        except RuntimeError:
+            slow = None
+        if slow is None:
+            continue  # rclpy refuses them; the reader may only read what is there (checked by a node's validation)
+        assert fast is not None
+        _same(fast, slow)
+
+
+def test_subscribe_drops_and_counts_what_does_not_deserialise(ros_context, executor):
+    node = Node("wire_test", context=ros_context)
+    executor.add_node(node)
+    got, dropped = [], []
+    subscribe(node, LaserScan, "scan", got.append, 10, lambda topic, fault: dropped.append((topic, fault)))
+    publisher = node.create_publisher(LaserScan, "scan", 10)
+    wait_for_count(executor, publisher.get_subscription_count, 1, what="the subscription")
+    data = serialize_message(_scan(360, "x"))
+    publisher.publish(data[:200])
+    publisher.publish(data)
+    spin_until(executor, lambda: got, 10.0, "the whole scan")
+    assert dropped == [("scan", UNREADABLE)] and len(got) == 1 and len(got[0].ranges) == 360
 
 
 def test_every_reader_is_for_a_message_type():

@@ -29,7 +29,7 @@ from sail_common.params import declare
 from sail_common.qos import COMMAND, LATCHED, stream_qos
 from sail_common.records import REWARD, RecordLayout
 from sail_common.runtime import run
-from sail_common.wire import reader
+from sail_common.wire import subscribe
 from sail_common.wire_out import TwistTemplate
 from sail_common.world import WorldDescription, WorldMismatch
 from sensor_msgs.msg import PointCloud2, PointField
@@ -125,13 +125,11 @@ class AgentNode(Node):
         self.anchoring = Anchoring(self, self.boats, self.faults, p.service_timeout_s, p.service_retries,
                                    p.anchoring)
         qos = stream_qos(p.mode)
-        record, odom = reader(PointCloud2), reader(Odometry)  # raw: read from the bytes (sail_common.wire)
+        drop = self.faults.drop  # raw: each message read from its bytes (sail_common.wire)
         for i, boat in enumerate(self.boats):
-            self.create_subscription(PointCloud2, f"{boat}/state", lambda d, i=i: self._on_state(i, record(d)), qos,
-                                     raw=True)
-            self.create_subscription(PointCloud2, f"{boat}/reward", lambda d, i=i: self._on_reward(i, record(d)), qos,
-                                     raw=True)
-            self.create_subscription(Odometry, f"{boat}/odom", lambda d, i=i: self._on_odom(i, odom(d)), qos, raw=True)
+            subscribe(self, PointCloud2, f"{boat}/state", lambda m, i=i: self._on_state(i, m), qos, drop)
+            subscribe(self, PointCloud2, f"{boat}/reward", lambda m, i=i: self._on_reward(i, m), qos, drop)
+            subscribe(self, Odometry, f"{boat}/odom", lambda m, i=i: self._on_odom(i, m), qos, drop)
         self.commands = CommandOutputs(self, self.boats, list(p.teacher_boats))
         # Steady clock: in lockstep the sim clock stands still while a boat is silent.
         self.create_timer(min(0.05, p.missing_boat_timeout_s), lambda: self._take(self.inputs.poll()),

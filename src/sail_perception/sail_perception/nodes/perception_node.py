@@ -25,7 +25,7 @@ from sail_common.params import ParamSpec, declare
 from sail_common.qos import STEPPING_MODES, stream_qos
 from sail_common.records import RecordLayout
 from sail_common.runtime import run
-from sail_common.wire import reader
+from sail_common.wire import subscribe
 from sail_common.wire_out import RecordTemplate
 from sail_common.world import WorldDescription, WorldMismatch
 from sensor_msgs.msg import LaserScan, PointCloud2
@@ -100,12 +100,11 @@ class BoatPerception:
         self.state = None  # the state record's template (sail_common.wire_out) and its frame id
         self.hop_events = (f"complete:{boat}", f"state:{boat}")
         # Raw: each message read from its bytes (sail_common.wire), not built as rclpy's Python message.
-        scan, wind = reader(LaserScan), reader(Vector3Stamped)
         for part in ("target", "boundary"):
-            node.create_subscription(LaserScan, prefix + TOPICS[part],
-                                     lambda d, part=part: node.on_scan(part, scan(d), index), qos, raw=True)
-        node.create_subscription(Vector3Stamped, prefix + TOPICS["wind"], lambda d: node.on_wind(wind(d), index),
-                                 qos, raw=True)
+            subscribe(node, LaserScan, prefix + TOPICS[part], lambda m, part=part: node.on_scan(part, m, index), qos,
+                      node.faults.drop)
+        subscribe(node, Vector3Stamped, prefix + TOPICS["wind"], lambda m: node.on_wind(m, index), qos,
+                  node.faults.drop)
 
 
 class PerceptionNode(Node):

@@ -23,7 +23,7 @@ from sail_common.hops import hop_log
 from sail_common.params import declare
 from sail_common.qos import COMMAND, LATCHED, SERVICE, stream_qos
 from sail_common.runtime import run
-from sail_common.wire import reader
+from sail_common.wire import subscribe
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
@@ -116,9 +116,8 @@ class SimNode(Node):
         if boat in self.params.twist_boats:
             return self.create_subscription(Twist, f"{boat}/cmd_vel", lambda m: self._on_twist(i, m), COMMAND,
                                             event_callbacks=no_events)
-        read = reader(TwistStamped)
-        return self.create_subscription(TwistStamped, f"{boat}/cmd_vel", lambda d: self._on_stamped(i, read(d)),
-                                        COMMAND, event_callbacks=no_events, raw=True)
+        return subscribe(self, TwistStamped, f"{boat}/cmd_vel", lambda m: self._on_stamped(i, m), COMMAND,
+                         self.faults.drop, event_callbacks=no_events)
 
     # --- inputs --------------------------------------------------------------------------
 

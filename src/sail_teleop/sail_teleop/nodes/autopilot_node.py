@@ -26,7 +26,7 @@ from sail_common.messages import pose_fault, yaw_of_quaternion
 from sail_common.params import ParamSpec, declare
 from sail_common.qos import COMMAND, STEPPING_MODES, stream_qos
 from sail_common.runtime import run
-from sail_common.wire import reader
+from sail_common.wire import subscribe
 from sail_common.wire_out import TwistTemplate
 from sail_common.world import WorldDescription, WorldMismatch
 from sail_sim.core import world_of
@@ -90,9 +90,9 @@ class AutopilotNode(Node):
         command = TwistStamped()
         command.header.frame_id = f"{boat}/base_link"
         self._command = TwistTemplate(command)  # serialised once, stamp and yaw rate patched in (sail_common.wire_out)
-        odom, wind = reader(Odometry), reader(Vector3Stamped)  # raw: read from the bytes (sail_common.wire)
-        self.create_subscription(Odometry, self._odom_topic, lambda d: self._on_odom(odom(d)), qos, raw=True)
-        self.create_subscription(Vector3Stamped, "wind", lambda d: self._on_wind(wind(d)), qos, raw=True)
+        # raw: each message read from its bytes (sail_common.wire)
+        subscribe(self, Odometry, self._odom_topic, self._on_odom, qos, self.faults.drop)
+        subscribe(self, Vector3Stamped, "wind", self._on_wind, qos, self.faults.drop)
         # Created after the subscriptions: the sim's lockstep start gate waits for this publisher.
         self.publisher = self.create_publisher(TwistStamped, f"{boat}/cmd_vel", COMMAND)
         self.get_logger().info(
