@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 import math
+import re
 import signal
 
 from geometry_msgs.msg import TwistStamped
@@ -212,7 +213,8 @@ def test_dropped_answers_leave_the_boats_commands_in_their_frames(ros_context, i
                 frame = sim.world.frame
                 spin_until(executor, lambda f=frame: sim.world.frame >= f + 50, 30.0, "50 frames")
         assert sim.faults.counts == injector.expected_counts(SIM)
-        assert len(injector.expected_counts(SIM)) == 3 * len(robots)  # non-finite, late, no frame: per robot
+        # non-finite, late, no frame, unreadable bytes: per robot
+        assert len(injector.expected_counts(SIM)) == 4 * len(robots)
         late = {b: ledgers[b].mismatches(released + 50) for b in robots}
         assert late == {b: [] for b in robots}, f"commands not applied in the frame after theirs: {late}"
         assert all(len(ledgers[b].paired(released + 50)) >= 50 * len(MALFORMED_KINDS["cmd_vel"]) for b in robots)
@@ -287,7 +289,8 @@ def test_agent_killed_in_lockstep_the_sim_goes_on_and_the_restarted_agent_resume
         # The sim times out on the robots' answers and goes on, the robots sailing on their last commands.
         spin_until(executor, lambda: faults.counts(SIM).get(timeout_key, 0) >= 2
                    and probe.frame >= frame_at_kill + 2, 30.0, "the sim to time out on the robots and go on")
-        assert "lockstep: no answer from ['robot1', 'robot2']" in graph.log_text("sim_node")
+        # The first timed-out frame may miss one robot only (the agent killed between its two commands).
+        assert re.search(r"lockstep: no answer from \['robot[12]'(, 'robot[12]')?\]", graph.log_text("sim_node"))
         assert all(probe.moved(poses_at_kill, b) > 0.0 for b in robots), "a robot stood still without its agent"
         assert checkpoint_step(checkpoint)[0] == saved_step  # SIGKILL wrote nothing
 
