@@ -29,7 +29,7 @@ lint: setup
 test: setup lint
 	@mkdir -p $(ROS_LOG_DIR)
 	@echo "[test] pytest in $(TEST_WORKERS) worker processes (each on a free ROS domain, logs in $(ROS_LOG_DIR))"
-	@$(PY) -m pytest -n $(TEST_WORKERS) --dist worksteal
+	@$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup
 
 demo: setup
 	@mkdir -p $(ROS_LOG_DIR)

@@ -70,3 +70,11 @@ def colcon_install(tmp_path_factory) -> ColconInstall:
     if result.returncode != 0:
         pytest.fail(f"colcon build failed:\n{result.stdout[-4000:]}\n{result.stderr[-4000:]}")
     return ColconInstall(root)
+
+
+def pytest_collection_modifyitems(items):
+    """The tests that run a graph of node processes share one xdist worker (``--dist loadgroup``): two such graphs
+    at once on the two cores stall each other's processes past their timeouts."""
+    for item in items:
+        if "colcon_install" in getattr(item, "fixturenames", ()) or item.path.name == "test_demo.py":
+            item.add_marker(pytest.mark.xdist_group("process_graphs"))
