@@ -12,24 +12,20 @@ encapsulation), a header first (stamp at bytes 4..12).
 
 from __future__ import annotations
 
-import struct
-
 import numpy as np
 from rclpy.serialization import serialize_message
 
-from sail_common.wire import CDR_LE
-
-_BASE = 4
-_STAMP = struct.Struct("<iI")
-_U32 = struct.Struct("<I")
-_F64X3 = struct.Struct("<3d")
-_F64X6 = struct.Struct("<6d")
-_F64X7 = struct.Struct("<7d")
-_COVARIANCE_BYTES = 36 * 8
-
-
-def _align(pos: int, n: int) -> int:
-    return pos + (-(pos - _BASE) % n)
+from sail_common.wire import (  # the one description of the CDR layout, shared with the readers
+    _BASE,
+    _COVARIANCE_BYTES,
+    _F64X3,
+    _F64X6,
+    _F64X7,
+    _STAMP,
+    _U32,
+    CDR_LE,
+    _align,
+)
 
 
 def _after_string(data: bytes, pos: int) -> int:
