@@ -46,6 +46,7 @@ class GraphConfig:
     contact_resets_to_start: bool = False  # the sim's default: a boat that touches keeps its place
     sim_sensors: bool = True  # False: the sim's physics only, the scans and rewards from the chart rangers and referee
     agent_parameters: tuple[tuple[str, object], ...] = ()  # more agent_node parameters (name, value)
+    sim_parameters: tuple[tuple[str, object], ...] = ()  # more sim_node parameters (name, value)
 
     @property
     def mode(self) -> str:
@@ -82,13 +83,15 @@ def graph_specs(cfg: GraphConfig, package_share: Callable[[str], Path] = package
     name = SPLIT_LAUNCH_FILE if cfg.teacher == "autopilot" and not cfg.sim_sensors else LAUNCH_FILES[cfg.teacher]
     launch = package_share("sail_bringup") / "launch" / name
     specs = LaunchReader(package_share).specs(launch, launch_arguments(cfg))
-    return with_agent_parameters(specs, cfg.agent_parameters)
+    return with_parameters(with_parameters(specs, "agent_node", cfg.agent_parameters), "sim_node",
+                           cfg.sim_parameters)
 
 
-def with_agent_parameters(specs: list[NodeSpec], parameters: tuple[tuple[str, object], ...]) -> list[NodeSpec]:
-    """``specs`` with more parameters (name, value) for agent_node."""
+def with_parameters(specs: list[NodeSpec], executable: str,
+                    parameters: tuple[tuple[str, object], ...]) -> list[NodeSpec]:
+    """``specs`` with more parameters (name, value) for the nodes of ``executable``."""
     extra = dict(parameters)
-    return [replace(s, parameters={**s.parameters, **extra}) if s.executable == "agent_node" else s for s in specs]
+    return [replace(s, parameters={**s.parameters, **extra}) if s.executable == executable else s for s in specs]
 
 
 @dataclass(frozen=True)
@@ -112,4 +115,4 @@ def boat_specs(cfg: ReplayConfig, package_share: Callable[[str], Path] = package
                  "log_clock": True,
                  "course_file": cfg.course_file, "checkpoint": cfg.checkpoint_path, "resume": True,
                  "evaluate": True, "contact_resets_to_start": cfg.contact_resets_to_start}
-    return with_agent_parameters(LaunchReader(package_share).specs(launch, arguments), cfg.agent_parameters)
+    return with_parameters(LaunchReader(package_share).specs(launch, arguments), "agent_node", cfg.agent_parameters)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib.util
 import json
 from pathlib import Path
+import time
 
 import numpy as np
 import pytest
@@ -119,3 +120,39 @@ def test_a_bag_is_never_written_over(ros_context, tmp_path):
         BagRecorderNode(context=ros_context, parameter_overrides=[Parameter("path", value=str(tmp_path / "bag"))])
     with pytest.raises(InvalidParameterValueException, match="path must name"):
         BagRecorderNode(context=ros_context)
+
+
+def test_the_recorder_is_ready_once_every_per_frame_topic_has_a_publisher(ros_context, executor, tmp_path):
+    """~/ready (latched) says false, and turns true only when each stream and command topic it records has a
+    matched publisher: the last one missing keeps it false."""
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sail_bringup.nodes.bag_recorder_node import READY_TOPIC, reader_qos
+    from sail_common.qos import LATCHED
+    from sail_common.testing import MessageCollector, spin_until, wait_for_count
+    from std_msgs.msg import Bool
+
+    recorder = BagRecorderNode(context=ros_context, parameter_overrides=[
+        Parameter("path", value=str(tmp_path / "bag")), Parameter("boats", value=["a"]),
+        Parameter("mode", value="lockstep")])
+    peer = Node("peer", context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(peer)
+    said = MessageCollector(peer, Bool, READY_TOPIC, LATCHED).messages
+    spin_until(executor, lambda: said, 10.0, "the first ~/ready")
+    per_frame = [t for t in session_topics(["a"]) if t.qos in ("stream", "reliable")]
+    assert len(per_frame) == 10
+    publishers = [peer.create_publisher(message_class(t.msgtype), t.name, reader_qos(t.qos, "lockstep"))
+                  for t in per_frame[:-1]]
+    for pub in publishers:
+        wait_for_count(executor, pub.get_subscription_count, 1)
+    stop = time.monotonic() + 0.3  # fifteen readiness checks
+    while time.monotonic() < stop:
+        executor.spin_once(timeout_sec=0.02)
+    assert [m.data for m in said] == [False]
+    last = per_frame[-1]
+    peer.create_publisher(message_class(last.msgtype), last.name, reader_qos(last.qos, "lockstep"))
+    spin_until(executor, lambda: len(said) == 2, 10.0, "~/ready true")
+    assert [m.data for m in said] == [False, True]
+    executor.remove_node(recorder)
+    recorder.destroy_node()

@@ -8,6 +8,7 @@ sail_sim:
     twist_boats: []
     lockstep_timeout: 1.0
     lockstep_start_timeout: 30.0
+    lockstep_start_after: []
     course_file: ''
     seed: 0
     frame_rate_hz: 40.0

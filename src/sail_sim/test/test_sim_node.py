@@ -25,7 +25,7 @@ from sail_common.world import WorldDescription
 from sail_sim.core import WorldConfig, world_of
 from sail_sim.nodes.sim_node import SPECS, SimNode, unready_boats
 from sensor_msgs.msg import LaserScan, PointCloud2
-from std_msgs.msg import String
+from std_msgs.msg import Bool, String
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 import yaml
@@ -369,6 +369,23 @@ def test_frame_0_waits_for_the_start_timeout_not_the_frame_timeout(ros_context, 
     h.send("a", 0.0)
     h.wait_frames(2)
     spin_until(executor, lambda: h.sim.lockstep_timeouts >= 1, 10.0, "the frame timeout after frame 0")
+
+
+def test_lockstep_frame_0_waits_until_each_start_signal_says_true(ros_context, executor):
+    """lockstep_start_after: with every listener and controller there, frame 0 still waits for a true on each
+    latched Bool topic named (a recorder's ~/ready); a false keeps it waiting."""
+    h = Harness(ros_context, executor, boats=("a",), lockstep_start_after=["/rec/ready"])
+    wait_for_count(executor, lambda: h.sim.count_publishers("/a/cmd_vel"), 1)
+    ready = h.peer.create_publisher(Bool, "/rec/ready", LATCHED)
+    ready.publish(Bool(data=False))
+    wait_for_count(executor, ready.get_subscription_count, 1)
+    stop = time.monotonic() + 0.5  # ten lockstep checks
+    while time.monotonic() < stop:
+        executor.spin_once(timeout_sec=0.05)
+    assert unready_boats(h.sim) == [] and h.sim.frames_published == 0
+    ready.publish(Bool(data=True))
+    h.wait_frames(1)
+    assert h.sim.frames_published == 1 and h.sim.lockstep_timeouts == 0
 
 
 def test_realtime_keeps_to_wall_time_after_a_stall(ros_context, executor):

@@ -5,7 +5,10 @@ takes each message as the CDR bytes that were published (a raw subscription: the
 ``rclpy.serialization.serialize_message`` gives for the message), written to the bag at the
 message's sim-time stamp (``session_bag``). The subscriptions exist from the start, so a recorder made
 before the sim hears frame 0. On shutdown (or when the node is destroyed) the bag is closed: its
-storage file finished and metadata.yaml written. Parameters: ``path`` (a new folder), ``storage``
+storage file finished and metadata.yaml written. ``~/ready`` (latched ``std_msgs/Bool``) turns true once
+every per-frame topic (a stream or a command) has a matched publisher: a lockstep sim given it in
+``lockstep_start_after`` publishes frame 0 only then, so the bag has the session from frame 0 whatever
+the order the nodes were discovered in. Parameters: ``path`` (a new folder), ``storage``
 (``mcap`` or ``sqlite3``), ``compress`` (zstd MCAP chunks), ``boats``, ``mode`` (the streams' QoS).
 """
 
@@ -21,8 +24,9 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sail_common.faults import FaultCounter
 from sail_common.params import ParamSpec, declare
-from sail_common.qos import STEPPING_MODES
+from sail_common.qos import LATCHED, STEPPING_MODES
 from sail_common.runtime import run
+from std_msgs.msg import Bool
 
 from sail_bringup.session_bag import STORAGES, SessionBagWriter, SessionTopic, cdr_stamp_ns, session_topics
 
@@ -38,6 +42,10 @@ SPECS = [
 # Deep reader queues: the recorder shares the executor with the graph and must not lose a message it was
 # slow to take (a reliable writer keeps only its own depth for an unacknowledged reader).
 READER_DEPTH = 1000
+PER_FRAME_KINDS = ("stream", "reliable")  # session_bag's QoS kinds of the topics written every frame
+READY_CHECK_S = 0.02
+NODE_NAME = "sail_bag_recorder"
+READY_TOPIC = f"/{NODE_NAME}/ready"  # ~/ready as resolved without a namespace
 
 
 @dataclass(frozen=True)
@@ -68,7 +76,7 @@ class BagRecorderNode(Node):
     """Raw subscriptions to the session's topics, each message into the bag at its sim-time stamp."""
 
     def __init__(self, **kwargs):
-        super().__init__("sail_bag_recorder", **kwargs)
+        super().__init__(NODE_NAME, **kwargs)
         self.settings = s = declare(self, SPECS, RecorderSettings)
         if os.path.lexists(s.path):
             raise InvalidParameterValueException("path", s.path, "exists already: a bag is written to a new folder")
@@ -76,13 +84,25 @@ class BagRecorderNode(Node):
         self.topics = session_topics(s.boats)
         self.bag = SessionBagWriter(s.path, s.storage, s.compress)
         self.clock_ns = 0  # the newest /clock: the timestamp of unstamped messages
+        self._per_frame = []  # the subscriptions that must have a publisher before ~/ready is true
         for topic in self.topics:
             self.bag.add(topic, s.mode)
-            self.create_subscription(message_class(topic.msgtype), topic.name,
-                                     lambda data, t=topic: self._on_message(t, data), reader_qos(topic.qos, s.mode),
-                                     raw=True)
+            sub = self.create_subscription(message_class(topic.msgtype), topic.name,
+                                           lambda data, t=topic: self._on_message(t, data),
+                                           reader_qos(topic.qos, s.mode), raw=True)
+            if topic.qos in PER_FRAME_KINDS:
+                self._per_frame.append(sub)
+        self._ready_pub = self.create_publisher(Bool, "~/ready", LATCHED)
+        self._ready_pub.publish(Bool(data=False))
+        self._ready_timer = self.create_timer(READY_CHECK_S, self._check_ready)
         self.get_logger().info(f"recording {len(self.topics)} topics of boats {s.boats} to {s.path} "
                                f"({s.storage}, {s.mode})")
+
+    def _check_ready(self) -> None:
+        if all(sub.get_publisher_count() > 0 for sub in self._per_frame):
+            self._ready_pub.publish(Bool(data=True))
+            self._ready_timer.cancel()
+            self.get_logger().info(f"ready: each of the {len(self._per_frame)} per-frame topics has a publisher")
 
     def _on_message(self, topic: SessionTopic, data: bytes) -> None:
         if self.bag.closed:

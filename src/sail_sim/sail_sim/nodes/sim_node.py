@@ -77,6 +77,7 @@ class SimNode(Node):
         self._held = False  # lockstep: a frame is due but another sim publishes the clock too
         self._cmd_subs = [self._subscribe_cmd(i, b) for i, b in enumerate(p.boats)]
         self.command_types = CommandTypeWatch(self, self._cmd_subs)
+        self._start_signals = StartSignals(self, p.lockstep_start_after)
         # Each boat's anchoring, latched and published on every change: a client sees changes made by others.
         self._anchored_pubs = [self.create_publisher(Bool, f"{b}/anchored", LATCHED) for b in p.boats]
         for i, b in enumerate(p.boats):
@@ -170,11 +171,11 @@ class SimNode(Node):
 
     def _on_lockstep_check(self) -> None:
         if not self.lockstep.started:
-            unready = unready_boats(self)
+            unready = unready_boats(self) + self._start_signals.waiting()
             if self.lockstep.start_due(unready):
                 if unready:
-                    self.get_logger().warning(f"lockstep: no cmd_vel publisher or no listener for {unready} after "
-                                              f"{self.params.lockstep_start_timeout} s; starting anyway")
+                    self.get_logger().warning(f"lockstep: {unready} not ready (a cmd_vel publisher, a listener, a "
+                                              f"true) after {self.params.lockstep_start_timeout} s; starting anyway")
                 self._publish(None)
             return
         if self._held and not self.rivals.two_clocks:
@@ -218,6 +219,19 @@ class SimNode(Node):
         if not always and self._markers_pub.get_subscription_count() == 0:  # none listens: the latched ones stay
             return
         self._markers_pub.publish(course_markers(self.world, frame_stamp(self.world.frame, self.params.frame_rate_hz)))
+
+
+class StartSignals:
+    """The latched Bool topics frame 0 waits for (``lockstep_start_after``), and what each said last."""
+
+    def __init__(self, node: Node, topics: list):
+        self._said = dict.fromkeys(topics, False)
+        for topic in topics:
+            node.create_subscription(Bool, topic, lambda m, t=topic: self._said.update({t: m.data}), LATCHED)
+
+    def waiting(self) -> list[str]:
+        """The topics that have not said true."""
+        return [topic for topic, said in self._said.items() if not said]
 
 
 def unready_boats(sim: SimNode) -> list[str]:

@@ -44,6 +44,8 @@ SPECS = [
               low=0.001, high=3600.0, read_only=True),
     ParamSpec("lockstep_start_timeout", 30.0, "wall time (s) lockstep waits for its listeners and controllers "
               "before frame 0, and then for the answers to frame 0", low=0.001, high=3600.0, read_only=True),
+    ParamSpec("lockstep_start_after", [], "latched std_msgs/Bool topics that must say true before lockstep's frame 0 "
+              "(a bag recorder's ~/ready: it has matched every topic it records); [] = none", read_only=True),
     ParamSpec("course_file", "", "YAML course file; '' = the default course", read_only=True),
     ParamSpec("seed", 0, "seed of the wind variation", low=0, high=2**31 - 1, read_only=True),
     _world("frame_rate_hz", "frames per second of sim time", 1.0, 1000.0),
@@ -108,6 +110,7 @@ class SimParams:
     twist_boats: list
     lockstep_timeout: float
     lockstep_start_timeout: float
+    lockstep_start_after: list
     course_file: str
     seed: int
     frame_rate_hz: float
