@@ -2,12 +2,15 @@
 plain NumPy reference, all measured in this run.
 
 Each run: 3 boats in the TEACH phase (three Q updates and two selections per frame), its partition from a real
-recording round, as in bench_pipeline. K runs take the paper grid's m values in turn (m in {10, 20, 50, 100, 200,
-500} x seeds, K = 12 is the grid of one discretiser). For each K: boat-steps/s of the batch (one process, one
-core), the same K runs' frames stepped one run at a time by today's one-run loop (``FrameLoop.run``), and the
-ratios. The reference is bench_pipeline's per-boat NumPy pipeline at m = 500 (its figure per boat-step does not
-depend much on m). Memory per run: the process's resident memory grown by building the runs, per run. The
-paper grid's wall time on the machine's cores follows from the rate of K = 12 / cores runs per process.
+recording round, as in bench_pipeline. K runs take the paper grid's (m, seed) in turn (m in {10, 20, 50, 100,
+200, 500} x seeds 0, 1, K = 12 is the grid of one discretiser), in the paper's steady wind; at K = 12 also in winds
+that shift and gust from each run's seed (alike only in runs of one seed). For each K: boat-steps/s of the batch
+(one process, one core), the same K runs' frames stepped one run at a time by today's one-run loop
+(``FrameLoop.run``), the ratios, and the share of the boats the batch observed (boats alike in all their world is,
+bit for bit, are observed once: exp_batch.alike_rows). The reference is bench_pipeline's per-boat NumPy pipeline
+at m = 500 (its figure per boat-step does not depend much on m). Memory per run: the process's resident memory
+grown by building the runs, per run. The paper grid's wall time on the machine's cores follows from the rate of
+K = 12 / cores runs per process.
 
 Times are the process's CPU time (per core, and less disturbed by other work on a shared machine than wall
 time; the reference is timed the same way). Target: >= 150,000 boat-steps/s per core at K = 12. Exits 1 when
@@ -41,10 +44,10 @@ def resident_bytes() -> int:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
-def grid_m(k: int) -> list[int]:
-    """The m of K runs: every (GRID_RUNS / K)-th run of the paper grid in its order (largest m first), as
+def grid_runs(k: int) -> list[tuple[int, int]]:
+    """The (m, seed) of K runs: every (GRID_RUNS / K)-th run of the paper grid in its order (largest m first), as
     sail-experiment deals the grid out to processes of K runs (K = 1: m = 500, as bench_pipeline)."""
-    runs = sorted([m for m in PAPER_GRID_M for _ in PAPER_GRID_SEEDS], reverse=True)
+    runs = sorted([(m, seed) for m in PAPER_GRID_M for seed in PAPER_GRID_SEEDS], key=lambda r: (-r[0], r[1]))
     step = max(1, len(runs) // k)
     return [runs[(i * step) % len(runs)] for i in range(k)]
 
@@ -58,19 +61,22 @@ def best_us_per_frame(step, frames: int, repeats: int) -> float:
     return best
 
 
-def measure(k: int, frames: int, repeats: int) -> dict:
-    """Microseconds per frame of K runs as one batch, and of the same runs one after the other alone."""
+def measure(k: int, frames: int, repeats: int, wind_varies: bool = False) -> dict:
+    """Microseconds per frame of K runs as one batch, and of the same runs one after the other alone; the share of
+    the boats the batch observed (one of each kind of boat alike, exp_batch.alike_rows)."""
     before = resident_bytes()
-    loops = [pipeline(m) for m in grid_m(k)]
-    alone_loops = [pipeline(m) for m in grid_m(k)]  # the same runs, for the one-run loop
+    loops = [pipeline(m, seed=seed, wind_varies=wind_varies) for m, seed in grid_runs(k)]
+    alone_loops = [pipeline(m, seed=seed, wind_varies=wind_varies) for m, seed in grid_runs(k)]  # the one-run loop's
     per_run_bytes = (resident_bytes() - before) / (2 * k)
     batch = BatchLoop(loops)
     batch.run(200)  # warm: the batch kernels compiled or loaded
+    batch.observed = 0
     us_batch = us_alone = math.inf
     for _ in range(repeats):  # alternated, so that a disturbed stretch of time hits both alike
         us_batch = min(us_batch, best_us_per_frame(batch.run, frames, 1))
         us_alone = min(us_alone, sum(best_us_per_frame(loop.run, max(1, frames // k), 1) for loop in alone_loops))
-    return {"k": k, "us_batch": us_batch, "us_alone": us_alone, "bytes_per_run": per_run_bytes}
+    observed = batch.observed / (repeats * frames * batch.state.shape[0])
+    return {"k": k, "us_batch": us_batch, "us_alone": us_alone, "bytes_per_run": per_run_bytes, "observed": observed}
 
 
 def main(argv=None) -> int:
@@ -91,23 +97,24 @@ def main(argv=None) -> int:
     us_ref = (time.process_time() - started) / args.reference_frames * 1e6
     rate_ref = n / us_ref * 1e6
     print(f"{n} boats per run, TEACH phase; plain NumPy reference (m = 500) {rate_ref:,.0f} boat-steps/s")
-    print("   K  m of the runs               batch boat-steps/s   one-run loop   batch / one-run   batch / reference"
-          "   memory per run")
+    print("   K  wind     m of the runs          batch boat-steps/s   one-run loop   batch / one-run"
+          "   batch / reference   boats observed   memory per run")
     rates = {}
-    for k in ks:
-        r = measure(k, args.frames, args.repeats)
+    for k, varies in [(k, False) for k in ks] + [(GRID_RUNS, True)] * (GRID_RUNS in ks):
+        r = measure(k, args.frames, args.repeats, varies)
         rate, rate_alone = k * n / r["us_batch"] * 1e6, k * n / r["us_alone"] * 1e6
-        rates[k] = rate
-        ms = ",".join(str(m) for m in sorted(set(grid_m(k))))
-        print(f"  {k:2d}  {ms:26s} {rate:16,.0f} {rate_alone:14,.0f} {rate / rate_alone:13.2f} x "
-              f"{rate / rate_ref:16.1f} x {r['bytes_per_run'] / 2**20:12.1f} MiB")
+        rates[k, varies] = rate
+        ms = ",".join(str(m) for m in sorted({m for m, _ in grid_runs(k)}))
+        print(f"  {k:2d}  {'varies' if varies else 'steady'}   {ms:21s} {rate:16,.0f} {rate_alone:14,.0f} "
+              f"{rate / rate_alone:13.2f} x {rate / rate_ref:16.1f} x {r['observed']:14.0%} "
+              f"{r['bytes_per_run'] / 2**20:12.1f} MiB")
     cores = os.cpu_count() or 1
-    if GRID_RUNS in rates or GRID_RUNS // cores in rates:
-        per_process = GRID_RUNS // cores if GRID_RUNS // cores in rates else GRID_RUNS
-        seconds = GRID_RUNS * PAPER_STEPS * n / (min(cores, GRID_RUNS // per_process) * rates[per_process])
+    if GRID_RUNS in ks or GRID_RUNS // cores in ks:
+        per_process = GRID_RUNS // cores if GRID_RUNS // cores in ks else GRID_RUNS
+        seconds = GRID_RUNS * PAPER_STEPS * n / (min(cores, GRID_RUNS // per_process) * rates[per_process, False])
         print(f"paper grid, {GRID_RUNS} runs of {PAPER_STEPS:,} frames on {cores} cores ({per_process} runs per "
               f"process, TEACH-phase rate): {seconds / 60:.1f} min")
-    ok = GRID_RUNS not in rates or rates[GRID_RUNS] >= TARGET_BOAT_STEPS_PER_S
+    ok = GRID_RUNS not in ks or rates[GRID_RUNS, False] >= TARGET_BOAT_STEPS_PER_S
     print(f"target >= {TARGET_BOAT_STEPS_PER_S:,} boat-steps/s per core at K = {GRID_RUNS}: "
           f"{'met' if ok else 'MISSED'}")
     return 0 if ok else 1

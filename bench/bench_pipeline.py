@@ -39,17 +39,21 @@ from sail_agent.core import AgentConfig, Phase, SharedAgent, action_of_yaw_rate,
 from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig  # noqa: E402
 from sail_bringup.exp_loop import FrameLoop, _tally, make_autopilot  # noqa: E402
 from sail_perception.core import NearnessFourier  # noqa: E402
-from sail_sim.core import World  # noqa: E402
+from sail_sim.core import World, WorldConfig  # noqa: E402
 from timing import per_call_us  # noqa: E402
 
 TARGET_BOAT_STEPS_PER_S = 50_000
 BOATS = ("teacher", "robot1", "robot2")
 
 
-def pipeline(m: int, wire_exact: bool = False, learner: str = "paper") -> FrameLoop:
-    """A FrameLoop past its recording round, in TEACH for as long as the benchmark runs."""
-    config = ExperimentConfig(agent=AgentConfig(m=m, teach_rounds=10**9, total_steps=10**12,
-                                                **LEARNER_VARIANTS[learner]))
+def pipeline(m: int, wire_exact: bool = False, learner: str = "paper", seed: int = 0,
+             wind_varies: bool = False) -> FrameLoop:
+    """A FrameLoop past its recording round, in TEACH for as long as the benchmark runs; ``seed`` the agent's and
+    the world's, whose wind shifts and gusts (``wind_varies``) it draws."""
+    world = WorldConfig(seed=seed, wind_shift_std_deg=10.0 if wind_varies else 0.0,
+                        wind_gust_std_fraction=0.2 if wind_varies else 0.0)
+    config = ExperimentConfig(agent=AgentConfig(m=m, seed=seed, teach_rounds=10**9, total_steps=10**12,
+                                                **LEARNER_VARIANTS[learner]), world=world)
     if wire_exact:
         from dataclasses import replace
 

@@ -2,9 +2,11 @@
 
 ``BatchLoop(loops)`` steps K ``FrameLoop``s (each its own world, teacher, agent, schedule and seed) as one
 loop over K x B boats: every frame one call observes all worlds (``observe_runs_kernel``), one call computes
-every boat's state, one kernel (``learn_and_act_runs``) learns and chooses for every run whose frame changes
-nothing but its Q-table and boats, one kernel sails every teacher (``act_runs``), and one kernel steps every
-world (``step_runs_kernel``) and counts the events. A run's frame that may change its schedule or close a
+every boat's state (boats alike in all their world is, bit for bit, once: ``alike_rows``; in the paper's
+steady wind every run's teacher sails the same rounds), one kernel (``learn_and_act_runs``) learns and
+chooses for every run whose frame changes nothing but its Q-table and boats, one kernel sails every teacher
+(``act_runs``, once for teachers alike), and one kernel steps every world (``step_runs_kernel``) and counts
+the events. A run's frame that may change its schedule or close a
 reward window (a teacher's target, the end of an anchor phase, every ``measure_every_steps`` frames), its
 recording frames, and every frame of the network learners go through its own ``SharedAgent.step``, with the
 same inputs as the run alone. Each run's numbers are those of the run alone, bit for bit: the per-boat
@@ -121,6 +123,29 @@ def batch_key(config: ExperimentConfig) -> str | None:
     d["teacher"].pop("seed", None)
     d["trainer"].pop("label")
     return repr(sorted((k, sorted(v.items()) if isinstance(v, dict) else v) for k, v in d.items()))
+
+
+@numba.njit(cache=True)
+def alike_rows(state_bits, istate, wind_bits, row_class, unique):
+    """The boats that are the same this frame, bit for bit, in all their world is (state, integer state and their
+    run's true wind, the floats compared as their int64 bits): unique[:u] the first boat of each kind, and
+    row_class[b] the position in unique of boat b's kind. Returns u. Runs of a grid differ in their agents only,
+    so their teachers sail alike (and their robots wait alike at the start): such a boat is observed once."""
+    boats_per_run = state_bits.shape[0] // wind_bits.shape[0]
+    u = 0
+    for b in range(state_bits.shape[0]):
+        row_class[b] = -1
+        for j in range(u):
+            c = unique[j]
+            if np.array_equal(state_bits[b], state_bits[c]) and np.array_equal(istate[b], istate[c]) and \
+                    np.array_equal(wind_bits[b // boats_per_run], wind_bits[c // boats_per_run]):
+                row_class[b] = j
+                break
+        if row_class[b] < 0:
+            unique[u] = b
+            row_class[b] = u
+            u += 1
+    return u
 
 
 @numba.njit(cache=True)
@@ -373,6 +398,10 @@ class BatchLoop:
         self.ranges = np.empty((2, n, first.config.world.n_rays))
         self.apparent = np.empty((n, 2))
         self.x = np.empty((n, first.perception.state_size))
+        self.x_unique = np.empty_like(self.x)  # the states of the kinds of boats (alike_rows)
+        self.row_class, self.unique = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        self.bits = (self.state.view(np.int64), self.istate, self.winds.view(np.int64))
+        self.observed = 0  # boats observed (one of each kind) over the frames run
         self.applied = np.zeros(n, dtype=np.int64)
         self.actions = np.zeros(n, dtype=np.int64)
         self.cmd = np.zeros(n)
@@ -428,19 +457,23 @@ class BatchLoop:
     def _states(self):
         """Every boat's state of this frame (float32 in wire-exact mode, as the state record carries it) and the
         rewards as the agent reads them: NearnessFourier.state's three steps, without its checks of the inputs
-        (the world's arrays, of the right shapes)."""
+        (the world's arrays, of the right shapes), once for each kind of boat (``alike_rows``)."""
         polygons, offsets, rays, _ = self.course
-        observe_runs_kernel(self.state, self.istate, polygons, offsets, self.winds, rays, self.ranges, self.apparent)
+        u = alike_rows(*self.bits, self.row_class, self.unique)
+        self.observed += u
+        observe_runs_kernel(self.unique[:u], self.state, self.istate, polygons, offsets, self.winds, rays, self.ranges,
+                            self.apparent)
+        first, second, apparent = self.ranges[0, :u], self.ranges[1, :u], self.apparent[:u]
         if not self.wire:
-            perception_kernels.scaled_exponents_pair(self.ranges[0], self.ranges[1], *self.perception[:2])
-            exponents = self.perception[1]
+            exponents = self.perception[1][:u]
+            perception_kernels.scaled_exponents_pair(first, second, self.perception[0], exponents)
             np.exp(exponents, out=exponents)
-            perception_kernels.fold_and_project(exponents, 2, *self.perception[2:], self.apparent,
-                                                self.perception_wind_weight, self.x)
+            perception_kernels.fold_and_project(exponents, 2, *self.perception[2:], apparent,
+                                                self.perception_wind_weight, self.x_unique[:u])
+            np.take(self.x_unique, self.row_class, axis=0, out=self.x)
             return self.x, self.x, self.rewards, self.rewards
         f32 = np.float32
-        x = self.loops[0].perception.state(self.ranges[0].astype(f32), self.ranges[1].astype(f32), self.apparent,
-                                           dtype=f32)
+        x = self.loops[0].perception.state(first.astype(f32), second.astype(f32), apparent, dtype=f32)[self.row_class]
         self.x[:] = x
         rewards = self.rewards.astype(f32)
         return x, self.x, rewards, rewards.astype(np.float64)
@@ -496,6 +529,7 @@ class BatchTrainer:
     def __init__(self, trainers):
         check_batchable([t.loop for t in trainers])
         self.trainers = trainers
+        self.boat_frames = self.observed_boats = 0  # boats x frames stepped, and observed (BatchLoop.observed)
 
     def train(self, progress=None, should_stop=None) -> list:
         """Train every run up to its total_steps; ``progress(r, step, total)`` after every stretch of frames;
@@ -515,6 +549,8 @@ class BatchTrainer:
             loop = BatchLoop([self.trainers[r].loop for r in active])
             n = min(self._bounds(self.trainers[r]) for r in active)
             loop.run(n, [self._track(self.trainers[r]) for r in active])
+            self.boat_frames, self.observed_boats = self.boat_frames + n * loop.state.shape[0], \
+                self.observed_boats + loop.observed
             stop = should_stop is not None and should_stop(0)
             for r in active:
                 t = self.trainers[r]

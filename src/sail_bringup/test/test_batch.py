@@ -48,7 +48,8 @@ def train_alone(cfg: ExperimentConfig, out: Path) -> Path:
     return trainer.folder
 
 
-def train_batch(configs, out: Path, stop_at: int | None = None) -> list[Path]:
+def train_batch(configs, out: Path, stop_at: int | None = None, observed: list | None = None) -> list[Path]:
+    """The runs' folders, trained as one batch; ``observed`` gets the share of boat-frames observed."""
     trainers = [Trainer(c, out / c.run_name) for c in configs]
     batch = BatchTrainer(trainers)
     outcomes = batch.train(should_stop=None if stop_at is None else lambda step: True)
@@ -58,6 +59,8 @@ def train_batch(configs, out: Path, stop_at: int | None = None) -> list[Path]:
             t.write_results()
         else:
             assert (outcome.status, outcome.step) == ("interrupted", stop_at)
+    if observed is not None:
+        observed.append(batch.observed_boats / batch.boat_frames)
     return [t.folder for t in trainers]
 
 
@@ -88,10 +91,24 @@ def test_the_runs_share_a_batch_and_diverge():
 
 
 def test_batch_writes_the_files_of_each_run_alone(alone, tmp_path):
-    for folder in train_batch(CONFIGS, tmp_path):
+    observed = []
+    for folder in train_batch(CONFIGS, tmp_path, observed=observed):
         assert_same_files(folder, alone[folder.name])
+    assert observed[0] > 0.9, observed  # in winds of their own the runs' boats are hardly ever alike
     phases = [json.loads((alone[c.run_name] / SUMMARY_NAME).read_text())["phases"] for c in CONFIGS]
     assert len({tuple(p["step"] for p in run) for run in phases}) == len(CONFIGS)  # the schedules diverged
+
+
+def test_runs_in_a_steady_wind_observe_the_boats_alike_once_and_write_the_files_alone(tmp_path):
+    """In a steady wind the runs' teachers sail the same rounds (and their robots wait alike at the start):
+    such boats are observed and sailed once for all runs, and each run's files stay those of the run alone."""
+    configs = [replace(c, world=replace(c.world, wind_shift_std_deg=0.0, wind_gust_std_fraction=0.0))
+               for c in CONFIGS]
+    alone_folders = {c.run_name: train_alone(c, tmp_path / "alone") for c in configs}
+    observed = []
+    for folder in train_batch(configs, tmp_path / "batch", observed=observed):
+        assert_same_files(folder, alone_folders[folder.name])
+    assert observed[0] < 0.85, observed  # 12 boats, 4 teachers: the teachers as one while their schedules agree
 
 
 def test_an_interrupted_batch_resumes_as_a_batch_and_alone(alone, tmp_path):

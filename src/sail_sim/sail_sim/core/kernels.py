@@ -202,24 +202,26 @@ def _hit_rays(out, rays, c, s, edge, start, stop):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _observe_boat(b, boats, course, wind_x, wind_y, rays, out, bearing):
-    """Boat b's two scans (ranges[0, b] to its current target, ranges[1, b] to the boundary) and apparent wind;
-    ``boats`` is (state, istate), ``course`` (polygons, offsets, boundary), ``out`` (ranges, apparent_wind)."""
+def _observe_boat(b, k, boats, course, wind, rays, out, bearing):
+    """Boat b's two scans (ranges[0, k] to its current target, ranges[1, k] to the boundary) and apparent wind
+    (row k); ``boats`` is (state, istate), ``course`` (polygons, offsets, boundary), ``wind`` the true wind (x, y),
+    ``out`` (ranges, apparent_wind)."""
     state, istate = boats
+    wind_x, wind_y = wind
     polygons, offsets, boundary = course
     ranges, apparent_wind = out
     x = state[b, S_X]
     y = state[b, S_Y]
     yaw = state[b, S_YAW]
     aw_x, aw_y = apparent_wind_body(state[b, S_U], state[b, S_V], yaw, wind_x, wind_y)
-    apparent_wind[b, 0] = aw_x
-    apparent_wind[b, 1] = aw_y
-    cast_polygon(x, y, yaw, boundary, ranges[1, b], rays, bearing)
-    k = istate[b, I_TARGET] + 1
-    if point_in_polygon(x, y, polygons, offsets[k], offsets[k + 1]):
-        ranges[0, b, :] = 0.0  # inside the area: it is at distance 0 in every direction
+    apparent_wind[k, 0] = aw_x
+    apparent_wind[k, 1] = aw_y
+    cast_polygon(x, y, yaw, boundary, ranges[1, k], rays, bearing)
+    t = istate[b, I_TARGET] + 1
+    if point_in_polygon(x, y, polygons, offsets[t], offsets[t + 1]):
+        ranges[0, k, :] = 0.0  # inside the area: it is at distance 0 in every direction
     else:
-        cast_polygon(x, y, yaw, polygons[offsets[k]:offsets[k + 1]], ranges[0, b], rays, bearing)
+        cast_polygon(x, y, yaw, polygons[offsets[t]:offsets[t + 1]], ranges[0, k], rays, bearing)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -229,20 +231,22 @@ def observe_kernel(state, istate, polygons, offsets, wind, rays, ranges, apparen
     course = (polygons, offsets, polygons[offsets[0]:offsets[1]])
     bearing = np.empty(polygons.shape[0])
     for b in range(state.shape[0]):
-        _observe_boat(b, (state, istate), course, wind[0], wind[1], rays, (ranges, apparent_wind), bearing)
+        _observe_boat(b, b, (state, istate), course, (wind[0], wind[1]), rays, (ranges, apparent_wind), bearing)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def observe_runs_kernel(state, istate, polygons, offsets, winds, rays, ranges, apparent_wind):
-    """``observe_kernel`` of several worlds on one course, their boats stacked run after run (boat b of run
-    b // (N / K) for N boats and K = len(winds)), run r in the true wind winds[r]: each boat's numbers are those
-    of its world alone."""
+def observe_runs_kernel(rows, state, istate, polygons, offsets, winds, rays, ranges, apparent_wind):  # noqa: PLR0913
+    """``observe_kernel`` of the boats ``rows`` of several worlds on one course, their boats stacked run after run
+    (boat b of run b // (N / K) for N boats and K = len(winds)), run r in the true wind winds[r]: boat rows[k]'s
+    scans into ranges[:, k] and its apparent wind into apparent_wind[k], its numbers those of its world alone."""
     course = (polygons, offsets, polygons[offsets[0]:offsets[1]])
     bearing = np.empty(polygons.shape[0])
     boats_per_run = state.shape[0] // winds.shape[0]
-    for b in range(state.shape[0]):
+    for k in range(rows.shape[0]):
+        b = rows[k]
         r = b // boats_per_run
-        _observe_boat(b, (state, istate), course, winds[r, 0], winds[r, 1], rays, (ranges, apparent_wind), bearing)
+        _observe_boat(b, k, (state, istate), course, (winds[r, 0], winds[r, 1]), rays, (ranges, apparent_wind),
+                      bearing)
 
 
 @numba.njit(cache=True)

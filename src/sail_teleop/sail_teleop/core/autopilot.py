@@ -410,6 +410,36 @@ def _decide(situation, tuning, target, routes, polar, grid, boundary, physics):
 M_TARGET, M_SIDE, M_HAS_LAST = range(3)
 
 
+@numba.njit(cache=True, inline="always")
+def _same_float(a, b):
+    """a and b are the same number: equal with the same sign, or both NaN."""
+    return (a == b and math.copysign(1.0, a) == math.copysign(1.0, b)) or (a != a and b != b)
+
+
+@numba.njit(cache=True)
+def _same_floats(a, b):
+    for i in range(a.shape[0]):
+        if not _same_float(a[i], b[i]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _alike_teachers(state, teacher_rows, winds, memory, headings, last_xy):
+    """Per run, an earlier run whose teacher has all the same inputs this frame (state row, wind and memory),
+    or -1."""
+    n = teacher_rows.shape[0]
+    alike = np.full(n, -1, dtype=np.int64)
+    for r in range(n):
+        for q in range(r):
+            if alike[q] < 0 and _same_floats(state[teacher_rows[q]], state[teacher_rows[r]]) and \
+                    _same_floats(winds[q], winds[r]) and np.array_equal(memory[q], memory[r]) and \
+                    _same_float(headings[q], headings[r]) and _same_floats(last_xy[q], last_xy[r]):
+                alike[r] = q
+                break
+    return alike
+
+
 @numba.njit(cache=True)
 def act_runs(state, teacher_rows, winds, memory, headings, last_xy, situation, tuning, targets, routes, aims,  # noqa: PLR0913
              polar, grid, boundary, physics, reset_jump_m, resets_on_contact, actions):
@@ -417,10 +447,20 @@ def act_runs(state, teacher_rows, winds, memory, headings, last_xy, situation, t
     """``Autopilot.act`` of one teacher boat per run, all on one course: run r's boat is row teacher_rows[r] of
     the sim's stacked ``state`` (x, y, yaw, surge, sway), its wind winds[r], its memory row r (``M_*``
     columns; headings[r] and last_xy[r] the rest); its action goes into actions[teacher_rows[r]].
-    ``situation`` is scratch of one SITUATION record per run. Each run's numbers are those of ``act``."""
+    ``situation`` is scratch of one SITUATION record per run. Each run's numbers are those of ``act``: a teacher
+    whose inputs are an earlier run's, bit for bit (the runs of one grid sail the same teacher's rounds), takes
+    that run's outcome instead of computing it again."""
     n_targets = len(targets)
+    alike = _alike_teachers(state, teacher_rows, winds, memory, headings, last_xy)
     for r in range(teacher_rows.shape[0]):
         b = teacher_rows[r]
+        q = alike[r]
+        if q >= 0:
+            memory[r, :] = memory[q, :]
+            headings[r] = headings[q]
+            last_xy[r, :] = last_xy[q, :]
+            actions[b] = actions[teacher_rows[q]]
+            continue
         x = state[b, 0]
         y = state[b, 1]
         if memory[r, M_HAS_LAST] and not resets_on_contact and \
