@@ -137,8 +137,8 @@ def alike_rows(state_bits, istate, wind_bits, row_class, unique):
         row_class[b] = -1
         for j in range(u):
             c = unique[j]
-            if np.array_equal(state_bits[b], state_bits[c]) and np.array_equal(istate[b], istate[c]) and \
-                    np.array_equal(wind_bits[b // boats_per_run], wind_bits[c // boats_per_run]):
+            if _same_row(state_bits, b, c) and _same_row(istate, b, c) and \
+                    _same_row(wind_bits, b // boats_per_run, c // boats_per_run):
                 row_class[b] = j
                 break
         if row_class[b] < 0:
@@ -146,6 +146,14 @@ def alike_rows(state_bits, istate, wind_bits, row_class, unique):
             row_class[b] = u
             u += 1
     return u
+
+
+@numba.njit(cache=True, inline="always")
+def _same_row(a, i, j):
+    for k in range(a.shape[1]):
+        if a[i, k] != a[j, k]:
+            return False
+    return True
 
 
 @numba.njit(cache=True)
