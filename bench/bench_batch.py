@@ -107,7 +107,7 @@ def main(argv=None) -> int:
         ms = ",".join(str(m) for m in sorted({m for m, _ in grid_runs(k)}))
         print(f"  {k:2d}  {'varies' if varies else 'steady'}   {ms:21s} {rate:16,.0f} {rate_alone:14,.0f} "
               f"{rate / rate_alone:13.2f} x {rate / rate_ref:16.1f} x {r['observed']:14.0%} "
-              f"{r['bytes_per_run'] / 2**20:12.1f} MiB")
+              f"{max(0.0, r['bytes_per_run']) / 2**20:12.1f} MiB")
     cores = os.cpu_count() or 1
     if GRID_RUNS in ks or GRID_RUNS // cores in ks:
         per_process = GRID_RUNS // cores if GRID_RUNS // cores in ks else GRID_RUNS

@@ -197,9 +197,26 @@ def priority_prefix(priority: int) -> tuple[str, ...]:
     return ("chrt", "-f", str(priority)) if priority else ()
 
 
+def busy_loops(n: int) -> list[subprocess.Popen]:
+    """``n`` processes that each keep a core busy (a Python loop, the default scheduling): a load to run beside."""
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+
+
 def realtime(cfg: GraphConfig, seconds: float, log_dir: Path | None, shared_perception: bool = False,
-             priority: int = 0) -> dict:
-    """Deadlines, arrivals and latency of ``seconds`` of realtime, with the reference loop alongside."""
+             priority: int = 0, load: int = 0) -> dict:
+    """Deadlines, arrivals and latency of ``seconds`` of realtime, with the reference loop alongside (and
+    ``load`` busy loops beside both)."""
+    loops = busy_loops(load)
+    try:
+        return _realtime(cfg, seconds, log_dir, shared_perception, priority)
+    finally:
+        for proc in loops:
+            proc.kill()
+            proc.wait()
+
+
+def _realtime(cfg: GraphConfig, seconds: float, log_dir: Path | None, shared_perception: bool,
+              priority: int) -> dict:
     hops = None
     if log_dir is not None:
         hops = log_dir / "hops"
@@ -296,6 +313,8 @@ def main(argv=None) -> int:
     parser.add_argument("--realtime-priority", type=int, default=0,
                         help="realtime part: every node process and the reference at this SCHED_FIFO priority "
                              "(chrt -f; 0 = the default scheduling, the default)")
+    parser.add_argument("--load", type=int, default=0,
+                        help="realtime part: this many busy loops (one core each) beside the graph and the reference")
     parser.add_argument("--logs", type=Path, default=REPO / "build" / "bench_graph_logs")
     args = parser.parse_args(argv)
     # lockstep_timeout also bounds the sim's wait for the answers to a frame: generous on a busy machine.
@@ -321,8 +340,9 @@ def main(argv=None) -> int:
     if "realtime" not in args.skip:
         where = "in-process" if args.realtime_inprocess else "multi-process"
         where += f" (SCHED_FIFO {args.realtime_priority}, the reference too)" if args.realtime_priority else ""
+        where += f" beside {args.load} busy loops" if args.load else ""
         r = realtime(cfg, args.seconds, None if args.realtime_inprocess else args.logs / "realtime",
-                     args.shared_perception, args.realtime_priority)
+                     args.shared_perception, args.realtime_priority, args.load)
         ok &= print_realtime(r, args.seconds, where) and r["pairing"]["mispaired"] == 0
     print(f"[bench_graph] load average at the end {os.getloadavg()[0]:.2f}")
     return 0 if ok else 1
