@@ -8,7 +8,7 @@ the node for each callback as the ``SingleThreadedExecutor`` does, which is most
 of a hot node's time per message (the in-process graph runs on it too).
 A node that must publish a last message (a zero command) gets its ``on_shutdown``
 called while the context is still valid: for that, rclpy's own SIGINT handler
-is replaced by one that only stops spinning.
+is replaced by one that only stops spinning. ``LastCommandNode`` is such a node's base.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import sys
 import threading
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -27,6 +28,38 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from sail_common.world import WorldMismatch
+
+SHUTDOWN_ACK_TIMEOUT_S = 1.0  # how long a last command waits for its subscribers' acknowledgements
+
+
+class LastCommandNode(Node):
+    """A node that leaves what it commands safe when it stops: ``on_shutdown`` (called by ``run`` while the
+    context is still valid, else by ``destroy_node``) cancels ``timer``, publishes ``last_command()`` once
+    on ``publisher`` and waits (up to SHUTDOWN_ACK_TIMEOUT_S) until every subscriber has it: the process
+    may end right after, taking unsent samples with it. A subclass sets ``publisher`` and ``timer`` (None
+    until it has them) and says what its last command is."""
+
+    publisher = None
+    timer = None
+    _stopped = False
+
+    def last_command(self):
+        """The message that leaves the actuator safe (a zero command)."""
+        raise NotImplementedError
+
+    def on_shutdown(self) -> None:
+        if self._stopped or self.publisher is None:
+            return
+        self._stopped = True
+        if self.timer is not None:
+            self.timer.cancel()
+        self.publisher.publish(self.last_command())
+        self.publisher.wait_for_all_acked(Duration(seconds=SHUTDOWN_ACK_TIMEOUT_S))
+
+    def destroy_node(self):
+        if self.context.ok():
+            self.on_shutdown()
+        return super().destroy_node()
 
 
 def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:

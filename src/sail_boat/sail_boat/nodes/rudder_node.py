@@ -17,13 +17,11 @@ import sys
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
-from rclpy.node import Node
 from sail_common.faults import FaultCounter
 from sail_common.messages import yaw_of_quaternion
 from sail_common.params import ParamSpec, declare
 from sail_common.qos import COMMAND, SENSOR
-from sail_common.runtime import run
+from sail_common.runtime import LastCommandNode, run
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 
@@ -32,7 +30,6 @@ from sail_boat.core.yaw_rate import YawRateEstimator
 from sail_boat.nodes.common import seconds
 
 MEASUREMENTS = ("odom", "heading")
-SHUTDOWN_ACK_TIMEOUT_S = 1.0
 _D = RudderConfig()
 
 SPECS = [
@@ -63,7 +60,7 @@ class RudderSettings:
     yaw_rate_window_s: float
 
 
-class RudderNode(Node):
+class RudderNode(LastCommandNode):
     def __init__(self, **kwargs):
         super().__init__("sail_rudder", **kwargs)
         p = self.settings = declare(self, SPECS, RudderSettings)
@@ -78,7 +75,6 @@ class RudderNode(Node):
             self.heading_rate = YawRateEstimator(p.yaw_rate_window_s, max_gap_s=_D.measurement_timeout_s)
             self.create_subscription(Imu, "heading", self._on_heading, SENSOR)
         self.mode = ""
-        self._stopped = False
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.timer = self.create_timer(1.0 / p.rate_hz, self.update, clock=self.steady)
 
@@ -124,18 +120,9 @@ class RudderNode(Node):
             self.mode = out.mode
         self.publisher.publish(Float64(data=out.angle_rad))
 
-    def on_shutdown(self) -> None:
-        """Centre the rudder: one last command while the context is still valid, acknowledged (briefly)."""
-        if not self._stopped:
-            self._stopped = True
-            self.timer.cancel()
-            self.publisher.publish(Float64(data=0.0))
-            self.publisher.wait_for_all_acked(Duration(seconds=SHUTDOWN_ACK_TIMEOUT_S))
-
-    def destroy_node(self) -> None:
-        if self.context.ok():
-            self.on_shutdown()
-        super().destroy_node()
+    def last_command(self) -> Float64:
+        """The rudder centred."""
+        return Float64(data=0.0)
 
 
 def main(args=None):

@@ -14,15 +14,13 @@ import sys
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TwistStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
 from sail_common.params import ParamSpec, declare
 from sail_common.qos import COMMAND, SENSOR
-from sail_common.runtime import run
+from sail_common.runtime import LastCommandNode, run
 from sail_common.world import WorldDescription
 from std_msgs.msg import String
 
@@ -31,7 +29,6 @@ from sail_teleop.core.keys import HOLD_TIMEOUT_S, REPEAT_TIMEOUT_S, KeyBindings,
 KEY_TOPIC = "keyboard/key"  # relative: /keyboard/key unless a namespace applies
 CLOCK_TOPIC = "/clock"
 MAX_KEY_NAME = 32
-SHUTDOWN_ACK_TIMEOUT_S = 1.0
 
 SPECS = [
     ParamSpec("cmd_vel_topic", "/teacher/cmd_vel", "where the commands go", read_only=True),
@@ -58,7 +55,7 @@ def key_bindings(values: dict) -> KeyBindings:
     return KeyBindings(tuple(values["left_keys"]), tuple(values["right_keys"]), tuple(values["stop_keys"]))
 
 
-class TeleopNode(Node):
+class TeleopNode(LastCommandNode):
     def __init__(self, **kwargs):
         super().__init__("sail_teleop", **kwargs)
         self.settings = declare(self, SPECS, TeleopSettings)
@@ -69,10 +66,7 @@ class TeleopNode(Node):
             raise InvalidParameterValueException("left_keys/right_keys/stop_keys", values, str(exc)) from exc
         self.faults = FaultCounter(self)
         self.keys: KeyState | None = None
-        self.publisher = None
-        self.timer = None
         self.newest_frame: Time | None = None  # the stamp of the newest /clock: the sim's newest frame
-        self._stopped = False
         self.add_on_set_parameters_callback(self._check_bindings)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.world = WorldListener(self, self._on_world, self.faults)
@@ -113,12 +107,15 @@ class TeleopNode(Node):
             self.publish_yaw_rate(self.keys.command(self._now_s()))
 
     def publish_yaw_rate(self, yaw_rate_radps: float) -> None:
-        """Publish a command stamped with the newest frame heard (stamp 0 before the first)."""
+        self.publisher.publish(self.command(yaw_rate_radps))
+
+    def command(self, yaw_rate_radps: float) -> TwistStamped:
+        """A command stamped with the newest frame heard (stamp 0 before the first)."""
         msg = TwistStamped()
         msg.header.stamp = self.newest_frame if self.newest_frame is not None else Time()
         msg.header.frame_id = self.settings.frame_id
         msg.twist.angular.z = float(yaw_rate_radps)
-        self.publisher.publish(msg)
+        return msg
 
     def _live_values(self, overrides=()) -> dict:
         values = {name: self.get_parameter(name).value for name in LIVE}
@@ -138,19 +135,9 @@ class TeleopNode(Node):
         if self.keys is not None and any(p.name in LIVE for p in params):
             self.keys = self._key_state()
 
-    def on_shutdown(self) -> None:
-        """Stop the turn: one zero command, while the context is still valid, and wait (briefly) until
-        the subscribers have it: the process may end right after, taking unsent samples with it."""
-        if not self._stopped and self.publisher is not None:
-            self._stopped = True
-            self.timer.cancel()
-            self.publish_yaw_rate(0.0)
-            self.publisher.wait_for_all_acked(Duration(seconds=SHUTDOWN_ACK_TIMEOUT_S))
-
-    def destroy_node(self) -> None:
-        if self.context.ok():
-            self.on_shutdown()
-        super().destroy_node()
+    def last_command(self) -> TwistStamped:
+        """Straight on: the turn stopped."""
+        return self.command(0.0)
 
 
 def main(args=None):
