@@ -4,8 +4,8 @@ The standard graph of ``sail_bringup.scenario`` (sim_node, a perception_node per
 autopilot_node as the teacher; 3 boats, m = 100):
 
 1. Lockstep, in one process (``InProcessGraph``, one EventsExecutor): frames/s over ``--frames``
-   frames after ``--warmup`` frames, read off the sim's own frame count. Target >= 400 frames/s
-   (10x real time).
+   frames after ``--warmup`` frames, read off the sim's own frame count. Target >= 754 frames/s
+   (its rate before frames carried stamps; 19x real time).
 2. Lockstep, one process per node (``ProcessGraph`` from the venv's executables, what ``ros2 run``
    runs): frames/s from the ``/clock`` stamps this process receives.
 3. Realtime (every node's ``mode`` = realtime), one process per node by default, for ``--seconds``
@@ -42,7 +42,7 @@ import time
 REPO = Path(__file__).resolve().parents[1]
 FRAME_RATE_HZ = 40.0  # the default world's frame rate
 PERIOD_S = 1.0 / FRAME_RATE_HZ  # its frame period: the realtime deadline
-TARGET_INPROCESS_FPS = 400.0
+TARGET_INPROCESS_FPS = 754.0  # the in-process graph's rate before its frames carried stamps: kept
 TARGET_MULTIPROCESS_FPS = 300.0
 
 from sail_common.domain import claim_domain  # noqa: E402 - pure Python, before rclpy reads the environment
