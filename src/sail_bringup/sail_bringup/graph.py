@@ -113,6 +113,7 @@ class InProcessGraph:
 
     def __init__(self, specs: Iterable[NodeSpec], context: Context, executor: Executor | None = None):
         self.context = context
+        self._own_executor = executor is None  # shut down with the graph
         self.executor = executor or EventsExecutor(context=context)
         self.nodes: dict[str, Node] = {}
         try:
@@ -148,6 +149,8 @@ class InProcessGraph:
             self.executor.remove_node(node)
             node.destroy_node()
         self.nodes.clear()
+        if self._own_executor:
+            self.executor.shutdown()
 
 
 _PR_SET_PDEATHSIG = 1

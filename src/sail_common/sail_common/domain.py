@@ -1,9 +1,14 @@
 """A ROS domain id of this process's own, so concurrent runs on one machine never hear each other.
 
-``claim_domain()`` takes the first free id of 1..100 (0 is the default that stray nodes use),
+``claim_domain()`` takes a free id of 5, 10, ..., 225 (0 is the default that stray nodes use),
 holding an exclusive lock file for it in the temp folder for as long as the process lives; a
 crashed process releases its lock with it. An id set explicitly in ``ROS_DOMAIN_ID`` is kept.
 Discovery is kept on localhost. Pure Python: importable before rclpy reads the environment.
+
+The ids are five apart because DDS tells domains apart by port: domain d's participant number p
+listens on 7400 + 250 d + 10 + 2 p (the RTPS well-known ports), so a process with more than ~120
+participants on one domain at once reaches into the next domain's ports, where the two domains'
+participants may find each other. Five apart, that takes ~620.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ from pathlib import Path
 import tempfile
 
 LOCK_DIR = Path(tempfile.gettempdir()) / "sail_ros_domains"
-DOMAIN_RANGE = range(1, 101)  # valid for every RMW
+DOMAIN_RANGE = range(5, 230, 5)  # valid for every RMW (ids up to 232), each 1,250 ports from the next
 _held: dict[int, object] = {}
 
 
