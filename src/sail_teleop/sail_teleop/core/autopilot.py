@@ -425,6 +425,14 @@ def _same_floats(a, b):
 
 
 @numba.njit(cache=True)
+def _same_ints(a, b):
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
 def _alike_teachers(state, teacher_rows, winds, memory, headings, last_xy):
     """Per run, an earlier run whose teacher has all the same inputs this frame (state row, wind and memory),
     or -1."""
@@ -433,7 +441,7 @@ def _alike_teachers(state, teacher_rows, winds, memory, headings, last_xy):
     for r in range(n):
         for q in range(r):
             if alike[q] < 0 and _same_floats(state[teacher_rows[q]], state[teacher_rows[r]]) and \
-                    _same_floats(winds[q], winds[r]) and np.array_equal(memory[q], memory[r]) and \
+                    _same_floats(winds[q], winds[r]) and _same_ints(memory[q], memory[r]) and \
                     _same_float(headings[q], headings[r]) and _same_floats(last_xy[q], last_xy[r]):
                 alike[r] = q
                 break
