@@ -162,10 +162,11 @@ def graph_config(args: argparse.Namespace, run_dir: Path) -> GraphConfig:
         measure_every_steps=args.measure_every, checkpoint_path=str(checkpoint),
         evaluate=args.evaluate, course_file=args.course, contact_resets_to_start=args.contact_resets,
     )
-    if args.record_bag is not None:  # frame 0 waits until the recorder has matched every topic it records
-        from sail_bringup.nodes.bag_recorder_node import READY_TOPIC
+    if args.record_bag is not None:  # frame 0 waits for the recorder to match every topic; frames keep its pace
+        from sail_bringup.nodes.bag_recorder_node import PROGRESS_TOPIC, READY_TOPIC
 
-        cfg = replace(cfg, sim_parameters=(("lockstep_start_after", [READY_TOPIC]),))
+        cfg = replace(cfg, sim_parameters=(("lockstep_start_after", [READY_TOPIC]),
+                                           ("lockstep_paced_by", [PROGRESS_TOPIC])))
     if args.checkpoint is None:
         return cfg
     # The agent resumes only a checkpoint of its own configuration: take every setting from it.

@@ -156,3 +156,51 @@ def test_the_recorder_is_ready_once_every_per_frame_topic_has_a_publisher(ros_co
     assert [m.data for m in said] == [False, True]
     executor.remove_node(recorder)
     recorder.destroy_node()
+
+
+def test_the_recorders_progress_is_the_newest_frame_every_stamped_stream_has_reached(ros_context, executor, tmp_path):
+    """~/progress (a Clock) is published each time the least newest stamp over the stamped streams grows: a
+    stream behind holds it (commands and unstamped streams do not count)."""
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+    from sail_bringup.nodes.bag_recorder_node import PROGRESS_TOPIC, reader_qos
+    from sail_common.qos import stream_qos
+    from sail_common.testing import MessageCollector, spin_until, wait_for_count
+
+    recorder = BagRecorderNode(context=ros_context, parameter_overrides=[
+        Parameter("path", value=str(tmp_path / "bag")), Parameter("boats", value=["a"]),
+        Parameter("mode", value="lockstep")])
+    peer = Node("peer", context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(peer)
+    progress = MessageCollector(peer, Clock, PROGRESS_TOPIC, stream_qos("lockstep")).messages
+    streams = [t for t in session_topics(["a"]) if t.qos == "stream" and t.stamped]
+    assert len(streams) == 8  # /clock, /wind and the boat's odom, wind, two scans, reward and state
+    publishers = {t.name: peer.create_publisher(message_class(t.msgtype), t.name, reader_qos(t.qos, "lockstep"))
+                  for t in streams + [t for t in session_topics(["a"]) if t.name == "/a/cmd_vel"]}
+    for pub in publishers.values():
+        wait_for_count(executor, pub.get_subscription_count, 1)
+    wait_for_count(executor, lambda: recorder.count_subscribers(PROGRESS_TOPIC), 1)
+
+    def send(name, frame):
+        msg = message_class(next(t.msgtype for t in session_topics(["a"]) if t.name == name))()
+        if name == "/clock":
+            msg.clock = frame_stamp(frame, 40.0)
+        else:
+            msg.header.stamp = frame_stamp(frame, 40.0)
+        publishers[name].publish(msg)
+
+    for frame in range(3):
+        for t in streams[:-1]:
+            send(t.name, frame)
+        send("/a/cmd_vel", frame)
+    spin_until(executor, lambda: recorder.message_count == 3 * len(streams), 10.0, "the messages")
+    assert progress == []  # the last stream has sent nothing
+    send(streams[-1].name, 0)
+    spin_until(executor, lambda: len(progress) == 1, 10.0, "progress to frame 0")
+    send(streams[-1].name, 2)
+    spin_until(executor, lambda: len(progress) == 2, 10.0, "progress to frame 2")
+    assert [stamp_ns(m.clock) for m in progress] == [0, 50_000_000]
+    executor.remove_node(recorder)
+    recorder.destroy_node()

@@ -37,6 +37,9 @@ LOCKSTEP = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 SENSOR = qos_profile_sensor_data
+# How many frames a lockstep pacer (a recorder) may be behind the newest frame: half the history a lockstep
+# publisher keeps, so a reliable writer still holds every message such a reader has not taken.
+PACING_WINDOW_FRAMES = LOCKSTEP.depth // 2
 LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,

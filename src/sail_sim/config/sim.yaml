@@ -9,6 +9,7 @@ sail_sim:
     lockstep_timeout: 1.0
     lockstep_start_timeout: 30.0
     lockstep_start_after: []
+    lockstep_paced_by: []
     course_file: ''
     seed: 0
     frame_rate_hz: 40.0

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sail_common.clock import frame_stamp, stamp_ns
-from sail_common.qos import COMMAND, LATCHED, stream_qos
+from sail_common.qos import COMMAND, LATCHED, PACING_WINDOW_FRAMES, stream_qos
 from sail_common.records import REWARD
 from sail_common.testing import MessageCollector, spin_until, wait_for_count
 from sail_common.world import TOPIC as WORLD_TOPIC
@@ -386,6 +386,47 @@ def test_lockstep_frame_0_waits_until_each_start_signal_says_true(ros_context, e
     ready.publish(Bool(data=True))
     h.wait_frames(1)
     assert h.sim.frames_published == 1 and h.sim.lockstep_timeouts == 0
+
+
+def spin_for(executor, seconds: float) -> None:
+    stop = time.monotonic() + seconds
+    while time.monotonic() < stop:
+        executor.spin_once(timeout_sec=0.05)
+
+
+def test_lockstep_keeps_within_the_window_of_each_pacer_and_steps_on_its_progress(ros_context, executor):
+    """lockstep_paced_by: a frame every boat has answered is published only once the pacer (a recorder's
+    ~/progress) has taken the frame PACING_WINDOW_FRAMES before it; its progress steps the frame held."""
+    h = Harness(ros_context, executor, boats=("a",), lockstep_timeout=30.0, lockstep_paced_by=["/rec/progress"])
+    progress = h.peer.create_publisher(Clock, "/rec/progress", stream_qos("lockstep"))
+    wait_for_count(executor, progress.get_subscription_count, 1)
+    window = PACING_WINDOW_FRAMES
+    for k in range(window):  # frames 0 .. window - 1 need nothing taken
+        h.wait_frames(k + 1)
+        h.send("a", 0.0)
+    spin_for(executor, 0.5)
+    assert (h.sim.frames_published, h.sim.world.frame) == (window, window - 1)  # frame `window` waits for 0
+    for taken, published in ((0, window + 1), (3, window + 4)):
+        progress.publish(Clock(clock=frame_stamp(taken, RATE)))
+        h.wait_frames(h.frames("a") + 1)
+        while h.frames("a") < published:
+            h.send("a", 0.0)
+            h.wait_frames(h.frames("a") + 1)
+        h.send("a", 0.0)  # answers the newest frame: the next one waits for the pacer
+        spin_for(executor, 0.3)
+        assert h.sim.frames_published == published
+    assert h.sim.lockstep_timeouts == 0 and h.sim.pacers.timeouts == 0
+
+
+def test_a_silent_pacer_holds_a_frame_for_the_lockstep_timeout_then_is_passed_over(ros_context, executor):
+    h = Harness(ros_context, executor, boats=("a",), lockstep_timeout=0.3, lockstep_paced_by=["/rec/progress"])
+    reports, values = h.diagnostics()
+    for _ in range(PACING_WINDOW_FRAMES + 10):
+        h.wait_frames(h.frames("a") + 1)
+        h.send("a", 0.0)
+    h.wait_frames(PACING_WINDOW_FRAMES + 10)
+    assert h.sim.pacers.timeouts == 1 and h.sim.lockstep_timeouts == 0
+    spin_until(executor, lambda: values().get("lockstep_pacing_timeouts") == 1, 5.0, "the count on /diagnostics")
 
 
 def test_realtime_keeps_to_wall_time_after_a_stall(ros_context, executor):

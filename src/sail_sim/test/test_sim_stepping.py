@@ -1,7 +1,7 @@
 """The sim's answers and stepping decisions (sail_sim.core.answers, .stepping) on an injected clock, no DDS."""
 
 import pytest
-from sail_sim.core import Answers, Lockstep, RealtimeSchedule
+from sail_sim.core import Answers, Lockstep, Pacing, RealtimeSchedule
 from sail_sim.core.answers import ANSWER, COMMAND, DUPLICATE, LATE, UNANSWERED, UNKNOWN
 
 PERIOD_NS = 25_000_000  # 40 frames/s
@@ -181,3 +181,41 @@ def test_realtime_schedule_steps_every_frame_due_and_gives_up_beyond_the_catch_u
     assert schedule.due(4) == 8 and (schedule.late_frames, schedule.given_up_frames) == (9, 12)
     clock.now_s = 100.0 + 0.6251  # back on schedule after giving up
     assert schedule.due(12) == 1 and (schedule.late_frames, schedule.given_up_frames) == (9, 12)
+
+
+def test_pacing_holds_a_frame_until_each_pacer_has_taken_the_frame_a_window_before(clock):
+    pacing = Pacing(["rec", "view"], window_frames=5, timeout_s=1.0, clock=clock)
+    assert [pacing.may_publish(f) for f in range(6)] == [True] * 5 + [False]  # frame 5 needs frame 0 taken
+    assert pacing.behind(5) == ["rec", "view"]
+    pacing.report("rec", 0)
+    assert (pacing.may_publish(5), pacing.behind(5)) == (False, ["view"])
+    pacing.report("view", 3)
+    pacing.report("view", 1)  # an older report never takes progress back
+    assert [pacing.may_publish(f) for f in (5, 6)] == [True, False]
+    pacing.report("rec", 3)
+    assert [pacing.may_publish(f) for f in (6, 7, 8, 9)] == [True, True, True, False]
+    assert pacing.timeouts == 0
+
+
+def test_a_silent_pacer_is_passed_over_after_the_timeout_until_it_catches_up(clock):
+    pacing = Pacing(["rec"], window_frames=2, timeout_s=1.0, clock=clock)
+    assert [pacing.may_publish(f) for f in range(3)] == [True, True, False]
+    clock.now_s += 0.999
+    assert pacing.may_publish(2) is False
+    clock.now_s += 0.001
+    assert (pacing.may_publish(2), pacing.timeouts) == (True, 1)
+    assert [pacing.may_publish(f) for f in range(3, 10)] == [True] * 7  # passed over: frames go on
+    pacing.report("rec", 6)  # still further behind frame 9 than the window: still passed over
+    assert pacing.may_publish(10) is True
+    pacing.report("rec", 8)  # caught up: it paces again
+    assert pacing.may_publish(11) is False
+    clock.now_s += 0.5
+    pacing.report("rec", 9)
+    assert pacing.may_publish(12) is False  # a new frame held: its own timeout starts
+    clock.now_s += 0.999
+    assert (pacing.may_publish(12), pacing.timeouts) == (False, 1)
+
+
+def test_pacing_refuses_a_window_below_one_frame(clock):
+    with pytest.raises(ValueError, match="window_frames must be at least 1"):
+        Pacing(["rec"], window_frames=0, timeout_s=1.0, clock=clock)

@@ -8,7 +8,11 @@ before the sim hears frame 0. On shutdown (or when the node is destroyed) the ba
 storage file finished and metadata.yaml written. ``~/ready`` (latched ``std_msgs/Bool``) turns true once
 every per-frame topic (a stream or a command) has a matched publisher: a lockstep sim given it in
 ``lockstep_start_after`` publishes frame 0 only then, so the bag has the session from frame 0 whatever
-the order the nodes were discovered in. Parameters: ``path`` (a new folder), ``storage``
+the order the nodes were discovered in. ``~/progress`` (``rosgraph_msgs/Clock``) is the newest frame whose
+stamped streams the recorder has all taken: a lockstep sim given it in ``lockstep_paced_by`` publishes at
+most a few frames ahead of it, so a recorder slower than the graph holds it back instead of losing
+messages. (The commands are taken with the streams: one message per ready subscription per executor
+pass, and a frame's command comes after its streams.) Parameters: ``path`` (a new folder), ``storage``
 (``mcap`` or ``sqlite3``), ``compress`` (zstd MCAP chunks), ``boats``, ``mode`` (the streams' QoS).
 """
 
@@ -22,9 +26,10 @@ import sys
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sail_common.faults import FaultCounter
 from sail_common.params import ParamSpec, declare
-from sail_common.qos import LATCHED, STEPPING_MODES
+from sail_common.qos import LATCHED, STEPPING_MODES, stream_qos
 from sail_common.runtime import run
 from std_msgs.msg import Bool
 
@@ -46,6 +51,7 @@ PER_FRAME_KINDS = ("stream", "reliable")  # session_bag's QoS kinds of the topic
 READY_CHECK_S = 0.02
 NODE_NAME = "sail_bag_recorder"
 READY_TOPIC = f"/{NODE_NAME}/ready"  # ~/ready as resolved without a namespace
+PROGRESS_TOPIC = f"/{NODE_NAME}/progress"
 
 
 @dataclass(frozen=True)
@@ -85,6 +91,9 @@ class BagRecorderNode(Node):
         self.bag = SessionBagWriter(s.path, s.storage, s.compress)
         self.clock_ns = 0  # the newest /clock: the timestamp of unstamped messages
         self._per_frame = []  # the subscriptions that must have a publisher before ~/ready is true
+        # the newest stamp taken of each stamped stream (~/progress is their least), -1 before the first
+        self._newest = {t.name: -1 for t in self.topics if t.qos == "stream" and t.stamped}
+        self._progress_ns = -1
         for topic in self.topics:
             self.bag.add(topic, s.mode)
             sub = self.create_subscription(message_class(topic.msgtype), topic.name,
@@ -95,6 +104,7 @@ class BagRecorderNode(Node):
         self._ready_pub = self.create_publisher(Bool, "~/ready", LATCHED)
         self._ready_pub.publish(Bool(data=False))
         self._ready_timer = self.create_timer(READY_CHECK_S, self._check_ready)
+        self._progress_pub = self.create_publisher(Clock, "~/progress", stream_qos(s.mode))
         self.get_logger().info(f"recording {len(self.topics)} topics of boats {s.boats} to {s.path} "
                                f"({s.storage}, {s.mode})")
 
@@ -118,6 +128,20 @@ class BagRecorderNode(Node):
         else:
             stamp = self.clock_ns
         self.bag.write(topic.name, stamp, data)
+        if topic.name in self._newest:
+            self._taken(topic.name, stamp)
+
+    def _taken(self, name: str, stamp: int) -> None:
+        """Publish ~/progress if ``stamp`` of ``name`` advances the least newest stamp of the streams."""
+        previous = self._newest[name]
+        self._newest[name] = max(previous, stamp)
+        if previous == self._progress_ns:
+            least = min(self._newest.values())
+            if least > self._progress_ns:
+                self._progress_ns = least
+                msg = Clock()
+                msg.clock.sec, msg.clock.nanosec = divmod(least, 1_000_000_000)
+                self._progress_pub.publish(msg)
 
     @property
     def message_count(self) -> int:

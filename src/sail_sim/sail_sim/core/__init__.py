@@ -9,7 +9,7 @@ from sail_sim.core.config import WorldConfig
 from sail_sim.core.course import MIN_START_CLEARANCE_M, Course, CourseError, default_course, shipped_course
 from sail_sim.core.description import describe, world_of
 from sail_sim.core.referee import Referee, TrueWinds, compile_referee, wire_events
-from sail_sim.core.stepping import Lockstep, RealtimeSchedule
+from sail_sim.core.stepping import Lockstep, Pacing, RealtimeSchedule
 from sail_sim.core.world import EVENT_NAMES, Observation, StepResult, World, compile_kernels, steady_state_polar
 
 __all__ = [
@@ -22,6 +22,7 @@ __all__ = [
     "Course",
     "CourseError",
     "Lockstep",
+    "Pacing",
     "Observation",
     "RealtimeSchedule",
     "Referee",

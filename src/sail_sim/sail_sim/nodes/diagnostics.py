@@ -14,10 +14,11 @@ PER_BOAT_KEYS = ((UNANSWERED, "unanswered_frames"), (LATE, "late_answers"), (UNK
                  (DUPLICATE, "duplicate_answers"))
 
 
-def stepping_counts(frames: int, lockstep_timeouts: int, late_frames: int, given_up_frames: int,
-                    answers: Answers, boats: Sequence[str]) -> list[tuple[str, int]]:
+def stepping_counts(frames: int, lockstep_timeouts: int, pacing_timeouts: int, late_frames: int,
+                    given_up_frames: int, answers: Answers, boats: Sequence[str]) -> list[tuple[str, int]]:
     """The counts reported, in order: the world's frames, then every kind of miss."""
-    counts = [("frames", frames), ("lockstep_timeouts", lockstep_timeouts), ("realtime_late_frames", late_frames),
+    counts = [("frames", frames), ("lockstep_timeouts", lockstep_timeouts),
+              ("lockstep_pacing_timeouts", pacing_timeouts), ("realtime_late_frames", late_frames),
               ("realtime_given_up_frames", given_up_frames)]
     for kind, key in PER_BOAT_KEYS:
         counts += [(f"{key}:{b}", int(n)) for b, n in zip(boats, answers.counts[kind], strict=True)]

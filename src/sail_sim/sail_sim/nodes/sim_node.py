@@ -1,8 +1,9 @@
 """sim_node (node ``sail_sim``): the sailing world of ``sail_sim.core`` on the ROS graph.
 
 It translates messages only: the world is ``sail_sim.core.World``, the answers and the stepping
-decisions are ``sail_sim.core.Answers``, ``Lockstep`` and ``RealtimeSchedule``, one frame's
-outputs ``FrameOutputs``. Topics, parameters and the stepping rules: ``src/sail_sim/README.md``.
+decisions are ``sail_sim.core.Answers``, ``Lockstep``, ``Pacing`` and ``RealtimeSchedule`` (what
+else lockstep waits for: ``nodes.gates``), one frame's outputs ``FrameOutputs``, the anchoring and reset
+services ``nodes.services``. Topics, parameters and the stepping rules: ``src/sail_sim/README.md``.
 """
 
 from __future__ import annotations
@@ -21,11 +22,9 @@ from sail_common.description import publish_world
 from sail_common.faults import FaultCounter
 from sail_common.hops import hop_log
 from sail_common.params import declare
-from sail_common.qos import COMMAND, LATCHED, SERVICE, stream_qos
+from sail_common.qos import COMMAND, LATCHED, stream_qos
 from sail_common.runtime import run
 from sail_common.wire import subscribe
-from std_msgs.msg import Bool
-from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 from sail_sim.core import (
@@ -39,8 +38,10 @@ from sail_sim.core import (
 from sail_sim.core.answers import LATE, UNKNOWN
 from sail_sim.nodes.diagnostics import SteppingDiagnostics, stepping_counts
 from sail_sim.nodes.frame_outputs import FrameOutputs
+from sail_sim.nodes.gates import Pacers, StartSignals
 from sail_sim.nodes.markers import course_markers
 from sail_sim.nodes.rivals import CommandTypeWatch, RivalWatch
+from sail_sim.nodes.services import WorldServices
 from sail_sim.nodes.sim_params import SPECS, SimParams, world_parts
 
 # ~/input_faults key (after "<boat>/cmd_vel:") of each dropped answer
@@ -74,17 +75,13 @@ class SimNode(Node):
                                timeout_s=p.lockstep_timeout, first_timeout_s=p.lockstep_start_timeout)
         self.outputs = FrameOutputs(self, self.world, stream_qos(p.mode), p.publish_scans, p.publish_referee)
         self.rivals = RivalWatch(self, self.outputs.clock_pub, [b.odom_pub for b in self.outputs.boats])
-        self._held = False  # lockstep: a frame is due but another sim publishes the clock too
+        self._held = False  # lockstep: a frame is due but waits (another sim's clock, or a pacer behind)
         self._cmd_subs = [self._subscribe_cmd(i, b) for i, b in enumerate(p.boats)]
         self.command_types = CommandTypeWatch(self, self._cmd_subs)
         self._start_signals = StartSignals(self, p.lockstep_start_after)
-        # Each boat's anchoring, latched and published on every change: a client sees changes made by others.
-        self._anchored_pubs = [self.create_publisher(Bool, f"{b}/anchored", LATCHED) for b in p.boats]
-        for i, b in enumerate(p.boats):
-            self.create_service(SetBool, f"{b}/set_anchored", lambda req, res, i=i: self._on_anchor(i, req, res),
-                                qos_profile=SERVICE)
-            self._anchored_pubs[i].publish(Bool(data=bool(self.world.anchored[i])))
-        self.create_service(Trigger, "~/reset", self._on_reset, qos_profile=SERVICE)
+        self.pacers = Pacers(self, p.lockstep_paced_by, p.frame_rate_hz, p.lockstep_timeout, stream_qos(p.mode),
+                             self._resume)
+        self.world_services = WorldServices(self, self.world, p.boats)
         self._diagnostics = SteppingDiagnostics(self, p.mode)
         self._markers_pub = self.create_publisher(MarkerArray, "course/markers", LATCHED)
         self.frames_published = 0
@@ -144,21 +141,6 @@ class SimNode(Node):
         for _ in completed:  # lockstep: every lockstep boat has answered the newest frame
             self._step()
 
-    def _on_anchor(self, i: int, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        changed = bool(self.world.anchored[i]) != bool(request.data)
-        self.world.set_anchored(i, bool(request.data))
-        if changed:
-            self._anchored_pubs[i].publish(Bool(data=bool(request.data)))
-        response.success = True
-        response.message = f"{self.params.boats[i]} {'anchored' if request.data else 'released'}"
-        return response
-
-    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self.world.reset_boats([True] * self.world.n_boats)
-        response.success = True
-        response.message = f"every boat back to its start at frame {self.world.frame}"
-        return response
-
     # --- stepping ------------------------------------------------------------------------
 
     def _on_realtime_tick(self) -> None:
@@ -178,9 +160,7 @@ class SimNode(Node):
                                               f"true) after {self.params.lockstep_start_timeout} s; starting anyway")
                 self._publish(None)
             return
-        if self._held and not self.rivals.two_clocks:
-            self._held = False
-            self._step()
+        self._resume()
         for frame in self.lockstep.timed_out():
             missing = [self.params.boats[i] for i in frame.missing(self.answers.awaited)]
             for boat in missing:
@@ -191,11 +171,21 @@ class SimNode(Node):
             self._step()
 
     def _step(self) -> None:
-        if self.params.mode == "lockstep" and self.rivals.two_clocks:
-            self._held = True  # refuses to step on two clocks; the lockstep check steps once it is alone again
+        if self._hold():
+            self._held = True  # the lockstep check or a pacer's progress steps it once nothing holds it
             return
         self.answers.close(self._stamp_ns)
         self._publish(self.world.step(self.answers.commands))  # the commands are finite: the callbacks check
+
+    def _hold(self) -> bool:
+        """Lockstep: whether the frame due waits: another sim publishes the clock too, or a pacer is behind."""
+        return self.params.mode == "lockstep" and (self.rivals.two_clocks
+                                                   or not self.pacers.may_publish(self.world.frame + 1))
+
+    def _resume(self) -> None:
+        if self._held:
+            self._held = False
+            self._step()
 
     def _publish(self, result) -> None:
         stamp = frame_stamp(self.world.frame, self.params.frame_rate_hz)
@@ -210,28 +200,16 @@ class SimNode(Node):
     # --- reports -------------------------------------------------------------------------
 
     def _publish_diagnostics(self) -> None:
-        self._diagnostics.publish(stepping_counts(
-            self.world.frame, self.lockstep.timeouts, self.schedule.late_frames, self.schedule.given_up_frames,
-            self.answers, self.params.boats), self.rivals.check(), self.command_types.check(),
-            frame_stamp(self.world.frame, self.params.frame_rate_hz))
+        counts = stepping_counts(self.world.frame, self.lockstep.timeouts, self.pacers.timeouts,
+                                 self.schedule.late_frames, self.schedule.given_up_frames, self.answers,
+                                 self.params.boats)
+        self._diagnostics.publish(counts, self.rivals.check(), self.command_types.check(),
+                                  frame_stamp(self.world.frame, self.params.frame_rate_hz))
 
     def _publish_markers(self, always: bool = False) -> None:
         if not always and self._markers_pub.get_subscription_count() == 0:  # none listens: the latched ones stay
             return
         self._markers_pub.publish(course_markers(self.world, frame_stamp(self.world.frame, self.params.frame_rate_hz)))
-
-
-class StartSignals:
-    """The latched Bool topics frame 0 waits for (``lockstep_start_after``), and what each said last."""
-
-    def __init__(self, node: Node, topics: list):
-        self._said = dict.fromkeys(topics, False)
-        for topic in topics:
-            node.create_subscription(Bool, topic, lambda m, t=topic: self._said.update({t: m.data}), LATCHED)
-
-    def waiting(self) -> list[str]:
-        """The topics that have not said true."""
-        return [topic for topic, said in self._said.items() if not said]
 
 
 def unready_boats(sim: SimNode) -> list[str]:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from rclpy.exceptions import InvalidParameterValueException
 from sail_common.params import ParamSpec
-from sail_common.qos import STEPPING_MODES
+from sail_common.qos import PACING_WINDOW_FRAMES, STEPPING_MODES
 
 from sail_sim.core import Course, CourseError, WorldConfig, default_course
 
@@ -46,6 +46,9 @@ SPECS = [
               "before frame 0, and then for the answers to frame 0", low=0.001, high=3600.0, read_only=True),
     ParamSpec("lockstep_start_after", [], "latched std_msgs/Bool topics that must say true before lockstep's frame 0 "
               "(a bag recorder's ~/ready: it has matched every topic it records); [] = none", read_only=True),
+    ParamSpec("lockstep_paced_by", [], "rosgraph_msgs/Clock topics on which a node that must take every frame (a bag "
+              "recorder's ~/progress) says the newest frame it has taken all of: lockstep publishes at most "
+              f"{PACING_WINDOW_FRAMES} frames ahead of each; [] = none", read_only=True),
     ParamSpec("course_file", "", "YAML course file; '' = the default course", read_only=True),
     ParamSpec("seed", 0, "seed of the wind variation", low=0, high=2**31 - 1, read_only=True),
     _world("frame_rate_hz", "frames per second of sim time", 1.0, 1000.0),
@@ -111,6 +114,7 @@ class SimParams:
     lockstep_timeout: float
     lockstep_start_timeout: float
     lockstep_start_after: list
+    lockstep_paced_by: list
     course_file: str
     seed: int
     frame_rate_hz: float
