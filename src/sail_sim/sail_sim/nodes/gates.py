@@ -43,7 +43,7 @@ class Pacers:
         self._node = node
         self._rate_hz = rate_hz
         self._on_progress = on_progress
-        self._said = f"no progress from a pacer of {topics} within {timeout_s} s"
+        self._silence = f"no progress from a pacer of {topics} within {timeout_s} s"
         for topic in topics:
             node.create_subscription(Clock, topic, lambda m, t=topic: self._report(t, m), qos)
 
@@ -63,6 +63,6 @@ class Pacers:
             return False
         if self.pacing.timeouts > passed_over:
             self._node.get_logger().warning(
-                f"lockstep: {self._said} at frame {frame}; going on without it until it catches up "
+                f"lockstep: {self._silence} at frame {frame}; going on without it until it catches up "
                 f"({self.pacing.timeouts} times so far)", throttle_duration_sec=2.0)
         return True
