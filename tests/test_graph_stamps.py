@@ -106,7 +106,9 @@ def test_far_future_stamps_and_a_restarted_sim_never_stop_the_graph(colcon_insta
         graph.start(sim)
         # went_back may count twice: a message of the killed sim still in flight can arrive after the new one's first
         spin_until(executor, lambda: alive() and clock.went_back >= 1 and clock.frame >= 200, 120.0,
-                   "200 frames of the restarted sim")
+                   lambda: f"200 frames of the restarted sim; /clock here at frame {clock.frame} (went back "
+                           f"{clock.went_back} times), the sim's faults {faults.counts(SIM)}, its log's end:\n"
+                           + graph.log_text(sim.label)[-3000:])
         per_boat = {b: faults.counts(SIM).get(f"{b}/{TIMEOUT_KEY}", 0) for b in cfg.boats}
         assert all(n <= 1 for n in per_boat.values()), per_boat  # at most its frame 0 before the nodes followed
         for label in (s.label for s in specs if s.executable in ("agent_node", "perception_node", "autopilot_node")):

@@ -252,3 +252,16 @@ def test_a_restart_is_followed_and_its_first_frame_is_marked():
     assert [(f.stamp, f.after_jump) for f in released] == [(stamp(2), True), (stamp(3), False)]
     assert bool(released[0].present.all())
     assert faults["teacher/state:stamp far behind"] == 3  # frames 0 and 1, and 2 until it confirmed the jump
+
+
+def test_a_restart_hands_back_the_new_sims_frame_whose_parts_came_before_the_news():
+    """The restarted sim's frame 0: its rewards and odoms came before its world description (kept, far behind
+    the old frames); told of the restart, the inputs take them, and the states complete the frame."""
+    inputs, faults, _ = make()
+    for k in range(500, 505):
+        whole_frame(inputs, k)
+    early = [f for boat in range(len(BOATS)) for kind in ("reward", "odom") for f in send(inputs, boat, kind, 0)]
+    assert early == [] and inputs.restart() == []
+    released = [f for boat in range(len(BOATS)) for f in send(inputs, boat, "state", 0)]
+    assert [(f.stamp, f.after_jump, bool(f.present.all())) for f in released] == [(stamp(0), False, True)]
+    assert released[0].rewards.tolist() == [reward_of(b, 0) for b in range(len(BOATS))]

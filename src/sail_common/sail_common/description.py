@@ -8,7 +8,8 @@ description is counted on the node's fault counter (when given) and ignored; a l
 differs from the first is logged as an error and ignored (a node never changes worlds mid-run).
 A later one equal to the first comes from a sim that (re)started the same world, whose frame
 count starts anew: it is logged once and ``on_restart()`` (when given) lets the node forget its
-open frames at once instead of waiting for the new stamps to prove themselves.
+open frames at once instead of waiting for the new stamps to prove themselves, and take the new
+sim's frames that came before the news (``FrameAssembler.restart``).
 An exception of ``on_world`` (a ``WorldMismatch``: the node's own settings disagree with the
 world) ends the node through ``sail_common.runtime.run`` with a one-line error.
 """

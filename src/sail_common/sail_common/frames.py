@@ -27,6 +27,11 @@ Rules (each part comes from one stream, and one stream delivers in order):
   stamps have jumped for real (the sim restarted, or the first frame ever seen was far off):
   the assembler forgets its frames, counts a *jump*, goes on from the last of them and hands it
   back with ``Frame.after_jump``. ``jumps`` lists (from stamp, to stamp) of every jump.
+- ``restart()`` is told of a new world (a restarted sim's world description): it forgets its
+  frames and offers again the parts kept outside the window behind it, since the new world's
+  first frames may arrive before the news of it (they travel on other topics) and would otherwise
+  be lost. A restarted sim counts its frames from its start, behind the old ones; a part kept
+  ahead of the window cannot be the new world's, and is forgotten with the rest.
 
 ``keep_incomplete`` decides whether incomplete frames are handed back (the agent steps a frame
 without a silent boat) or only counted (perception cannot make a state from part of a frame).
@@ -108,7 +113,7 @@ class FrameAssembler:
         self.follow_after = follow_after
         self._open: dict[int, _Open] = {}
         self._outside: dict[int, dict] = {}  # parts of frames outside the window, oldest first
-        self._run: tuple[int, int] | None = None  # (stamp, how many) of the outside frames completed in a row
+        self._run: list[tuple[int, dict]] = []  # (stamp, parts) of the outside frames completed in a row
         self.last_released: int | None = None
         self.jumps: list[tuple[int | None, int]] = []
         self.counts: Counter[str] = Counter()
@@ -171,8 +176,19 @@ class FrameAssembler:
         """Forget every open frame and the last released stamp (a new world starts its stamps anew)."""
         self._open.clear()
         self._outside.clear()
-        self._run = None
+        self._run = []
         self.last_released = None
+
+    def restart(self) -> list[Frame]:
+        """A new world starts its stamps anew: ``reset``, then offer again, oldest first, what was kept
+        behind the window (parts, and outside frames completed in a row): the new world's frames that
+        came before the news of it. Returns the frames this releases."""
+        behind = None if self.window_ns is None or self.last_released is None else self.last_released - self.window_ns
+        kept = [] if behind is None else sorted(
+            (f for f in self._run + list(self._outside.items()) if f[0] < behind), key=lambda frame: frame[0])
+        self.reset()
+        return [frame for stamp, parts in kept for part, value in parts.items()
+                for frame in self.offer(stamp, part, value)]
 
     def _outside_window(self, stamp: int) -> str | None:
         """AHEAD or BEHIND when ``stamp`` is outside the window around the newest released frame."""
@@ -193,10 +209,9 @@ class FrameAssembler:
         if len(parts) < len(self._wanted):
             return []
         del self._outside[stamp]
-        run = self._run
-        follows = run is not None and 0 < stamp - run[0] <= self.window_ns
-        self._run = (stamp, run[1] + 1 if follows else 1)
-        return self._jump(stamp, parts) if self._run[1] >= self.follow_after else []
+        follows = self._run and 0 < stamp - self._run[-1][0] <= self.window_ns
+        self._run = [*self._run, (stamp, parts)] if follows else [(stamp, parts)]
+        return self._jump(stamp, parts) if len(self._run) >= self.follow_after else []
 
     def _jump(self, stamp: int, parts: dict) -> list[Frame]:
         self.jumps.append((self.last_released, stamp))
@@ -227,7 +242,7 @@ class FrameAssembler:
             if complete or self.keep_incomplete:
                 released.append(Frame(s, entry.parts, complete))
         self.last_released = stamp if self.last_released is None else max(self.last_released, stamp)
-        self._run = None  # the frames inside the window go on: no run of outside frames continues across
+        self._run = []  # the frames inside the window go on: no run of outside frames continues across
         if self.window_ns is not None:
             for s in [s for s in self._open if s - self.last_released > self.window_ns]:
                 del self._open[s]

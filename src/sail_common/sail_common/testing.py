@@ -92,13 +92,14 @@ def spin_until(
     executor: SingleThreadedExecutor,
     predicate: Callable[[], bool],
     timeout_s: float,
-    what: str = "condition",
+    what: str | Callable[[], str] = "condition",
 ) -> None:
-    """Spin ``executor`` until ``predicate()`` holds; fail the test after ``timeout_s``."""
+    """Spin ``executor`` until ``predicate()`` holds; fail the test after ``timeout_s``, saying ``what`` was
+    waited for (a callable is asked at the failure: it can say what was seen instead)."""
     deadline = time.monotonic() + timeout_s
     while not predicate():
         if time.monotonic() > deadline:
-            pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
+            pytest.fail(f"timed out after {timeout_s} s waiting for {what() if callable(what) else what}")
         executor.spin_once(timeout_sec=0.05)
 
 

@@ -272,3 +272,41 @@ def test_a_stalled_node_catches_up_by_following_the_current_frames():
     assert backlog == [250, 275, 300, 325]
     assert [(f.stamp, f.after_jump) for f in live] == [(25 * 212, True), (25 * 213, False), (25 * 214, False),
                                                       (25 * 215, False)]
+
+
+def test_a_restart_takes_the_new_worlds_frames_that_came_before_the_news_of_it():
+    """Told of a new world (``restart``), the assembler offers again what it kept outside the window: the
+    new world's first frames, complete or not, arrived before the news and go out, oldest first."""
+    a, _ = assembler(window_ns=W)
+    for stamp in range(5000, 5010):
+        feed(a, stamp)
+    assert feed(a, 0) + feed(a, 1) == []  # complete, but behind the old world's window
+    assert a.offer(2, "target", "t2") + a.offer(2, "wind", "w2") == []
+    released = a.restart()
+    assert stamps(released) == [(0, True), (1, True)]
+    assert a.open_stamps == [2] and a.jumps == []
+    [frame2] = a.offer(2, "boundary", "b2")
+    assert frame2.parts == {"target": "t2", "boundary": "b2", "wind": "w2"} and not frame2.after_jump
+    assert stamps(feed(a, 3)) == [(3, True)]
+
+
+def test_a_restart_with_nothing_kept_outside_releases_nothing_and_forgets_the_old_frames():
+    a, _ = assembler(window_ns=W)
+    feed(a, 5000)
+    a.offer(5001, "target", 0)
+    assert a.restart() == []
+    assert a.open_stamps == [] and a.last_released is None
+    assert stamps(feed(a, 0)) == [(0, True)]
+
+
+def test_a_restart_forgets_what_was_kept_ahead_of_the_window():
+    """A frame far ahead (hostile, or a stale sim's) is not the restarted world's, which counts from its start."""
+    a, _ = assembler(window_ns=W)
+    for stamp in range(5000, 5010):
+        feed(a, stamp)
+    feed(a, 10**9)  # complete, far ahead
+    a.offer(10**9 + 1, "target", 0)
+    a.offer(1, "wind", "w1")  # behind: the new world's
+    assert a.restart() == []
+    assert a.open_stamps == [1]
+    assert stamps(feed(a, 1, ("target", "boundary"))) == [(1, True)]

@@ -83,6 +83,10 @@ class FrameInputs:
         action = None if fault else action_of_yaw_rate(yaw_rate_radps, self.turn_rate_radps)
         return self._offer(boat, "odom", stamp, action, fault)
 
+    def restart(self) -> list[FrameInput]:
+        """A sim (re)started the world: the frames of its that came before the news (``FrameAssembler.restart``)."""
+        return self._inputs(self.assembler.restart())
+
     def poll(self) -> list[FrameInput]:
         """Frames whose timeout has run out (call it often, from a steady-clock timer)."""
         return self._inputs(self.assembler.poll())

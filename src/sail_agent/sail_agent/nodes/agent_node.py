@@ -185,8 +185,8 @@ class AgentNode(Node):
     def _on_restart(self) -> None:
         """A sim (re)started the world: its frames start anew, and no transition spans the break."""
         if self.inputs is not None:
-            self.inputs.assembler.reset()
             self.agent.forget_pending()
+            self._take(self.inputs.restart())
 
     def _step(self, frame: FrameInput) -> None:
         self.hops.mark(frame.stamp, "frame")

@@ -61,8 +61,8 @@ class ChartRangerNode(Node):
 
     def _on_restart(self) -> None:
         if self.pairing is not None:
-            self.pairing.reset()
             self.ranger.reset()
+            self._release_all(self.pairing.restart())
 
     def _on_world(self, world: WorldDescription) -> None:
         self.ranger = ChartRanger(world)
@@ -104,6 +104,9 @@ class ChartRangerNode(Node):
     def _offer(self, part: str, stamp, value) -> None:
         released = self.pairing.offer(stamp_ns(stamp), part, value)
         self._pairing_faults.report(TOPICS[part])
+        self._release_all(released)
+
+    def _release_all(self, released: list[Frame]) -> None:
         for frame in released:  # oldest first
             if frame.after_jump:
                 self.get_logger().warning(jump_message(self.pairing))

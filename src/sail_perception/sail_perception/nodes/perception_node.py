@@ -123,8 +123,8 @@ class PerceptionNode(Node):
         self.world = WorldListener(self, self._on_world, self.faults, on_restart=self._on_restart)
 
     def _on_restart(self) -> None:
-        for boat in self.served:
-            boat.pairing.reset()
+        for served in self.served:
+            self._publish_released(served, served.pairing.restart())
 
     def _on_world(self, world: WorldDescription) -> None:
         s = self.settings
@@ -189,6 +189,9 @@ class PerceptionNode(Node):
         served = self.served[boat]
         released = served.pairing.offer(stamp_ns(stamp), part, value)
         served.pairing_faults.report(served.prefix + TOPICS[part])
+        self._publish_released(served, released)
+
+    def _publish_released(self, served: BoatPerception, released: list[Frame]) -> None:
         for frame in released:  # complete frames only (keep_incomplete=False), oldest first
             self.hops.mark(frame.stamp, served.hop_events[0])
             if frame.after_jump:

@@ -165,9 +165,10 @@ class SimNode(Node):
             missing = [self.params.boats[i] for i in frame.missing(self.answers.awaited)]
             for boat in missing:
                 self.faults.drop(f"{boat}/cmd_vel", TIMEOUT_FAULT)
+            waited = self.params.lockstep_start_timeout if self.world.frame == 0 else self.params.lockstep_timeout
             self.get_logger().warning(
-                f"lockstep: no answer from {missing} within {self.params.lockstep_timeout} s at frame "
-                f"{self.world.frame}; going on with their last commands", throttle_duration_sec=2.0)
+                f"lockstep: no answer from {missing} within {waited} s at frame {self.world.frame}; going on "
+                f"with their last commands", throttle_duration_sec=2.0)
             self._step()
 
     def _step(self) -> None:

@@ -71,7 +71,8 @@ class AutopilotNode(Node):
         self.hops = hop_log(self.get_fully_qualified_name())
         self._pose = np.zeros(3)
         self._velocity = np.zeros(2)
-        self.world = WorldListener(self, self._on_world, self.faults, on_restart=self.pairing.reset)
+        self.world = WorldListener(self, self._on_world, self.faults,
+                                   on_restart=lambda: self._answer(self.pairing.restart()))
 
     def _on_world(self, world: WorldDescription) -> None:
         boat = self.settings.boat
