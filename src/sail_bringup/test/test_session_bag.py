@@ -122,15 +122,10 @@ def test_a_bag_is_never_written_over(ros_context, tmp_path):
         BagRecorderNode(context=ros_context)
 
 
-def test_the_recorder_is_ready_once_every_per_frame_topic_has_a_publisher(ros_context, executor, tmp_path):
-    """~/ready (latched) says false, and turns true only when each stream and command topic it records has a
-    matched publisher: the last one missing keeps it false."""
+def lockstep_recorder_of_boat_a(ros_context, executor, tmp_path):
+    """A lockstep recorder of boat ``a``'s session and a peer node, both on ``executor``."""
     from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from sail_bringup.nodes.bag_recorder_node import READY_TOPIC, reader_qos
-    from sail_common.qos import LATCHED
-    from sail_common.testing import MessageCollector, spin_until, wait_for_count
-    from std_msgs.msg import Bool
 
     recorder = BagRecorderNode(context=ros_context, parameter_overrides=[
         Parameter("path", value=str(tmp_path / "bag")), Parameter("boats", value=["a"]),
@@ -138,6 +133,18 @@ def test_the_recorder_is_ready_once_every_per_frame_topic_has_a_publisher(ros_co
     peer = Node("peer", context=ros_context)
     executor.add_node(recorder)
     executor.add_node(peer)
+    return recorder, peer
+
+
+def test_the_recorder_is_ready_once_every_per_frame_topic_has_a_publisher(ros_context, executor, tmp_path):
+    """~/ready (latched) says false, and turns true only when each stream and command topic it records has a
+    matched publisher: the last one missing keeps it false."""
+    from sail_bringup.nodes.bag_recorder_node import READY_TOPIC, reader_qos
+    from sail_common.qos import LATCHED
+    from sail_common.testing import MessageCollector, spin_until, wait_for_count
+    from std_msgs.msg import Bool
+
+    recorder, peer = lockstep_recorder_of_boat_a(ros_context, executor, tmp_path)
     said = MessageCollector(peer, Bool, READY_TOPIC, LATCHED).messages
     spin_until(executor, lambda: said, 10.0, "the first ~/ready")
     per_frame = [t for t in session_topics(["a"]) if t.qos in ("stream", "reliable")]
@@ -161,19 +168,12 @@ def test_the_recorder_is_ready_once_every_per_frame_topic_has_a_publisher(ros_co
 def test_the_recorders_progress_is_the_newest_frame_every_stamped_stream_has_reached(ros_context, executor, tmp_path):
     """~/progress (a Clock) is published each time the least newest stamp over the stamped streams grows: a
     stream behind holds it (commands and unstamped streams do not count)."""
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
     from rosgraph_msgs.msg import Clock
     from sail_bringup.nodes.bag_recorder_node import PROGRESS_TOPIC, reader_qos
     from sail_common.qos import stream_qos
     from sail_common.testing import MessageCollector, spin_until, wait_for_count
 
-    recorder = BagRecorderNode(context=ros_context, parameter_overrides=[
-        Parameter("path", value=str(tmp_path / "bag")), Parameter("boats", value=["a"]),
-        Parameter("mode", value="lockstep")])
-    peer = Node("peer", context=ros_context)
-    executor.add_node(recorder)
-    executor.add_node(peer)
+    recorder, peer = lockstep_recorder_of_boat_a(ros_context, executor, tmp_path)
     progress = MessageCollector(peer, Clock, PROGRESS_TOPIC, stream_qos("lockstep")).messages
     streams = [t for t in session_topics(["a"]) if t.qos == "stream" and t.stamped]
     assert len(streams) == 8  # /clock, /wind and the boat's odom, wind, two scans, reward and state
