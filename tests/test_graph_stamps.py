@@ -2,8 +2,11 @@
 
 - a complete scan/scan/wind triple and an odom stamped 2^31 - 1 s on robot1: perception and the agent
   drop them as far ahead of the current frame, and the graph steps on with no lockstep timeout;
-- sim_node killed and started again: every node follows the new frame count (each lockstep boat
-  answers again within one lockstep_timeout of 2 s) and logs it once.
+- sim_node stopped and started again: every node follows the new frame count (each lockstep boat
+  answers again within one lockstep_timeout of 2 s) and logs it once. The sim is stopped (SIGTERM),
+  not killed: a process killed while it pushes a message into a reader's Fast DDS shared-memory port
+  leaves that port's lock held, and the next writer to the port, the new sim, hangs in its first
+  publish (a limitation of that transport, not of the nodes).
 """
 
 from __future__ import annotations
@@ -100,9 +103,10 @@ def test_far_future_stamps_and_a_restarted_sim_never_stop_the_graph(colcon_insta
         spin_until(executor, lambda: alive() and clock.frame >= resumed_from + 200, 60.0, "200 more frames")
         assert timeouts() == 0, faults.counts(SIM)
 
-        graph.kill("sim_node", signal.SIGKILL)
-        faults.latest.pop(SIM, None)
         sim = next(s for s in specs if s.executable == "sim_node")
+        graph.kill(sim.label, signal.SIGTERM)
+        assert graph.processes[sim.label].wait(timeout=30) == 0
+        faults.latest.pop(SIM, None)
         graph.start(sim)
         # went_back may count twice: a message of the killed sim still in flight can arrive after the new one's first
         spin_until(executor, lambda: alive() and clock.went_back >= 1 and clock.frame >= 200, 120.0,
