@@ -97,11 +97,15 @@ class CommandLedger:
 
 @pytest.fixture
 def inprocess_graph(ros_context):
-    """The standard lockstep graph in this process; timeouts long enough that a busy machine never trips them."""
+    """The standard lockstep graph in this process, past its frame 0; timeouts long enough that a busy machine
+    never trips them. Past frame 0, so that a test's publishers on the boats' cmd_vel cannot stand in for a
+    controller not yet subscribed at the sim's start gate (which waits for a cmd_vel publisher)."""
     cfg = GraphConfig(m=30, lockstep_timeout_s=10.0)
     specs = with_parameters(graph_specs(cfg), "agent_node", missing_boat_timeout_s=10.0)
     graph = InProcessGraph(specs, ros_context)
     try:
+        sim = graph.nodes["sim_node"]
+        spin_until(graph.executor, lambda: sim.world.frame >= 1, 60.0, "the graph's frame 0 answered")
         yield cfg, graph
     finally:
         graph.destroy()
