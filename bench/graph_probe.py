@@ -18,7 +18,7 @@ from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sail_common.clock import stamp_ns
+from sail_common.clock import frame_of, stamp_ns
 from sail_common.description import WorldListener
 from sail_common.qos import COMMAND, LATCHED, SENSOR
 from std_msgs.msg import String
@@ -90,7 +90,7 @@ class FrameTimes(Node):
         if self.world.description is None or self._stopped:
             return
         now = time.monotonic()
-        frame = round(stamp_ns(msg.clock) * self.world.description.frame_rate_hz / 1e9)
+        frame = frame_of(stamp_ns(msg.clock), self.world.description.frame_rate_hz)
         if not self.frames or frame > self.frames[-1][0]:
             if self.recording or not self.frames:
                 self.frames.append((frame, now))

@@ -17,7 +17,7 @@ from sail_agent.core import SharedAgent
 from sail_bringup.graph import InProcessGraph, ProcessGraph
 from sail_bringup.monitor import Monitor
 from sail_bringup.scenario import GraphConfig, graph_specs
-from sail_common.clock import frame_stamp, stamp_ns
+from sail_common.clock import frame_of, frame_stamp, stamp_ns
 from sail_common.qos import COMMAND, LATCHED
 from sail_common.testing import MessageCollector, spin_until
 from std_msgs.msg import String
@@ -70,7 +70,7 @@ class Watch:
             assert len(rates) == 3, f"{r} never used all three actions"
             # Each command answers one frame, once: its stamp is that frame's, and frames only go forward.
             stamps = [stamp_ns(c.header.stamp) for c in self.commands[r].messages]
-            frames = [round(s * rate_hz / 1e9) for s in stamps]
+            frames = [frame_of(s, rate_hz) for s in stamps]
             assert [stamp_ns(frame_stamp(k, rate_hz)) for k in frames] == stamps, f"{r}: a stamp of no frame"
             assert np.all(np.diff(frames) > 0), f"{r}: a frame answered twice or out of order"
             start = np.array(m.tracks[r][0])

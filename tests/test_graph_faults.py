@@ -25,7 +25,7 @@ from rosgraph_msgs.msg import Clock
 from sail_agent.core import Phase, SharedAgent
 from sail_bringup.graph import InProcessGraph, NodeSpec, ProcessGraph
 from sail_bringup.scenario import GraphConfig, graph_specs
-from sail_common.clock import frame_stamp, stamp_ns
+from sail_common.clock import frame_of, frame_stamp, stamp_ns
 from sail_common.description import WorldListener
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP, SENSOR
 from sail_common.testing import spin_until
@@ -72,7 +72,7 @@ class CommandLedger:
     def _frame(self, stamp) -> int | None:
         """The frame of ``stamp``; None for frame 0 (the injector's) and for a stamp of no frame."""
         ns = stamp_ns(stamp)
-        k = round(ns * self.rate_hz / 1e9)
+        k = frame_of(ns, self.rate_hz)
         return k if k > 0 and stamp_ns(frame_stamp(k, self.rate_hz)) == ns else None
 
     def _on_cmd(self, msg: TwistStamped) -> None:
@@ -243,7 +243,7 @@ class GraphProbe:
     def _on_clock(self, msg: Clock) -> None:
         if self.world.description is not None:
             rate_hz = self.world.description.frame_rate_hz
-            self.frame = max(self.frame, round(stamp_ns(msg.clock) * rate_hz / 1e9))
+            self.frame = max(self.frame, frame_of(stamp_ns(msg.clock), rate_hz))
 
     def _on_odom(self, boat: str, msg: Odometry) -> None:
         self.poses[boat] = (msg.pose.pose.position.x, msg.pose.pose.position.y)

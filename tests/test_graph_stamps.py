@@ -20,7 +20,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sail_bringup.graph import ProcessGraph
 from sail_bringup.scenario import GraphConfig, graph_specs
-from sail_common.clock import stamp_ns
+from sail_common.clock import frame_of, stamp_ns
 from sail_common.description import WorldListener
 from sail_common.qos import LOCKSTEP, SENSOR
 from sail_common.testing import spin_until
@@ -43,7 +43,7 @@ class ClockProbe:
 
     def _on_clock(self, msg: Clock) -> None:
         if self.world.description is not None:
-            frame = round(stamp_ns(msg.clock) * self.world.description.frame_rate_hz / 1e9)
+            frame = frame_of(stamp_ns(msg.clock), self.world.description.frame_rate_hz)
             self.went_back += frame < self.frame
             self.frame = frame
 

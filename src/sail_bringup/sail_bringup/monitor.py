@@ -12,7 +12,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from sail_common.clock import stamp_ns
+from sail_common.clock import frame_of, stamp_ns
 from sail_common.description import WorldListener
 from sail_common.messages import yaw_of_quaternion
 from sail_common.qos import LATCHED, SENSOR, stream_qos
@@ -65,7 +65,7 @@ class Monitor(Node):
     def _on_clock(self, msg: Clock) -> None:
         if self.world.description is not None:
             rate = self.world.description.frame_rate_hz
-            self.frame = max(self.frame, round(stamp_ns(msg.clock) * rate / 1e9))
+            self.frame = max(self.frame, frame_of(stamp_ns(msg.clock), rate))
 
     def _on_phase(self, msg: String) -> None:
         if msg.data != self.phase:

@@ -13,7 +13,7 @@ import time
 
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sail_common.clock import stamp_ns
+from sail_common.clock import frame_of, stamp_ns
 from sail_common.qos import LATCHED, PACING_WINDOW_FRAMES
 from std_msgs.msg import Bool
 
@@ -53,7 +53,7 @@ class Pacers:
         return self.pacing.timeouts
 
     def _report(self, topic: str, msg: Clock) -> None:
-        self.pacing.report(topic, round(stamp_ns(msg.clock) * self._rate_hz / 1e9))
+        self.pacing.report(topic, frame_of(stamp_ns(msg.clock), self._rate_hz))
         self._on_progress()
 
     def may_publish(self, frame: int) -> bool:

@@ -16,7 +16,7 @@ import threading
 from nav_msgs.msg import Odometry
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
-from sail_common.clock import stamp_ns
+from sail_common.clock import frame_of, stamp_ns
 from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
 from sail_common.messages import pose_fault, yaw_of_quaternion
@@ -96,7 +96,7 @@ class WebConsoleNode(Node):
             return
         p = msg.pose.pose.position
         v = msg.twist.twist.linear
-        frame = round(stamp_ns(msg.header.stamp) * self.frame_rate_hz / 1e9)
+        frame = frame_of(stamp_ns(msg.header.stamp), self.frame_rate_hz)
         self.state.on_odom(boat, (p.x, p.y, yaw_of_quaternion(msg.pose.pose.orientation)), (v.x, v.y),
                            msg.twist.twist.angular.z, frame)
 
