@@ -72,6 +72,9 @@ class TrainerConfig:
     track_every_steps: int = 4  # keep every n-th pose of them
     evaluate_rounds: int = 0  # K: greedy evaluation rounds after training (0 = none)
     evaluate_max_steps: int = 20_000  # frames an evaluation round may last before it counts as failed
+    # R: rounds each boat sails in a row per evaluation round, not put back between them (R x evaluate_max_steps
+    # frames at most); the clean-round rate over all K x R rounds stands beside the first round's
+    evaluate_rounds_in_a_row: int = 5
     evaluate_start_jitter_m: float = 5.0  # evaluation starts: uniform in a disc of this radius about a start
     evaluate_heading_jitter_deg: float = 45.0  # and a heading uniform within +- this of the start's
     evaluate_held_out: bool = False  # evaluate also under wind shifts and gusts, and on a held-out course
@@ -92,7 +95,8 @@ class TrainerConfig:
             problems.append(f"boats must be non-empty and distinct, got {list(self.boats)}")
         if not set(self.teacher_boats) <= set(self.boats) or len(self.teacher_boats) != 1:
             problems.append(f"teacher_boats must be one of the boats, got {list(self.teacher_boats)}")
-        for name in ("checkpoint_every_steps", "track_every_steps", "evaluate_max_steps", "curve_every_steps"):
+        for name in ("checkpoint_every_steps", "track_every_steps", "evaluate_max_steps", "evaluate_rounds_in_a_row",
+                     "curve_every_steps"):
             if getattr(self, name) < 1:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 1")
         for name in ("track_last_steps", "evaluate_rounds", "curve_rounds", "teacher_bag_anchor_lag"):
