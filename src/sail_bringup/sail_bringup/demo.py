@@ -313,7 +313,21 @@ def supervise(args, monitor: Monitor, executor, stop: StopFlag, processes, keybo
     elapsed = time.monotonic() - started
     print(f"[demo] {monitor.frame} frames in {elapsed:.1f} s ({monitor.frame / max(elapsed, 1e-9):.0f} frames/s)"
           + (" - interrupted" if stop.set else ""))
+    for boat in monitor.boats:
+        if boat != monitor.teacher_boat:
+            print(clean_rounds_line(boat, monitor.rounds[boat], monitor.clean_rounds[boat]))
     return 0
+
+
+def clean_rounds_line(boat: str, rounds: int, clean: int) -> str:
+    """A boat's rounds, its clean rounds (without a boundary contact) and their share with its 95 % Wilson
+    interval, for the demo's last lines."""
+    from sail_bringup.exp_evaluate import wilson_interval
+
+    interval = wilson_interval(clean, rounds)
+    share = "-" if interval is None else \
+        f"{clean / rounds:.0%} (95 % Wilson interval {interval[0]:.0%}-{interval[1]:.0%})"
+    return f"[demo] {boat}: {rounds} rounds, {clean} clean, clean share {share}"
 
 
 def wait_for_world(monitor: Monitor, executor, timeout_s: float = 5.0) -> None:

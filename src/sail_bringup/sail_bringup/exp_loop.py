@@ -121,9 +121,10 @@ class FrameLoop:
         self.anchoring_known = True
 
     def run(self, n_frames: int, track: np.ndarray | None = None, track_every: int = 1,
-            stop_when_all_rounds: bool = False) -> int:
-        """Step ``n_frames`` frames (fewer if ``stop_when_all_rounds`` and every boat has completed a
-        round); keep every ``track_every``-th pose in ``track`` (T, B, 3) if given. Returns frames stepped."""
+            stop_when_rounds: int = 0) -> int:
+        """Step ``n_frames`` frames (fewer if ``stop_when_rounds`` > 0 and every boat has completed that many
+        rounds, as ``counts`` holds them); keep every ``track_every``-th pose in ``track`` (T, B, 3) if given.
+        Returns frames stepped."""
         world, agent, autopilot, teacher = self.world, self.agent, self.autopilot, self.teacher
         observe, step_world, agent_step, act = world.observe, world.step, agent.step, autopilot.act
         state = self.perception.state
@@ -162,7 +163,7 @@ class FrameLoop:
             if _tally(result.target_reached, result.round_complete, result.boundary_contact, result.stall, counts):
                 for b in np.flatnonzero(result.round_complete):
                     self.round_log.append((self.frame + k + 1, int(b), int(counts[C_CONTACTS, b])))
-                if stop_when_all_rounds and np.all(counts[C_ROUNDS] > 0):
+                if stop_when_rounds and np.all(counts[C_ROUNDS] >= stop_when_rounds):
                     self.rewards = rewards
                     self.frame += k + 1
                     return k + 1

@@ -339,16 +339,23 @@ def slope_table(runs: list[Run]) -> list[str]:
 
 
 def evaluation_table(runs: list[Run]) -> list[str]:
-    lines = ["| run | rounds | robots' success | robots' completion | robots' steps per round | "
-             "teacher's success | teacher's steps per round |", "|" + " --- |" * 7]
+    """Per run its first rounds' figures, and its clean rounds in a row when its summary has them (a column
+    shown when some run's has); then each discretiser's robot rounds pooled over its runs."""
+    in_a_row = any("in_a_row" in (r.summary.get("evaluation") or {}).get("robots", {}) for r in runs)
+    extra = ["robots' clean rounds in a row"] if in_a_row else []
+    lines = ["| " + " | ".join(["run", "rounds", "robots' success", *extra, "robots' completion",
+                                "robots' steps per round", "teacher's success", "teacher's steps per round"]) + " |",
+             "|" + " --- |" * (7 + len(extra))]
     for r in runs:
         ev = r.summary.get("evaluation")
         if not ev:
             continue
         rob, tea = ev["robots"], ev["teacher"]
-        lines.append(f"| {r.name} | {ev['rounds']} | {_fmt(rob['success_rate'], '.0%')} | "
-                     f"{_fmt(rob['completion_rate'], '.0%')} | {_fmt(rob['mean_steps_per_round'], ',.0f')} | "
-                     f"{_fmt(tea['success_rate'], '.0%')} | {_fmt(tea['mean_steps_per_round'], ',.0f')} |")
+        cells = [r.name, str(ev["rounds"]), _fmt(rob["success_rate"], ".0%"),
+                 *([_in_a_row_rate(rob.get("in_a_row"))] if in_a_row else []), _fmt(rob["completion_rate"], ".0%"),
+                 _fmt(rob["mean_steps_per_round"], ",.0f"), _fmt(tea["success_rate"], ".0%"),
+                 _fmt(tea["mean_steps_per_round"], ",.0f")]
+        lines.append("| " + " | ".join(cells) + " |")
     by_disc = _by([r for r in runs if r.summary.get("evaluation")], lambda r: r.discretiser)
     for d, group in sorted(by_disc.items()):
         records = [x for r in group for x in r.summary["evaluation"]["records"]]
@@ -356,11 +363,12 @@ def evaluation_table(runs: list[Run]) -> list[str]:
         robots = [x for x in records if x["boat"] not in teachers]
         teacher = [x for x in records if x["boat"] in teachers]
         if robots:
-            lines.append(f"| **all {d} runs** | {len(robots)} robot rounds | "
-                         f"{sum(x['success'] for x in robots) / len(robots):.1%} "
-                         f"({sum(x['success'] for x in robots)}) | "
-                         f"{sum(x['completed'] for x in robots) / len(robots):.1%} | - | "
-                         f"{sum(x['success'] for x in teacher) / max(1, len(teacher)):.0%} | - |")
+            wins = sum(x["success"] for x in robots)
+            cells = [f"**all {d} runs**", f"{len(robots)} robot rounds", f"{wins / len(robots):.1%} ({wins})",
+                     *([_in_a_row_rate(_pooled_in_a_row(records, teachers))] if in_a_row else []),
+                     f"{sum(x['completed'] for x in robots) / len(robots):.1%}", "-",
+                     f"{sum(x['success'] for x in teacher) / max(1, len(teacher)):.0%}", "-"]
+            lines.append("| " + " | ".join(cells) + " |")
     return lines if len(lines) > 2 else ["No run was evaluated (sail-experiment --evaluate K)."]
 
 
@@ -390,6 +398,27 @@ def _rate(robots: dict | None) -> str:
     return f"{robots['success_rate']:.0%} [{lo:.0%}, {hi:.0%}] ({robots['successes']}/{robots['rounds']})"
 
 
+def _in_a_row_rate(figure: dict | None) -> str:
+    """A clean rate of rounds sailed in a row (exp_evaluate's ``in_a_row``) with its 95 % Wilson interval and
+    counts; '-' where there is none (a summary from before the figure existed)."""
+    if not figure or figure.get("rate") is None:
+        return "-"
+    lo, hi = figure["interval"]
+    return f"{figure['rate']:.0%} [{lo:.0%}, {hi:.0%}] ({figure['clean']}/{figure['rounds']})"
+
+
+def _pooled_in_a_row(records: list[dict], teachers: set) -> dict | None:
+    """The robots' rounds in a row of ``records`` pooled: clean, rounds, rate and Wilson interval (None when no
+    record has them)."""
+    from sail_bringup.exp_evaluate import wilson_interval
+
+    sequences = [x["in_a_row"] for x in records if x["boat"] not in teachers and "in_a_row" in x]
+    if not sequences:
+        return None
+    clean, n = sum(s["clean"] for s in sequences), sum(s["rounds"] for s in sequences)
+    return {"clean": clean, "rounds": n, "rate": clean / n, "interval": wilson_interval(clean, n)}
+
+
 def _pooled(records: list[dict], teachers: set) -> dict:
     from sail_bringup.exp_evaluate import wilson_interval
 
@@ -400,11 +429,14 @@ def _pooled(records: list[dict], teachers: set) -> dict:
 
 
 def learner_table(runs: list[Run]) -> list[str]:
-    """Per learner variant and seed: clean rounds (95 % Wilson interval), frames vs the teacher, held-out
-    rates, wall time; then each variant's rounds pooled over its seeds."""
-    lines = ["| learner | seed | clean rounds, training course | frames per round / teacher's | "
+    """Per learner variant and seed: clean first rounds (95 % Wilson interval), with the clean rounds in a row
+    when a summary has them, frames vs the teacher, held-out rates, wall time; then each variant's rounds pooled
+    over its seeds."""
+    in_a_row = any("in_a_row" in (r.summary.get("evaluation") or {}).get("robots", {}) for r in runs)
+    extra = " clean rounds in a row, training course |" if in_a_row else ""
+    lines = [f"| learner | seed | clean rounds, training course |{extra} frames per round / teacher's | "
              "contacts per 10,000 frames | wind shifts and gusts | held-out course | wall time (s) |",
-             "|" + " --- |" * 8]
+             "|" + " --- |" * (9 if in_a_row else 8)]
     pooled: dict[str, dict[str, list]] = {}
     for r in sorted(runs, key=lambda r: (list(LEARNER_ORDER).index(r.label) if r.label in LEARNER_ORDER else 99,
                                          r.label, r.seed)):
@@ -413,8 +445,9 @@ def learner_table(runs: list[Run]) -> list[str]:
         robots = ev.get("robots")
         ratio = robots.get("steps_ratio_to_teacher") if robots else None
         contacts = robots.get("contacts_per_10k_frames") if robots else None
-        lines.append(f"| {r.label} | {r.seed} | {_rate(robots)} | {_fmt(ratio, '.2f')} | {_fmt(contacts, '.1f')} | "
-                     f"{_rate((held.get('wind') or {}).get('robots'))} | "
+        row = f" {_in_a_row_rate((robots or {}).get('in_a_row'))} |" if in_a_row else ""
+        lines.append(f"| {r.label} | {r.seed} | {_rate(robots)} |{row} {_fmt(ratio, '.2f')} | "
+                     f"{_fmt(contacts, '.1f')} | {_rate((held.get('wind') or {}).get('robots'))} | "
                      f"{_rate((held.get('course') or {}).get('robots'))} | {r.summary['wall_time_s']:,.0f} |")
         teachers = set(r.summary["config"]["trainer"]["teacher_boats"])
         mine = pooled.setdefault(r.label, {"training": [], "wind": [], "course": [], "teachers": teachers})
@@ -423,7 +456,8 @@ def learner_table(runs: list[Run]) -> list[str]:
             mine[name] += (held.get(name) or {}).get("records", [])
     for label, p in pooled.items():
         t = p["teachers"]
-        lines.append(f"| **{label}, all seeds** | | {_rate(_pooled(p['training'], t))} | | | "
+        row = f" {_in_a_row_rate(_pooled_in_a_row(p['training'], t))} |" if in_a_row else ""
+        lines.append(f"| **{label}, all seeds** | | {_rate(_pooled(p['training'], t))} |{row} | | "
                      f"{_rate(_pooled(p['wind'], t))} | {_rate(_pooled(p['course'], t))} | |")
     return lines
 
