@@ -17,13 +17,15 @@ setup(
     zip_safe=True,
     maintainer='Sailing RL team',
     maintainer_email='sailing@example.org',
-    description="The node graph runner, the headless experiment (sail-experiment) and its report (sail-report).",
+    description="The node graph runner, the headless experiment (sail-experiment), its report (sail-report) "
+                "and the generated lakes' tool (sail-lake).",
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'sail-experiment = sail_bringup.experiment:main',
             'sail-report = sail_bringup.report:main',
             'sail-demo = sail_bringup.demo:main',
+            'sail-lake = sail_bringup.lakes:main',
             'bag_recorder_node = sail_bringup.nodes.bag_recorder_node:main',
         ],
     },

@@ -16,8 +16,10 @@ with the robots acting greedily from that checkpoint, so the demo shows robots t
 ``--learner paper`` learns in the graph instead, as the paper did (the robots do not learn to
 sail in a demo's few thousand frames). ``--checkpoint FILE --evaluate`` starts the agent from a
 checkpoint (for example one written by ``sail-experiment``) with the robots acting greedily.
-``--record-bag FOLDER`` records the session's topics into a rosbag2 bag (``bag_recorder_node`` on the
-runner's executor, made before the graph).
+``--lake SEED`` sails a generated lake (sail_teleop's ``sailable_lake`` in the demo's world), written into
+the run folder as ``lake.yaml`` and read from there like ``--course FILE``. ``--record-bag FOLDER``
+records the session's topics into a rosbag2 bag (``bag_recorder_node`` on the runner's executor, made
+before the graph).
 
 ``--hardware-replay [FILE]`` runs a real boat's graph instead of the sim: ``boat.launch.xml`` with
 ``nmea_node`` replaying the NMEA 0183 log FILE at its recorded pace on the log's own clock (``/clock``),
@@ -83,7 +85,11 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--checkpoint", type=Path, default=None, help="start the agent from this checkpoint")
     p.add_argument("--evaluate", action="store_true", help="robots act greedily without learning (needs --checkpoint)")
     p.add_argument("--progress-every", type=float, default=3.0, help="seconds between progress lines")
-    p.add_argument("--course", default="", help="course YAML file (default: the built-in course)")
+    course = p.add_mutually_exclusive_group()
+    course.add_argument("--course", default="", help="course YAML file (default: the built-in course)")
+    course.add_argument("--lake", type=int, default=None, metavar="SEED",
+                        help="sail the generated lake of this seed (sail-lake SEED), written into the run folder "
+                             "as lake.yaml")
     p.add_argument("--contact-resets", action=argparse.BooleanOptionalAction, default=True,
                    help="a boat that touches the boundary restarts at its start (as the learners and the paper grid "
                         "in sail_bringup's README were run; the default), or with --no-contact-resets keeps its "
@@ -102,6 +108,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     if args.measure_every is None:
         args.measure_every = DEFAULT_MEASURE_EVERY if args.hardware_replay is None else REPLAY_MEASURE_EVERY
     check_replay_args(p, args)
+    if args.lake is not None and (args.lake < 0 or args.hardware_replay is not None):
+        p.error("--lake: a seed >= 0, and not with --hardware-replay (a generated lake has no datum)")
     if args.record_bag is not None and args.record_bag.exists():
         p.error(f"--record-bag {args.record_bag}: exists already (a bag is written to a new folder)")
     if args.frames < 1 or args.train_steps < 1:
@@ -200,11 +208,25 @@ def train_headless(args: argparse.Namespace, run_dir: Path) -> Path:
     agent = AgentConfig(m=args.m, seed=args.seed, total_steps=args.train_steps, **LEARNER_VARIANTS[args.learner])
     config = ExperimentConfig(agent=agent, world=WorldConfig(contact_resets_to_start=args.contact_resets,
                                                              seed=args.seed),
-                              course=course, trainer=TrainerConfig(label=args.learner))
+                              course=course, trainer=TrainerConfig(label=args.learner, lake_seed=args.lake))
     print(f"[demo] the robots learn headless first: learner {args.learner}, {args.train_steps:,} frames")
     with tqdm(total=args.train_steps, unit="frame", desc="[demo] training", unit_scale=True) as bar:
         result = run_one(config, run_dir / "training", progress=lambda step, _total: bar.update(step - bar.n))
     return run_dir / "training" / result["run"] / "checkpoint.npz"
+
+
+def write_lake(seed: int, contact_resets: bool, run_dir: Path) -> Path:
+    """The sailable lake of ``seed`` in the demo's world, written to the run folder's ``lake.yaml``: the course
+    file every node and the headless training read."""
+    from sail_sim.core import WorldConfig
+    from sail_teleop.core import sailable_lake
+
+    from sail_bringup.lakes import write_lake_yaml
+
+    lake = sailable_lake(seed, WorldConfig(contact_resets_to_start=contact_resets))
+    path = write_lake_yaml(lake, run_dir / "lake.yaml")
+    print(f"[demo] course: lake seed {seed} (draw {lake.attempt}, {len(lake.course.targets)} targets), {path}")
+    return path
 
 
 def new_run_dir(args: argparse.Namespace) -> Path:
@@ -217,6 +239,8 @@ def run(args: argparse.Namespace) -> int:
     if args.hardware_replay is not None:
         return run_replay(args)
     run_dir = new_run_dir(args)
+    if args.lake is not None:
+        args.course = str(write_lake(args.lake, args.contact_resets, run_dir).resolve())
     if args.checkpoint is None and args.learner != "paper" and args.teacher == "autopilot":
         args.checkpoint, args.evaluate = train_headless(args, run_dir), True
     cfg = graph_config(args, run_dir)

@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
+import functools
 import json
 import math
 from pathlib import Path
@@ -88,6 +89,12 @@ class TrainerConfig:
     # Steps after each phase change in which the bag's teacher may still be anchored or released as before: a
     # realtime sim steps on its clock, so it may apply the agent's anchoring late (a lockstep session: 0).
     teacher_bag_anchor_lag: int = 0
+    # The generated lake the run sails (--lake SEED: sail_teleop's sailable_lake of that seed), None when the course
+    # is a file's or the default; a run's files name it only when it is set.
+    lake_seed: int | None = None
+    # While the robots learn, a robot that has sailed this many rounds since its start is put back at a varied
+    # start (exp_teaching.Restarts; 0 = never).
+    restart_every_rounds: int = 0
 
     def __post_init__(self):
         problems = []
@@ -99,13 +106,16 @@ class TrainerConfig:
                      "curve_every_steps"):
             if getattr(self, name) < 1:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 1")
-        for name in ("track_last_steps", "evaluate_rounds", "curve_rounds", "teacher_bag_anchor_lag"):
+        for name in ("track_last_steps", "evaluate_rounds", "curve_rounds", "teacher_bag_anchor_lag",
+                     "restart_every_rounds"):
             if getattr(self, name) < 0:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 0")
         for name in ("evaluate_start_jitter_m", "evaluate_heading_jitter_deg"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 problems.append(f"{name} = {value} must be finite and >= 0")
+        if self.lake_seed is not None and not (isinstance(self.lake_seed, int) and self.lake_seed >= 0):
+            problems.append(f"lake_seed = {self.lake_seed!r} must be None or an int >= 0")
         if problems:
             raise ValueError("invalid TrainerConfig: " + "; ".join(problems))
 
@@ -146,10 +156,13 @@ class ExperimentConfig:
         return Course.from_dict(self.course)
 
     def as_dict(self) -> dict:
-        """Every value, JSON-ready (tuples become lists)."""
+        """Every value, JSON-ready (tuples become lists); the trainer's ``lake_seed`` only when it is set."""
+        trainer = asdict(self.trainer)
+        if trainer["lake_seed"] is None:
+            del trainer["lake_seed"]
         return json.loads(json.dumps({
             "agent": asdict(self.agent), "world": asdict(self.world), "perception": asdict(self.perception),
-            "teacher": asdict(self.teacher), "course": self.course, "trainer": asdict(self.trainer),
+            "teacher": asdict(self.teacher), "course": self.course, "trainer": trainer,
         }))
 
     @classmethod
@@ -219,7 +232,11 @@ def add_flags(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--steps", type=int, default=PAPER_STEPS, help=f"frames to train (default: {PAPER_STEPS:,})")
     run.add_argument("--discretiser", choices=(*DISCRETISERS, "both"), default="random",
                      help="how the generators are chosen: the paper's random pick, k-means, or both (grid)")
-    run.add_argument("--course", default=None, help="course YAML file (default: sail_sim's default course)")
+    course = run.add_mutually_exclusive_group()
+    course.add_argument("--course", default=None, help="course YAML file (default: sail_sim's default course)")
+    course.add_argument("--lake", type=int, default=None, metavar="SEED",
+                        help="sail the generated lake of this seed (the first draw the scripted teacher sails "
+                             "cleanly in this world; sail-lake SEED writes it)")
     run.add_argument("--learner", choices=tuple(LEARNER_VARIANTS), default=None,
                      help="the learner variant (its AgentConfig values, under the agent flags given; a run other "
                           "than the paper's is labelled with it); default: paper")
@@ -250,7 +267,7 @@ def _section_values(args: argparse.Namespace, prefix: str) -> dict:
 def config_from_args(args: argparse.Namespace, m: int, seed: int, discretiser: str) -> ExperimentConfig:
     """The run configuration from parsed flags, for one (m, seed, discretiser)."""
     world = WorldConfig(**{**_section_values(args, "world."), "seed": seed})
-    course = (Course.from_yaml(args.course) if args.course else default_course()).to_dict()
+    course = run_course(args, world)
     variant = LEARNER_VARIANTS[args.learner or "paper"]
     agent = AgentConfig(**{**variant, **_section_values(args, "agent."), "m": m, "seed": seed,
                            "total_steps": args.steps, "discretiser": discretiser})
@@ -266,7 +283,23 @@ def config_from_args(args: argparse.Namespace, m: int, seed: int, discretiser: s
     if args.learner not in (None, "paper"):
         trainer_values.setdefault("label", args.learner)
     trainer = TrainerConfig(**trainer_values, wire_exact=bool(args.wire_exact),
-                            evaluate_rounds=args.evaluate or 0)
+                            evaluate_rounds=args.evaluate or 0, lake_seed=getattr(args, "lake", None))
     return ExperimentConfig(agent=agent, world=world, perception=perception, teacher=teacher, course=course,
                             trainer=trainer)
 
+
+def run_course(args: argparse.Namespace, world: WorldConfig) -> dict:
+    """The course dict of the flags: ``--lake SEED``'s sailable lake in ``world``, ``--course FILE``'s, or the
+    default course."""
+    if getattr(args, "lake", None) is not None:
+        return _lake_course(args.lake, replace(world, seed=0)).to_dict()
+    return (Course.from_yaml(args.course) if args.course else default_course()).to_dict()
+
+
+@functools.lru_cache(maxsize=16)
+def _lake_course(seed: int, world: WorldConfig) -> Course:
+    """A lake's course, checked once per (seed, world) however many runs of a grid sail it (the check seeds its
+    world by the lake seed, so the run's own seed does not matter)."""
+    from sail_teleop.core import sailable_lake
+
+    return sailable_lake(seed, world).course

@@ -37,6 +37,36 @@ class Tracks:
             self.points[b].append((x, y))
 
 
+def draw_course(ax, course: Course, current=(), fontsize: float = 9.0) -> None:
+    """The navigable area and the targets, named, on matplotlib axes ``ax``; the targets whose indices are in
+    ``current`` highlighted."""
+    ax.add_patch(Polygon(course.boundary, closed=True, facecolor="#e8f4ff", edgecolor="black", lw=2))
+    for k, (name, target) in enumerate(zip(course.target_names, course.targets, strict=True)):
+        bright = k in current
+        ax.add_patch(Polygon(target, closed=True, facecolor="limegreen" if bright else "#c8eec8",
+                             edgecolor="darkgreen", lw=2.5 if bright else 1.0, alpha=0.9 if bright else 0.6))
+        cx, cy = target.mean(axis=0)
+        ax.text(cx, cy, name + (" (current)" if bright else ""), ha="center", va="center", fontsize=fontsize)
+
+
+def draw_boat(ax, x: float, y: float, yaw: float, color: str, length_m: float = 5.0) -> None:
+    """A boat's hull, a triangle ``length_m`` long pointing along ``yaw`` (rad, CCW from east)."""
+    hull = np.array([[3.0, 0.0], [-2.0, 1.2], [-2.0, -1.2]]) * (length_m / 5.0)
+    c, s = math.cos(yaw), math.sin(yaw)
+    ax.add_patch(Polygon(hull @ np.array([[c, s], [-s, c]]) + (x, y), closed=True, facecolor=color,
+                         edgecolor="black", lw=0.8))
+
+
+def draw_wind(ax, tail, wind, length_m: float, label: str, fontsize: float = 9.0) -> None:
+    """An arrow ``length_m`` long from ``tail`` (x, y) along the wind (the air's velocity, where it flows TO)
+    and its label."""
+    tail = np.asarray(tail, dtype=float)
+    direction = np.asarray(wind, dtype=float) / float(np.linalg.norm(wind))
+    ax.annotate("", xy=tail + length_m * direction, xytext=tail,
+                arrowprops=dict(arrowstyle="-|>", lw=2.0, color="tab:blue"))
+    ax.text(tail[0] - 2.0, tail[1] + 3.0, label, ha="right", fontsize=fontsize, color="tab:blue")
+
+
 def render_scene(world: World, path: str | Path, tracks: Tracks | None = None, title: str | None = None,
                  dead_zone_radius_m: float = 12.0, highlight_boats=None) -> Path:
     """Draw ``world`` as it is now to the PNG ``path``; return the path.
@@ -46,15 +76,8 @@ def render_scene(world: World, path: str | Path, tracks: Tracks | None = None, t
     obs = world.observe()
     course = world.course
     fig, ax = plt.subplots(figsize=(12, 5.5), dpi=100)
-    ax.add_patch(Polygon(course.boundary, closed=True, facecolor="#e8f4ff", edgecolor="black", lw=2))
     shown = range(world.n_boats) if highlight_boats is None else [world.boat_index(b) for b in highlight_boats]
-    current = set(int(obs.target_index[b]) for b in shown)
-    for k, (name, target) in enumerate(zip(course.target_names, course.targets, strict=True)):
-        bright = k in current
-        ax.add_patch(Polygon(target, closed=True, facecolor="limegreen" if bright else "#c8eec8",
-                             edgecolor="darkgreen", lw=2.5 if bright else 1.0, alpha=0.9 if bright else 0.6))
-        cx, cy = target.mean(axis=0)
-        ax.text(cx, cy, name + (" (current)" if bright else ""), ha="center", va="center", fontsize=9)
+    draw_course(ax, course, current=set(int(obs.target_index[b]) for b in shown))
     wind = obs.true_wind_map
     speed = float(np.linalg.norm(wind))
     from_deg = math.degrees(math.atan2(-wind[1], -wind[0])) if speed > 0 else world.config.true_wind_from_deg
@@ -67,21 +90,13 @@ def render_scene(world: World, path: str | Path, tracks: Tracks | None = None, t
         if tracks is not None and tracks.points[b]:
             pts = np.array(tracks.points[b])
             ax.plot(pts[:, 0], pts[:, 1], color=color, lw=1.0, alpha=0.8)
-        hull = np.array([[3.0, 0.0], [-2.0, 1.2], [-2.0, -1.2]])
-        c, s = math.cos(yaw), math.sin(yaw)
-        ax.add_patch(Polygon(hull @ np.array([[c, s], [-s, c]]) + (x, y), closed=True, facecolor=color,
-                             edgecolor="black", lw=0.8))
+        draw_boat(ax, x, y, yaw, color)
         label = name + (" (anchored)" if obs.anchored[b] else "")
         ax.annotate(label, (x, y), xytext=(5, 6), textcoords="offset points", fontsize=8, color=color)
     xmin, ymin = course.boundary.min(axis=0)
     xmax, ymax = course.boundary.max(axis=0)
     if speed > 0:
-        tail = np.array([xmax - 15.0, ymax + 6.0])
-        direction = wind / speed
-        ax.annotate("", xy=tail + 12.0 * direction, xytext=tail,
-                    arrowprops=dict(arrowstyle="-|>", lw=2.0, color="tab:blue"))
-        ax.text(tail[0] - 2.0, tail[1] + 3.0, f"wind {speed:.1f} m/s from {from_deg:.1f} deg", ha="right",
-                fontsize=9, color="tab:blue")
+        draw_wind(ax, (xmax - 15.0, ymax + 6.0), wind, 12.0, f"wind {speed:.1f} m/s from {from_deg:.1f} deg")
     ax.set_xlim(xmin - 8.0, xmax + 8.0)
     ax.set_ylim(ymin - 8.0, ymax + 14.0)
     ax.set_aspect("equal")

@@ -277,6 +277,19 @@ class Course:
             raise CourseError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
 
 
+def write_course_yaml(course: Course, path: str | Path, comment: str = "") -> Path:
+    """Write ``course.to_dict()`` as a course file ``Course.from_yaml`` reads back equal, points as ``[x, y]``
+    rows, after ``comment``'s lines as YAML comments; return the path."""
+    import yaml
+
+    head = "".join(f"# {line}".rstrip() + "\n" for line in comment.splitlines())
+    text = yaml.safe_dump(course.to_dict(), sort_keys=False, default_flow_style=None, width=120)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(head + text)
+    return path
+
+
 def _yaml_form(data: Any, source: str) -> tuple[dict, tuple[float, float] | None]:
     """The YAML form of a course's data (a GeoJSON chart converted) with its keys checked, and its datum."""
     try:
