@@ -92,6 +92,10 @@ class TrainerConfig:
     # The generated lake the run sails (--lake SEED: sail_teleop's sailable_lake of that seed), None when the course
     # is a file's or the default; a run's files name it only when it is set.
     lake_seed: int | None = None
+    # While its own boat is anchored the teacher takes over a robot heading for the shore and sails it clear
+    # (sail_teleop.core.takeover; its limits are the teacher's takeover_* values): demonstrations from the
+    # robots' own states, as a person at the console gives them.
+    takeover: bool = False
     # While the robots learn, a robot that has sailed this many rounds since its start is put back at a varied
     # start (exp_teaching.Restarts; 0 = never).
     restart_every_rounds: int = 0

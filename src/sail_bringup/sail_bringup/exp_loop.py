@@ -32,11 +32,12 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from sail_agent.core import SharedAgent, action_of_yaw_rate, yaw_rate_of_action
+from sail_agent.core import Phase, SharedAgent, action_of_yaw_rate, yaw_rate_of_action
 from sail_perception.core import NearnessFourier
 from sail_sim.core import World
 
 from sail_bringup.exp_config import ExperimentConfig
+from sail_bringup.exp_teaching import Restarts, make_takeover
 
 # counts rows (per boat)
 C_TARGETS, C_ROUNDS, C_CONTACTS, C_STALLS = range(4)
@@ -90,6 +91,11 @@ class FrameLoop:
         self._rates_of_actions: dict[bytes, np.ndarray] = {}
         # A recorded teacher (exp_teacher_bag.TeacherBag) in the scripted teacher's place, or None.
         self.teacher_bag = None
+        # The teacher's supervision of the robots (sail_teleop Takeover, ``takeover``), or None; ``taught``: the
+        # robots it sailed in the last frame, which the agent learns from as the teacher's with this frame.
+        self.takeover = make_takeover(config, world.course) if config.trainer.takeover else None
+        self.taught = np.zeros(self.n_boats, dtype=np.bool_)
+        self.restarts = Restarts(config, world.course) if config.trainer.restart_every_rounds else None
 
     def _applied(self, yaw_rates: np.ndarray) -> np.ndarray:
         key = yaw_rates.tobytes()
@@ -120,6 +126,15 @@ class FrameLoop:
             self.world.set_anchored(int(b), bool(wanted[b]))
         self.anchoring_known = True
 
+    def _rounds_done(self, k: int, round_complete: np.ndarray, phase, stop_when_rounds: int) -> bool:
+        """Log the rounds completed by frame k of this call, restart the robots due; whether every boat has
+        completed ``stop_when_rounds`` rounds (when that is > 0)."""
+        for b in np.flatnonzero(round_complete):
+            self.round_log.append((self.frame + k + 1, int(b), int(self.counts[C_CONTACTS, b])))
+        if self.restarts is not None:
+            self.restarts.after_rounds(self.world, round_complete, phase, self.takeover)
+        return bool(stop_when_rounds) and bool(np.all(self.counts[C_ROUNDS] >= stop_when_rounds))
+
     def run(self, n_frames: int, track: np.ndarray | None = None, track_every: int = 1,
             stop_when_rounds: int = 0) -> int:
         """Step ``n_frames`` frames (fewer if ``stop_when_rounds`` > 0 and every boat has completed that many
@@ -137,6 +152,8 @@ class FrameLoop:
         kept = 0
         bag = None if self.teacher_bag is None else \
             self.teacher_bag.frames(self.frame, n_frames, int(counts[C_TARGETS, teacher]), agent.schedule)
+        takeover, taught = self.takeover, self.taught
+        taught_now = None if takeover is None else taught
         for k in range(n_frames):
             obs = observe()
             if wire:
@@ -147,12 +164,14 @@ class FrameLoop:
                 x = state(obs.target_ranges, obs.boundary_ranges, obs.apparent_wind_body)
             if bag is not None:
                 bag.inputs(k, obs, x, rewards)
-            decision = agent_step(x, rewards, applied_of(obs.applied_yaw_rate_radps))
+            decision = agent_step(x, rewards, applied_of(obs.applied_yaw_rate_radps), None, taught_now)
             if decision.phase_change is not None or not self.anchoring_known:
                 self.apply_anchoring(decision.anchored)
             actions = decision.actions  # a fresh array: the teacher's entry is replaced by its command
             if bag is None:
                 actions[teacher] = act(obs, teacher)
+            if takeover is not None:
+                takeover.act(obs, decision.phase is Phase.ANCHOR, actions, taught)
             result = step_world(rates_of(actions))
             if bag is not None:
                 bag.after_step(k, decision, result)
@@ -160,13 +179,11 @@ class FrameLoop:
             if kept < n_track and k % track_every == 0:
                 track[kept] = obs.pose
                 kept += 1
-            if _tally(result.target_reached, result.round_complete, result.boundary_contact, result.stall, counts):
-                for b in np.flatnonzero(result.round_complete):
-                    self.round_log.append((self.frame + k + 1, int(b), int(counts[C_CONTACTS, b])))
-                if stop_when_rounds and np.all(counts[C_ROUNDS] >= stop_when_rounds):
-                    self.rewards = rewards
-                    self.frame += k + 1
-                    return k + 1
+            if _tally(result.target_reached, result.round_complete, result.boundary_contact, result.stall, counts) \
+                    and self._rounds_done(k, result.round_complete, decision.phase, stop_when_rounds):
+                self.rewards = rewards
+                self.frame += k + 1
+                return k + 1
         self.rewards = rewards
         self.frame += n_frames
         return n_frames

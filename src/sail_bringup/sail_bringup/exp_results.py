@@ -52,6 +52,9 @@ def run_summary(config: ExperimentConfig, loop: FrameLoop, wall_time_s: float, r
         "boat_steps_per_s": boat_steps / wall_time_s if wall_time_s > 0 else None,
         "resumed_from_step": resumed_from_step,
         "evaluation": evaluation,
+        "takeover": None if loop.takeover is None else {"takeovers": loop.takeover.takeovers,
+                                                        "frames_in_control": loop.takeover.frames_in_control},
+        "restarts": None if loop.restarts is None else loop.restarts.restarts,
         "files": {"csv": CSV_NAME, "checkpoint": CHECKPOINT_NAME, "tracks": TRACKS_NAME},
     }
 

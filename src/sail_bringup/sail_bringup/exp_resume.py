@@ -47,7 +47,7 @@ from sail_bringup.exp_files import RUN_STATE_NAME, RunStateError
 from sail_bringup.exp_loop import FrameLoop, make_autopilot
 
 RUN_STATE_FORMAT = "sail_bringup.run_state"
-RUN_STATE_VERSION = 2
+RUN_STATE_VERSION = 3
 HEADER_KEYS = ("format", "version", "config", "step", "agent", "world", "autopilot", "loop", "wall_time_s", "curve")
 AGENT_PREFIX = "agent."  # the agent checkpoint's arrays
 # Bounds of a restored world, far beyond any sailing and small enough that a frame's arithmetic stays finite.
@@ -62,7 +62,8 @@ def save_run_state(folder: Path, config: ExperimentConfig, loop: FrameLoop, trac
     agent_header, agent_arrays = agent_contents(loop.agent)
     header = {"config": config.as_dict(), "step": loop.agent.step_count, "agent": agent_header,
               "world": world_values, "autopilot": loop.autopilot.state(),
-              "loop": {"frame": loop.frame, "anchoring_known": loop.anchoring_known},
+              "loop": {"frame": loop.frame, "anchoring_known": loop.anchoring_known,
+                       "teaching": teaching_state(loop)},
               "wall_time_s": wall_time_s, "curve": curve}
     arrays = {**{AGENT_PREFIX + k: v for k, v in agent_arrays.items()},
               **{f"world_{k}": v for k, v in world_arrays.items()}, "rewards": loop.rewards, "counts": loop.counts,
@@ -135,18 +136,7 @@ def _world(path: Path, config: ExperimentConfig, header: dict, fields: Fields) -
 def _autopilot(path: Path, config: ExperimentConfig, world: World, state):
     """The run's teacher, rebuilt from the config, with the file's checked memory."""
     autopilot = make_autopilot(config, world.course)
-    if not isinstance(state, dict) or set(state) != {"target_index", "side", "desired_heading_rad", "last_xy"}:
-        _fail(path, "field 'autopilot' is not the teacher's state")
-    check_count(path, "autopilot.target_index", state["target_index"], 0, len(world.course.targets) - 1)
-    check_count(path, "autopilot.side", state["side"], 0, 1)
-    if state["desired_heading_rad"] is not None:
-        _number(path, "autopilot.desired_heading_rad", state["desired_heading_rad"], 1e6)
-    last = state["last_xy"]
-    if last is not None:
-        if not isinstance(last, list) or len(last) != 2:
-            _fail(path, "field 'autopilot.last_xy' is not null or [x, y]")
-        for v in last:
-            _number(path, "autopilot.last_xy", v, 1e12)
+    _pilot_state(path, "autopilot", state, len(world.course.targets))
     autopilot.restore(state)
     return autopilot
 
@@ -162,12 +152,90 @@ def _loop(path: Path, config: ExperimentConfig, header: dict, fields: Fields, ag
         fields.fail("round_log", f"has a row that is not (frame in [1, {step}], boat in [0, {n}), contacts)")
     loop.round_log = [tuple(int(v) for v in row) for row in log]
     values = header["loop"]
-    if not isinstance(values, dict) or set(values) != {"frame", "anchoring_known"} or \
+    if not isinstance(values, dict) or set(values) != {"frame", "anchoring_known", "teaching"} or \
             not isinstance(values["anchoring_known"], bool):
         _fail(path, "field 'loop' is not the frame loop's state")
     loop.frame = check_count(path, "loop.frame", values["frame"], step, step)
     loop.anchoring_known = values["anchoring_known"]
+    restore_teaching(path, loop, values["teaching"])
     return loop
+
+
+def teaching_state(loop: FrameLoop) -> dict:
+    """The takeover's and the restarts' state (exp_teaching), None for what the run does not use."""
+    return {"takeover": None if loop.takeover is None else loop.takeover.state(),
+            "taught": loop.taught.tolist(),
+            "restarts": None if loop.restarts is None else loop.restarts.state()}
+
+
+def _pilot_state(path: Path, name: str, state, n_targets: int) -> None:
+    if not isinstance(state, dict) or set(state) != {"target_index", "side", "desired_heading_rad", "last_xy"}:
+        _fail(path, f"field {name!r} is not the teacher's state")
+    check_count(path, f"{name}.target_index", state["target_index"], 0, n_targets - 1)
+    check_count(path, f"{name}.side", state["side"], 0, 1)
+    if state["desired_heading_rad"] is not None:
+        _number(path, f"{name}.desired_heading_rad", state["desired_heading_rad"], 1e6)
+    last = state["last_xy"]
+    if last is not None and (not isinstance(last, list) or len(last) != 2):
+        _fail(path, f"field '{name}.last_xy' is not null or [x, y]")
+    for v in last or ():
+        _number(path, f"{name}.last_xy", v, 1e12)
+
+
+def _check_takeover(path: Path, state, loop: FrameLoop) -> None:
+    keys = {"in_control", "held_frames", "takeovers", "frames_in_control", "best_m", "since", "pilots"}
+    if not isinstance(state, dict) or set(state) != keys:
+        _fail(path, "field 'loop.teaching.takeover' is not the takeover's state")
+    takeover, n_targets = loop.takeover, len(loop.world.course.targets)
+    if state["in_control"] != -1 and state["in_control"] not in takeover.robots.tolist():
+        _fail(path, f"field 'loop.teaching.takeover.in_control' is {state['in_control']!r}, not -1 or a robot")
+    for name in ("held_frames", "takeovers", "frames_in_control"):
+        check_count(path, f"loop.teaching.takeover.{name}", state[name])
+    best, since = state["best_m"], state["since"]
+    if not isinstance(best, list) or len(best) != len(takeover.robots) or \
+            any(v is not None and _number(path, "loop.teaching.takeover.best_m", v, 1e12) < 0 for v in best):
+        _fail(path, "field 'loop.teaching.takeover.best_m' is not a distance (or null) per robot")
+    if not isinstance(since, list) or len(since) != len(takeover.robots) or \
+            any(not isinstance(row, list) or len(row) != 2 for row in since):
+        _fail(path, "field 'loop.teaching.takeover.since' is not a pair per robot")
+    for row in since:
+        check_count(path, "loop.teaching.takeover.since", row[0])
+        check_count(path, "loop.teaching.takeover.since", row[1], -1, n_targets - 1)
+    pilots = state["pilots"]
+    if not isinstance(pilots, dict) or set(pilots) != {str(b) for b in takeover.robots.tolist()}:
+        _fail(path, "field 'loop.teaching.takeover.pilots' is not a teacher's state per robot")
+    for b, pilot in pilots.items():
+        _pilot_state(path, f"loop.teaching.takeover.pilots.{b}", pilot, n_targets)
+
+
+def _check_restarts(path: Path, state, n_boats: int) -> None:
+    if not isinstance(state, dict) or set(state) != {"rng", "rounds", "restarts"}:
+        _fail(path, "field 'loop.teaching.restarts' is not the restarts' state")
+    check_pcg64_state(path, "loop.teaching.restarts.rng", state["rng"])
+    check_count(path, "loop.teaching.restarts.restarts", state["restarts"])
+    if not isinstance(state["rounds"], list) or len(state["rounds"]) != n_boats:
+        _fail(path, "field 'loop.teaching.restarts.rounds' is not a count per boat")
+    for v in state["rounds"]:
+        check_count(path, "loop.teaching.restarts.rounds", v)
+
+
+def restore_teaching(path: Path, loop: FrameLoop, state) -> None:
+    """Give the loop's takeover and restarts the file's checked state (refused: RunStateError)."""
+    if not isinstance(state, dict) or set(state) != {"takeover", "taught", "restarts"}:
+        _fail(path, "field 'loop.teaching' is not the teaching's state")
+    for name, part in (("takeover", loop.takeover), ("restarts", loop.restarts)):
+        if (state[name] is None) != (part is None):
+            _fail(path, f"field 'loop.teaching.{name}' does not match the run's configuration")
+    taught = state["taught"]
+    if not isinstance(taught, list) or len(taught) != loop.n_boats or not all(isinstance(v, bool) for v in taught):
+        _fail(path, "field 'loop.teaching.taught' is not a bool per boat")
+    if loop.takeover is not None:
+        _check_takeover(path, state["takeover"], loop)
+        loop.takeover.restore(state["takeover"])
+    if loop.restarts is not None:
+        _check_restarts(path, state["restarts"], loop.n_boats)
+        loop.restarts.restore(state["restarts"])
+    loop.taught[:] = taught
 
 
 def load_run_state(path: Path, config: ExperimentConfig, state_size: int,

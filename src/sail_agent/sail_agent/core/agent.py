@@ -57,6 +57,19 @@ def _check_setup(config: AgentConfig, boat_names: tuple, teacher_boats: tuple, s
         raise ValueError("evaluate=True needs a partition: load a checkpoint that has one")
 
 
+def checked_taught(taught, applied: np.ndarray, present: np.ndarray, is_teacher: np.ndarray,
+                   boat_names: tuple) -> np.ndarray | None:
+    """The taught mask of the present robots, checked (InvalidInput), or None when no present robot was taught."""
+    taught = np.ascontiguousarray(taught, dtype=np.bool_)
+    if taught.shape != is_teacher.shape:
+        raise InvalidInput(f"expected taught {is_teacher.shape}; got {taught.shape}")
+    taught = taught & present & ~is_teacher
+    bad = np.flatnonzero(taught & ((applied < 0) | (applied > 2)))
+    if len(bad):
+        raise InvalidInput(f"boat {boat_names[bad[0]]}: applied action not in 0..2")
+    return taught if taught.any() else None
+
+
 class SharedAgent:
     """The shared Q-learner of all boats with the paper's schedule; ``step`` once per frame."""
 
@@ -146,9 +159,11 @@ class SharedAgent:
         entropy = self.learner.entropy() if self.discretiser is not None else None
         return Measurements(self.summed_reward.array, entropy)
 
-    def step(self, states, rewards, applied_actions, present=None) -> Decision:
+    def step(self, states, rewards, applied_actions, present=None, taught=None) -> Decision:
         """One frame for all boats: ``states`` (B, D) s_{t+1}, ``rewards`` (B,) r_t, ``applied_actions`` (B,)
-        a_t as applied (read for teachers), ``present`` (B,) bool (None: all).
+        a_t as applied (read for teachers), ``present`` (B,) bool (None: all), ``taught`` (B,) bool (None: none):
+        the robots whose a_t the teacher chose (it had taken them over), whose transition is then the
+        teacher's, learnt with the applied action as a demonstration.
 
         Checks the present boats' inputs (InvalidInput, nothing changed), counts targets and the
         window's reward, records (RECORD), advances the schedule, updates Q and chooses a_{t+1}."""
@@ -160,6 +175,8 @@ class SharedAgent:
         if states.shape != (n, d) or rewards.shape != (n,) or applied.shape != (n,) or present.shape != (n,):
             raise InvalidInput(f"expected states ({n}, {d}), rewards, applied actions and present ({n},); got "
                                f"{states.shape}, {rewards.shape}, {applied.shape}, {present.shape}")
+        if taught is not None:
+            taught = checked_taught(taught, applied, present, self.is_teacher, self.boat_names)
         boat, code_or_targets, frame_sum = prepare_frame(states, rewards, applied, present, self.is_teacher,
                                                          self.config.target_reward, self.targets)
         if boat >= 0:
@@ -170,7 +187,7 @@ class SharedAgent:
         old_phase = self.phase
         change = None if self.config.evaluate else self._advance(step, states, present, code_or_targets)
         new_phase = self.phase
-        actions = self.learner_step.step(states, rewards, applied, present, (old_phase, new_phase), self.rng)
+        actions = self.learner_step.step(states, rewards, applied, present, (old_phase, new_phase), self.rng, taught)
         return Decision(step, new_phase, actions.copy(), self.learner_step.anchored(new_phase), change, row)
 
     def forget_pending(self) -> None:

@@ -12,6 +12,7 @@ from sail_agent.core.kernels import (
     CELL,
     HAS_PARTITION,
     HAS_PREV,
+    IS_TEACHER,
     MEMORY_ROWS,
     PREV_ACTION,
     PREV_CELL,
@@ -99,14 +100,19 @@ class LearnerStep:
             getattr(self, name)[:] = arrays[name]
         self.has_prev = arrays["has_prev"]
 
-    def step(self, states, rewards, applied, present, phases: tuple[Phase, Phase], rng: np.random.Generator):
+    def step(self, states, rewards, applied, present, phases: tuple[Phase, Phase], rng: np.random.Generator,
+             taught: np.ndarray | None = None):
         """The frame that moved from ``phases[0]`` to ``phases[1]``: draw 2 uniforms per boat, update, choose.
+        A ``taught`` robot's transition is the teacher's this frame (its applied action, which it keeps).
 
         Returns the live (B,) actions."""
         roles = self._role_pairs.get(phases)
         if roles is None:
             old, new = self._roles[phases[0]], self._roles[phases[1]]
             roles = self._role_pairs[phases] = np.array([self.is_teacher, old[0], new[1], new[0]], dtype=np.bool_)
+        if taught is not None:
+            roles = roles.copy()
+            roles[IS_TEACHER] |= taught
         rng.random(out=self._uniforms)
         if self.discretiser is not None:
             np.matmul(states, self.discretiser.generators_t, out=self._dots)

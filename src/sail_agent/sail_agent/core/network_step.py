@@ -100,9 +100,14 @@ class NetworkStep:
                                                  bool(old[0].any()))
         return masks
 
-    def step(self, states, rewards, applied, present, phases: tuple[Phase, Phase], rng: np.random.Generator):
-        """The frame that moved from ``phases[0]`` to ``phases[1]``; returns the live (B,) actions."""
+    def step(self, states, rewards, applied, present, phases: tuple[Phase, Phase], rng: np.random.Generator,
+             taught: np.ndarray | None = None):
+        """The frame that moved from ``phases[0]`` to ``phases[1]``; returns the live (B,) actions. A ``taught``
+        robot's transition is the teacher's this frame: stored among the demonstrations with its applied
+        action, which it keeps."""
         masks, learns = self._masks(phases)
+        if taught is not None:
+            masks = (masks[0] | taught, masks[1] & ~taught, masks[2] | taught)
         rng.random(out=self._uniforms)
         self.frames += 1
         if learns and self.started and self.frames % self.config.train_every_steps == 0:
