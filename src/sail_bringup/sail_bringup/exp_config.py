@@ -96,9 +96,6 @@ class TrainerConfig:
     # (sail_teleop.core.takeover; its limits are the teacher's takeover_* values): demonstrations from the
     # robots' own states, as a person at the console gives them.
     takeover: bool = False
-    # While the robots learn, a robot that has sailed this many rounds since its start is put back at a varied
-    # start (exp_teaching.Restarts; 0 = never).
-    restart_every_rounds: int = 0
 
     def __post_init__(self):
         problems = []
@@ -110,8 +107,7 @@ class TrainerConfig:
                      "curve_every_steps"):
             if getattr(self, name) < 1:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 1")
-        for name in ("track_last_steps", "evaluate_rounds", "curve_rounds", "teacher_bag_anchor_lag",
-                     "restart_every_rounds"):
+        for name in ("track_last_steps", "evaluate_rounds", "curve_rounds", "teacher_bag_anchor_lag"):
             if getattr(self, name) < 0:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 0")
         for name in ("evaluate_start_jitter_m", "evaluate_heading_jitter_deg"):

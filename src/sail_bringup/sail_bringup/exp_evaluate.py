@@ -105,7 +105,8 @@ def _evaluation_loop(config: ExperimentConfig, checkpoint: Path, course, world_c
     state_size = NearnessFourier(config.perception).state_size
     agent = SharedAgent.load(checkpoint, replace(config.agent, evaluate=True), t.boats, t.teacher_boats,
                              state_size)
-    return FrameLoop(config, World(world_config, course, t.boats), agent, make_autopilot(config, course))
+    alone = replace(config, trainer=replace(t, takeover=False))
+    return FrameLoop(alone, World(world_config, course, t.boats), agent, make_autopilot(config, course))
 
 
 def teacher_round_frames(config: ExperimentConfig, course, world_config, start, rounds: int = 1) -> list[int]:
@@ -197,8 +198,10 @@ def evaluate_condition(config: ExperimentConfig, checkpoint: Path, rounds: int, 
                        track: np.ndarray | None = None, with_teacher: bool = True, in_a_row: int = 1) -> dict:
     """K greedy rounds of the checkpoint's robots (and the teacher) on ``course`` in ``world_config``, each boat
     sailing ``in_a_row`` rounds in a row in each; with ``with_teacher`` each robot's rounds are also sailed by
-    the teacher alone from the same start."""
+    the teacher alone from the same start. Nobody is restarted and the teacher takes over no robot: the robots
+    sail on their own."""
     t = config.trainer
+    world_config = replace(world_config, restart_every_rounds=0)
     loop = _evaluation_loop(config, checkpoint, course, world_config)
     rng = np.random.default_rng([config.agent.seed, 0x5A11E7A1])
     records = []

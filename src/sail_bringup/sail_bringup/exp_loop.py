@@ -32,12 +32,12 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from sail_agent.core import Phase, SharedAgent, action_of_yaw_rate, yaw_rate_of_action
+from sail_agent.core import SharedAgent, action_of_yaw_rate, yaw_rate_of_action
 from sail_perception.core import NearnessFourier
 from sail_sim.core import World
 
 from sail_bringup.exp_config import ExperimentConfig
-from sail_bringup.exp_teaching import Restarts, make_takeover
+from sail_bringup.exp_teaching import make_takeover, teacher_takes
 
 # counts rows (per boat)
 C_TARGETS, C_ROUNDS, C_CONTACTS, C_STALLS = range(4)
@@ -95,7 +95,6 @@ class FrameLoop:
         # robots it sailed in the last frame, which the agent learns from as the teacher's with this frame.
         self.takeover = make_takeover(config, world.course) if config.trainer.takeover else None
         self.taught = np.zeros(self.n_boats, dtype=np.bool_)
-        self.restarts = Restarts(config, world.course) if config.trainer.restart_every_rounds else None
 
     def _applied(self, yaw_rates: np.ndarray) -> np.ndarray:
         key = yaw_rates.tobytes()
@@ -126,13 +125,11 @@ class FrameLoop:
             self.world.set_anchored(int(b), bool(wanted[b]))
         self.anchoring_known = True
 
-    def _rounds_done(self, k: int, round_complete: np.ndarray, phase, stop_when_rounds: int) -> bool:
-        """Log the rounds completed by frame k of this call, restart the robots due; whether every boat has
-        completed ``stop_when_rounds`` rounds (when that is > 0)."""
+    def _rounds_done(self, k: int, round_complete: np.ndarray, stop_when_rounds: int) -> bool:
+        """Log the rounds completed by frame k of this call; whether every boat has completed
+        ``stop_when_rounds`` rounds (when that is > 0)."""
         for b in np.flatnonzero(round_complete):
             self.round_log.append((self.frame + k + 1, int(b), int(self.counts[C_CONTACTS, b])))
-        if self.restarts is not None:
-            self.restarts.after_rounds(self.world, round_complete, phase, self.takeover)
         return bool(stop_when_rounds) and bool(np.all(self.counts[C_ROUNDS] >= stop_when_rounds))
 
     def run(self, n_frames: int, track: np.ndarray | None = None, track_every: int = 1,
@@ -154,6 +151,7 @@ class FrameLoop:
             self.teacher_bag.frames(self.frame, n_frames, int(counts[C_TARGETS, teacher]), agent.schedule)
         takeover, taught = self.takeover, self.taught
         taught_now = None if takeover is None else taught
+        offers = np.zeros(self.n_boats, dtype=np.int64)
         for k in range(n_frames):
             obs = observe()
             if wire:
@@ -171,7 +169,7 @@ class FrameLoop:
             if bag is None:
                 actions[teacher] = act(obs, teacher)
             if takeover is not None:
-                takeover.act(obs, decision.phase is Phase.ANCHOR, actions, taught)
+                teacher_takes(takeover, obs, decision.phase, actions, taught, offers)
             result = step_world(rates_of(actions))
             if bag is not None:
                 bag.after_step(k, decision, result)
@@ -180,7 +178,7 @@ class FrameLoop:
                 track[kept] = obs.pose
                 kept += 1
             if _tally(result.target_reached, result.round_complete, result.boundary_contact, result.stall, counts) \
-                    and self._rounds_done(k, result.round_complete, decision.phase, stop_when_rounds):
+                    and self._rounds_done(k, result.round_complete, stop_when_rounds):
                 self.rewards = rewards
                 self.frame += k + 1
                 return k + 1

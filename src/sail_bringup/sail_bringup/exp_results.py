@@ -54,7 +54,6 @@ def run_summary(config: ExperimentConfig, loop: FrameLoop, wall_time_s: float, r
         "evaluation": evaluation,
         "takeover": None if loop.takeover is None else {"takeovers": loop.takeover.takeovers,
                                                         "frames_in_control": loop.takeover.frames_in_control},
-        "restarts": None if loop.restarts is None else loop.restarts.restarts,
         "files": {"csv": CSV_NAME, "checkpoint": CHECKPOINT_NAME, "tracks": TRACKS_NAME},
     }
 

@@ -105,10 +105,12 @@ def _world(path: Path, config: ExperimentConfig, header: dict, fields: Fields) -
     """The run's world, rebuilt from the config, with the file's checked state."""
     world = World(config.world, config.make_course(), config.trainer.boats)
     values = header["world"]
-    if not isinstance(values, dict) or set(values) != {"frame", "rng", "wind_shift_rad", "wind_gust_fraction"}:
+    if not isinstance(values, dict) or \
+            set(values) != {"frame", "rng", "wind_shift_rad", "wind_gust_fraction", "restart_rng"}:
         _fail(path, "field 'world' is not a world's state")
     check_count(path, "world.frame", values["frame"], header["step"], header["step"])
     check_pcg64_state(path, "world.rng", values["rng"])
+    check_pcg64_state(path, "world.restart_rng", values["restart_rng"])
     _number(path, "world.wind_shift_rad", values["wind_shift_rad"], MAX_WIND_VARIATION)
     _number(path, "world.wind_gust_fraction", values["wind_gust_fraction"], MAX_WIND_VARIATION)
     n = world.n_boats
@@ -162,10 +164,8 @@ def _loop(path: Path, config: ExperimentConfig, header: dict, fields: Fields, ag
 
 
 def teaching_state(loop: FrameLoop) -> dict:
-    """The takeover's and the restarts' state (exp_teaching), None for what the run does not use."""
-    return {"takeover": None if loop.takeover is None else loop.takeover.state(),
-            "taught": loop.taught.tolist(),
-            "restarts": None if loop.restarts is None else loop.restarts.state()}
+    """The takeover's state (exp_teaching), None when the run has none, and the robots it sailed last frame."""
+    return {"takeover": None if loop.takeover is None else loop.takeover.state(), "taught": loop.taught.tolist()}
 
 
 def _pilot_state(path: Path, name: str, state, n_targets: int) -> None:
@@ -183,7 +183,7 @@ def _pilot_state(path: Path, name: str, state, n_targets: int) -> None:
 
 
 def _check_takeover(path: Path, state, loop: FrameLoop) -> None:
-    keys = {"in_control", "held_frames", "takeovers", "frames_in_control", "best_m", "since", "pilots"}
+    keys = {"in_control", "held_frames", "takeovers", "frames_in_control", "target", "best_m", "since", "pilots"}
     if not isinstance(state, dict) or set(state) != keys:
         _fail(path, "field 'loop.teaching.takeover' is not the takeover's state")
     takeover, n_targets = loop.takeover, len(loop.world.course.targets)
@@ -191,16 +191,16 @@ def _check_takeover(path: Path, state, loop: FrameLoop) -> None:
         _fail(path, f"field 'loop.teaching.takeover.in_control' is {state['in_control']!r}, not -1 or a robot")
     for name in ("held_frames", "takeovers", "frames_in_control"):
         check_count(path, f"loop.teaching.takeover.{name}", state[name])
-    best, since = state["best_m"], state["since"]
-    if not isinstance(best, list) or len(best) != len(takeover.robots) or \
+    n = len(takeover.robots)
+    best = state["best_m"]
+    if not isinstance(best, list) or len(best) != n or \
             any(v is not None and _number(path, "loop.teaching.takeover.best_m", v, 1e12) < 0 for v in best):
         _fail(path, "field 'loop.teaching.takeover.best_m' is not a distance (or null) per robot")
-    if not isinstance(since, list) or len(since) != len(takeover.robots) or \
-            any(not isinstance(row, list) or len(row) != 2 for row in since):
-        _fail(path, "field 'loop.teaching.takeover.since' is not a pair per robot")
-    for row in since:
-        check_count(path, "loop.teaching.takeover.since", row[0])
-        check_count(path, "loop.teaching.takeover.since", row[1], -1, n_targets - 1)
+    for name, high in (("since", MAX_COUNT), ("target", n_targets - 1)):
+        if not isinstance(state[name], list) or len(state[name]) != n:
+            _fail(path, f"field 'loop.teaching.takeover.{name}' is not a count per robot")
+        for v in state[name]:
+            check_count(path, f"loop.teaching.takeover.{name}", v, 0, high)
     pilots = state["pilots"]
     if not isinstance(pilots, dict) or set(pilots) != {str(b) for b in takeover.robots.tolist()}:
         _fail(path, "field 'loop.teaching.takeover.pilots' is not a teacher's state per robot")
@@ -208,33 +208,18 @@ def _check_takeover(path: Path, state, loop: FrameLoop) -> None:
         _pilot_state(path, f"loop.teaching.takeover.pilots.{b}", pilot, n_targets)
 
 
-def _check_restarts(path: Path, state, n_boats: int) -> None:
-    if not isinstance(state, dict) or set(state) != {"rng", "rounds", "restarts"}:
-        _fail(path, "field 'loop.teaching.restarts' is not the restarts' state")
-    check_pcg64_state(path, "loop.teaching.restarts.rng", state["rng"])
-    check_count(path, "loop.teaching.restarts.restarts", state["restarts"])
-    if not isinstance(state["rounds"], list) or len(state["rounds"]) != n_boats:
-        _fail(path, "field 'loop.teaching.restarts.rounds' is not a count per boat")
-    for v in state["rounds"]:
-        check_count(path, "loop.teaching.restarts.rounds", v)
-
-
 def restore_teaching(path: Path, loop: FrameLoop, state) -> None:
-    """Give the loop's takeover and restarts the file's checked state (refused: RunStateError)."""
-    if not isinstance(state, dict) or set(state) != {"takeover", "taught", "restarts"}:
+    """Give the loop's takeover the file's checked state (refused: RunStateError)."""
+    if not isinstance(state, dict) or set(state) != {"takeover", "taught"}:
         _fail(path, "field 'loop.teaching' is not the teaching's state")
-    for name, part in (("takeover", loop.takeover), ("restarts", loop.restarts)):
-        if (state[name] is None) != (part is None):
-            _fail(path, f"field 'loop.teaching.{name}' does not match the run's configuration")
+    if (state["takeover"] is None) != (loop.takeover is None):
+        _fail(path, "field 'loop.teaching.takeover' does not match the run's configuration")
     taught = state["taught"]
     if not isinstance(taught, list) or len(taught) != loop.n_boats or not all(isinstance(v, bool) for v in taught):
         _fail(path, "field 'loop.teaching.taught' is not a bool per boat")
     if loop.takeover is not None:
         _check_takeover(path, state["takeover"], loop)
         loop.takeover.restore(state["takeover"])
-    if loop.restarts is not None:
-        _check_restarts(path, state["restarts"], loop.n_boats)
-        loop.restarts.restore(state["restarts"])
     loop.taught[:] = taught
 
 

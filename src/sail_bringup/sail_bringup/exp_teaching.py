@@ -1,23 +1,15 @@
-"""What the headless trainer adds to the paper's teaching for learners that learn from demonstrations.
+"""The teacher taking over robots in the headless trainer: sail_teleop's ``Takeover`` on the trainer's frames.
 
-- ``make_takeover``: the teacher's supervision of the robots (sail_teleop ``Takeover``): while its own boat is
-  anchored it takes over a robot in trouble and sails it clear, and those frames are demonstrations.
-- ``Restarts``: while the robots learn (TEACH and ANCHOR), a robot that has sailed ``restart_every_rounds``
-  rounds since its last start is put back at a varied start (its course start moved within
-  ``evaluate_start_jitter_m`` and turned within ``evaluate_heading_jitter_deg``, as the evaluation starts
-  it), so that the legs from the starts are sailed, and taught, again and again, not once. A robot the
-  teacher sails is not moved. The starts are drawn from a Generator of their own (seeded by the run's seed),
-  so the agent's and the world's draws stay those of the run without restarts.
+Every frame the supervision proposes the robot the teacher would sail and its action (it watches the robots in
+every phase); the proposal is taken only while the agent is in ANCHOR (the teacher's own boat anchored): the
+robot's action is then the teacher's, and the agent learns that frame as the teacher's with the next frame's
+states (``SharedAgent.step``'s ``taught``). agent_node takes autopilot_node's proposals the same way.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from sail_agent.core import Phase
-from sail_sim.core.starts import jittered_start
-
-RESTART_SEED_WORD = 0x5EA7  # the restarts' Generator: PCG64([seed, RESTART_SEED_WORD])
-LEARNING_PHASES = (Phase.TEACH, Phase.ANCHOR)
+from sail_agent.core import NO_TEACHER, Phase, take_teacher_actions
 
 
 def make_takeover(config, course, world_config=None):
@@ -29,39 +21,15 @@ def make_takeover(config, course, world_config=None):
     return Takeover(course, config.world if world_config is None else world_config, robots, config.teacher)
 
 
-class Restarts:
-    """Puts robots back at varied starts every ``restart_every_rounds`` rounds (see the module docstring)."""
-
-    def __init__(self, config, course):
-        t = config.trainer
-        self.every = t.restart_every_rounds
-        self.course = course
-        self.jitter = (t.evaluate_start_jitter_m, t.evaluate_heading_jitter_deg)
-        self.robots = np.array([name not in t.teacher_boats for name in t.boats])
-        self.rng = np.random.Generator(np.random.PCG64([config.agent.seed, RESTART_SEED_WORD]))
-        self.rounds = np.zeros(len(t.boats), dtype=np.int64)  # rounds since each boat's last start
-        self.restarts = 0
-
-    def after_rounds(self, world, round_complete: np.ndarray, phase: Phase, takeover) -> None:
-        """Count the frame's completed rounds; put back the robots due for a start."""
-        self.rounds += round_complete
-        if phase not in LEARNING_PHASES:
-            return
-        for b in np.flatnonzero(round_complete & self.robots & (self.rounds >= self.every)):
-            if takeover is not None and takeover.in_control == b:
-                continue
-            start = self.course.starts[b % len(self.course.starts)]
-            world.place_boat(int(b), *jittered_start(self.course, start, *self.jitter, self.rng))
-            self.rounds[b] = 0
-            self.restarts += 1
-            if takeover is not None:
-                takeover.restarted(int(b))
-
-    def state(self) -> dict:
-        return {"rng": self.rng.bit_generator.state, "rounds": self.rounds.tolist(), "restarts": self.restarts}
-
-    def restore(self, state: dict) -> None:
-        """Undo ``state()``; the caller has checked the values."""
-        self.rng.bit_generator.state = state["rng"]
-        self.rounds[:] = state["rounds"]
-        self.restarts = int(state["restarts"])
+def teacher_takes(takeover, obs, phase: Phase, actions: np.ndarray, taught: np.ndarray,
+                  teacher_actions: np.ndarray) -> None:
+    """This frame's proposal of ``takeover``, as the agent takes it (``take_teacher_actions``): applied to
+    ``actions`` (B,) in ANCHOR, ``taught`` (B,) set to the robot the teacher sails; ``teacher_actions`` (B,) is
+    scratch."""
+    boat, action = takeover.propose(obs)
+    teacher_actions[:] = NO_TEACHER
+    if boat >= 0:
+        teacher_actions[boat] = action
+    take_teacher_actions(phase, actions, teacher_actions, taught)
+    if boat >= 0 and taught[boat]:
+        takeover.accepted(boat)

@@ -42,6 +42,8 @@ from sail_bringup.exp_files import SUMMARY_NAME, RunStateError, attach_evaluatio
 from sail_bringup.exp_trainer import Trainer
 
 LOG_EVERY_S = 30.0
+LAKES_LEARNER = "bc"  # the lakes grid's learner unless --grid-learners says otherwise
+LAKES_DEFAULT = "1000-1019"  # the lakes grid's lake seeds unless --grid-lakes says otherwise: the evaluation lakes
 LEARNER_EVALUATE_ROUNDS = 25  # evaluation rounds of the learners grid unless --evaluate says otherwise
 # Frames an evaluation round of the learners grid may last unless --evaluate-max-steps says otherwise: 4.5x
 # the teacher's ~1,300, far beyond the 1.25x a successful learner may take.
@@ -433,10 +435,14 @@ def build_parser() -> argparse.ArgumentParser:
         prog="sail-experiment", description=__doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--out", required=True, help="output folder; each run gets a subfolder")
-    parser.add_argument("--grid", choices=("paper", "learners"), default=None,
-                        help="the paper's grid (m in {10, 20, 50, 100, 200, 500} x seeds {0, 1}), or the "
+    parser.add_argument("--grid", choices=("paper", "learners", "lakes"), default=None,
+                        help="the paper's grid (m in {10, 20, 50, 100, 200, 500} x seeds {0, 1}), the "
                              f"learner comparison ({', '.join(LEARNER_VARIANTS)} x seeds {{0, 1, 2}}, "
-                             "evaluated with the held-out conditions)")
+                             "evaluated with the held-out conditions), or learners x generated lakes "
+                             f"(--grid-learners, default {LAKES_LEARNER}, x --grid-lakes, default "
+                             f"{LAKES_DEFAULT}, x --grid-seeds, default 0)")
+    parser.add_argument("--grid-lakes", default=None,
+                        help="lake seeds of the lakes grid: comma-separated seeds and ranges (1000-1019)")
     parser.add_argument("--grid-learners", default=None,
                         help=f"comma-separated variants of the learners grid (of {', '.join(LEARNER_VARIANTS)})")
     parser.add_argument("--grid-m", default=None, help="comma-separated m values of the grid (overrides paper's)")
@@ -474,9 +480,37 @@ def learner_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
     return configs
 
 
+def parse_seeds(text: str) -> list[int]:
+    """'1,3,10-12' -> [1, 3, 10, 11, 12]."""
+    seeds = []
+    for part in text.split(","):
+        low, _, high = part.partition("-")
+        seeds += list(range(int(low), int(high or low) + 1))
+    return seeds
+
+
+def lake_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
+    """Learners x generated lakes x seeds: each run trained and evaluated on its own lake."""
+    names = args.grid_learners.split(",") if args.grid_learners else [LAKES_LEARNER]
+    unknown = [n for n in names if n not in LEARNER_VARIANTS]
+    if unknown:
+        raise ValueError(f"--grid-learners: {unknown} not among {list(LEARNER_VARIANTS)}")
+    seeds = [int(v) for v in args.grid_seeds.split(",")] if args.grid_seeds else [0]
+    configs = []
+    for name in names:
+        for lake in parse_seeds(args.grid_lakes or LAKES_DEFAULT):
+            run_args = argparse.Namespace(**{**vars(args), "learner": name, "lake": lake, "course": None})
+            for seed in seeds:
+                c = config_from_args(run_args, args.m, seed, "random")
+                configs.append(replace(c, trainer=replace(c.trainer, label=f"{name}_lake{lake}")))
+    return configs
+
+
 def grid_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
     if args.grid == "learners":
         return learner_configs(args)
+    if args.grid == "lakes":
+        return lake_configs(args)
     ms = [int(v) for v in args.grid_m.split(",")] if args.grid_m else list(PAPER_GRID_M)
     seeds = [int(v) for v in args.grid_seeds.split(",")] if args.grid_seeds else list(PAPER_GRID_SEEDS)
     discretisers = ("random", "kmeans") if args.discretiser == "both" else (args.discretiser,)

@@ -47,6 +47,7 @@ class GraphConfig:
     sim_sensors: bool = True  # False: the sim's physics only, the scans and rewards from the chart rangers and referee
     agent_parameters: tuple[tuple[str, object], ...] = ()  # more agent_node parameters (name, value)
     sim_parameters: tuple[tuple[str, object], ...] = ()  # more sim_node parameters (name, value)
+    autopilot_parameters: tuple[tuple[str, object], ...] = ()  # more autopilot_node parameters (name, value)
 
     @property
     def mode(self) -> str:
@@ -83,8 +84,10 @@ def graph_specs(cfg: GraphConfig, package_share: Callable[[str], Path] = package
     name = SPLIT_LAUNCH_FILE if cfg.teacher == "autopilot" and not cfg.sim_sensors else LAUNCH_FILES[cfg.teacher]
     launch = package_share("sail_bringup") / "launch" / name
     specs = LaunchReader(package_share).specs(launch, launch_arguments(cfg))
-    return with_parameters(with_parameters(specs, "agent_node", cfg.agent_parameters), "sim_node",
-                           cfg.sim_parameters)
+    for executable, parameters in (("agent_node", cfg.agent_parameters), ("sim_node", cfg.sim_parameters),
+                                   ("autopilot_node", cfg.autopilot_parameters)):
+        specs = with_parameters(specs, executable, parameters)
+    return specs
 
 
 def with_parameters(specs: list[NodeSpec], executable: str,

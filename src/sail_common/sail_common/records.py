@@ -5,7 +5,8 @@ graph's per-frame messages must carry their frame's stamp. A PointCloud2 with ``
 ``width`` = 1 is a header plus one record whose ``fields`` name its blocks (``PointField``
 name, byte offset, FLOAT32, count = the block's size): a self-describing, stamped float vector
 that every ROS tool can read. ``state`` (the 72-value state, blocks target_coefficients,
-boundary_coefficients, apparent_wind) and ``reward`` (one block ``reward``) use it.
+boundary_coefficients, apparent_wind), ``reward`` (one block ``reward``) and ``takeover`` (the teacher's
+takeover of a robot: ``in_control``, ``yaw_rate_radps``) use it.
 
 ``RecordLayout(blocks)``: ``message(values, stamp, frame_id)`` builds one, ``fill(msg, values,
 stamp)`` refills one (a publisher reuses its message: publishing serialises it at once),
@@ -77,3 +78,6 @@ class RecordLayout:
 
 
 REWARD = RecordLayout([("reward", 1)])
+# A teacher's takeover of a robot for one frame: in_control 1 when the teacher sails the robot this frame, with the
+# yaw rate it commands (rad/s); 0 (and a yaw rate of 0) when it leaves the robot to the agent.
+TAKEOVER = RecordLayout([("in_control", 1), ("yaw_rate_radps", 1)])

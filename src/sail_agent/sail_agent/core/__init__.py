@@ -30,6 +30,7 @@ from sail_agent.core.qlearning import (
     update_q,
 )
 from sail_agent.core.schedule import PhaseChange, Schedule
+from sail_agent.core.takeover import NO_TEACHER, take_teacher_actions
 
 __all__ = [
     "N_ACTIONS", "STRAIGHT", "TURN_LEFT", "TURN_RIGHT", "action_of_yaw_rate", "yaw_rate_of_action", "Decision",
@@ -37,5 +38,6 @@ __all__ = [
     "CheckpointError", "CheckpointForeign", "CheckpointInvalid", "CheckpointMismatch", "DISCRETISERS",
     "WORLD_FIELDS", "AgentConfig",
     "Phase", "Discretiser", "PartitionError", "Measurements", "SStar", "s_star_construction", "MAX_ENTROPY_BITS",
-    "QLearner", "entropy_bits", "select_action", "softmax", "update_q", "PhaseChange", "Schedule",
+    "QLearner", "entropy_bits", "select_action", "softmax", "update_q", "PhaseChange", "Schedule", "NO_TEACHER",
+    "take_teacher_actions",
 ]

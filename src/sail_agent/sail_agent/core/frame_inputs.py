@@ -1,10 +1,12 @@
 """Each boat's state, reward and odom of a frame, paired by stamp into the arrays of ``SharedAgent.step``.
 
 One ``sail_common.frames.FrameAssembler`` over the parts (boat index, kind), kinds ``state``,
-``reward`` and ``odom``, keeps incomplete frames: a frame is released when all its parts have
+``reward`` and ``odom`` (and ``takeover``, the teacher's takeover record, for the robots a teacher
+watches), keeps incomplete frames: a frame is released when all its parts have
 come, when a newer frame is released, when ``timeout_s`` of the injected clock has passed since
 its first part, or when more than ``capacity`` frames are open. A boat is present in a frame
-when its three parts came and are valid; a malformed message (its fault is given, or its value
+when its three parts came and are valid (a robot whose takeover record is missing or malformed is
+left to the agent); a malformed message (its fault is given, or its value
 is not finite or of the wrong length) is an invalid part, so its frame still completes early.
 Frames are bounded by ``sail_common.frames.FRAME_WINDOW_NS`` around the current one: a part far
 ahead or behind is dropped, and once frames outside the window complete ``FOLLOW_AFTER`` times in
@@ -25,6 +27,7 @@ import numpy as np
 from sail_common.frames import AHEAD, BEHIND, DUPLICATE, FRAME_WINDOW_NS, LATE, Frame, FrameAssembler
 
 from sail_agent.core.actions import STRAIGHT, action_of_yaw_rate
+from sail_agent.core.takeover import NO_TEACHER
 
 KINDS = ("state", "reward", "odom")
 # The pairing's drops reported under the part's topic.
@@ -40,6 +43,7 @@ class FrameInput(NamedTuple):
     applied: np.ndarray   # (B,) int64 action applied during the last frame; STRAIGHT for absent boats
     present: np.ndarray   # (B,) bool
     after_jump: bool = False  # the first frame after the stamps jumped (a restarted sim): nothing spans it
+    teacher_actions: np.ndarray | None = None  # (B,) int64 the teacher's action for a robot it sails, else -1
 
 
 def mispaired(frame: Frame) -> bool:
@@ -51,12 +55,15 @@ class FrameInputs:
     """Pairs the boats' messages by stamp; ``state``, ``reward``, ``odom`` and ``poll`` return released frames."""
 
     def __init__(self, boat_names: Sequence[str], state_size: int, turn_rate_radps: float,
-                 clock: Callable[[], float], timeout_s: float, on_fault: Callable[[str, str], None]):
+                 clock: Callable[[], float], timeout_s: float, on_fault: Callable[[str, str], None],
+                 takeover_boats: Sequence[int] = ()):
         self.boat_names = tuple(boat_names)
         self.state_size = int(state_size)
         self.turn_rate_radps = float(turn_rate_radps)
         self._on_fault = on_fault
+        self.takeover_boats = tuple(sorted(int(b) for b in takeover_boats))
         parts = [(i, kind) for i in range(len(self.boat_names)) for kind in KINDS]
+        parts += [(i, "takeover") for i in self.takeover_boats]
         self.assembler = FrameAssembler(parts, clock, timeout_s=timeout_s, keep_incomplete=True,
                                         window_ns=FRAME_WINDOW_NS)
 
@@ -82,6 +89,15 @@ class FrameInputs:
             fault = "non-finite yaw rate"
         action = None if fault else action_of_yaw_rate(yaw_rate_radps, self.turn_rate_radps)
         return self._offer(boat, "odom", stamp, action, fault)
+
+    def takeover(self, boat: int, stamp: int, in_control: float, yaw_rate_radps: float,
+                 fault: str | None = None) -> list[FrameInput]:
+        """The teacher's takeover record of robot ``boat`` for frame ``stamp``: whether it sails the robot, and
+        with what yaw rate."""
+        if fault is None and not (np.isfinite(yaw_rate_radps) and in_control in (0.0, 1.0)):
+            fault = "in_control not 0 or 1, or a non-finite yaw rate"
+        action = NO_TEACHER if fault or not in_control else action_of_yaw_rate(yaw_rate_radps, self.turn_rate_radps)
+        return self._offer(boat, "takeover", stamp, None if fault else action, fault)
 
     def restart(self) -> list[FrameInput]:
         """A sim (re)started the world: the frames of its that came before the news (``FrameAssembler.restart``)."""
@@ -122,4 +138,20 @@ class FrameInputs:
         if not present.all():
             missing = ", ".join(self.boat_names[i] for i in np.flatnonzero(~present))
             self._on_fault("frame", f"went on without {missing}")
-        return FrameInput(frame.stamp, states, rewards, applied, present, frame.after_jump)
+        return FrameInput(frame.stamp, states, rewards, applied, present, frame.after_jump, self._teacher(frame))
+
+    def _teacher(self, frame: Frame) -> np.ndarray | None:
+        """(B,) the teacher's actions of the frame's takeover records (-1: none), None when no robot is watched."""
+        if not self.takeover_boats:
+            return None
+        actions = np.full(len(self.boat_names), NO_TEACHER, dtype=np.int64)
+        missing = []
+        for i in self.takeover_boats:
+            value = frame.parts.get((i, "takeover"), (None, None))[1]
+            if value is None:
+                missing.append(self.boat_names[i])
+            else:
+                actions[i] = value
+        if missing:
+            self._on_fault("frame", f"went on without the takeover of {', '.join(missing)}")
+        return actions

@@ -27,7 +27,7 @@ from sail_common.hops import hop_log
 from sail_common.messages import pose_fault
 from sail_common.params import declare
 from sail_common.qos import COMMAND, LATCHED, stream_qos
-from sail_common.records import REWARD, RecordLayout
+from sail_common.records import REWARD, TAKEOVER, RecordLayout
 from sail_common.runtime import run
 from sail_common.wire import subscribe
 from sail_common.wire_out import TwistTemplate
@@ -36,7 +36,7 @@ from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
-from sail_agent.core import STRAIGHT, CheckpointError, Decision, yaw_rate_of_action
+from sail_agent.core import STRAIGHT, CheckpointError, Decision, take_teacher_actions, yaw_rate_of_action
 from sail_agent.core.checkpointing import Checkpoints
 from sail_agent.core.frame_inputs import FrameInput, FrameInputs
 from sail_agent.core.warm import compile_kernels
@@ -81,6 +81,60 @@ class CommandOutputs:
             pub.publish(template.bytes_of(header_stamp, float(rates[i])))
 
 
+class FrameSubscriptions:
+    """Every boat's per-frame topics (``state``, ``reward``, ``odom``, and ``takeover`` for the watched robots) read
+    from their bytes (sail_common.wire) into FrameInputs; each released frame goes to ``take``."""
+
+    def __init__(self, node: Node, inputs: FrameInputs, take, qos):
+        self.node, self.inputs, self.take = node, inputs, take
+        self.boats = inputs.boat_names
+        self.newest_stamp = 0  # the newest frame heard of, ns
+        drop = node.faults.drop
+        for i, boat in enumerate(self.boats):
+            subscribe(node, PointCloud2, f"{boat}/state", lambda m, i=i: self._on_state(i, m), qos, drop)
+            subscribe(node, PointCloud2, f"{boat}/reward", lambda m, i=i: self._on_reward(i, m), qos, drop)
+            subscribe(node, Odometry, f"{boat}/odom", lambda m, i=i: self._on_odom(i, m), qos, drop)
+        for i in inputs.takeover_boats:
+            subscribe(node, PointCloud2, f"{self.boats[i]}/takeover", lambda m, i=i: self._on_takeover(i, m), qos,
+                      drop)
+
+    def _stamp(self, i: int, kind: str, msg) -> int | None:
+        stamp = msg.header.stamp
+        if stamp.sec < 0 or stamp.nanosec >= NS_PER_S:
+            self.node.faults.drop(f"{self.boats[i]}/{kind}", "invalid stamp")
+            return None
+        ns = stamp_ns(stamp)
+        self.newest_stamp = max(self.newest_stamp, ns)
+        return ns
+
+    def _on_state(self, i: int, msg: PointCloud2) -> None:
+        stamp = self._stamp(i, "state", msg)
+        if stamp is not None:
+            self.node.hops.mark(stamp, f"state:{self.boats[i]}")
+            fault = record_fault(msg)
+            values = None if fault else np.frombuffer(msg.data, dtype=np.float32)
+            self.take(self.inputs.state(i, stamp, values, fault))
+
+    def _on_reward(self, i: int, msg: PointCloud2) -> None:
+        stamp = self._stamp(i, "reward", msg)
+        if stamp is not None:
+            fault = REWARD.fault(msg)
+            reward = 0.0 if fault else float(REWARD.values(msg)[0])
+            self.take(self.inputs.reward(i, stamp, reward, fault))
+
+    def _on_odom(self, i: int, msg: Odometry) -> None:
+        stamp = self._stamp(i, "odom", msg)
+        if stamp is not None:
+            self.take(self.inputs.odom(i, stamp, float(msg.twist.twist.angular.z), pose_fault(msg.pose.pose)))
+
+    def _on_takeover(self, i: int, msg: PointCloud2) -> None:
+        stamp = self._stamp(i, "takeover", msg)
+        if stamp is not None:
+            fault = TAKEOVER.fault(msg)
+            values = (0.0, 0.0) if fault else TAKEOVER.values(msg)
+            self.take(self.inputs.takeover(i, stamp, float(values[0]), float(values[1]), fault))
+
+
 class AgentNode(Node):
     """Messages to FrameInputs, each released frame to SharedAgent.step, decisions to anchoring and commands."""
 
@@ -90,6 +144,9 @@ class AgentNode(Node):
         unknown = [t for t in p.teacher_boats if t not in p.boats]
         if unknown:
             raise InvalidParameterValueException("teacher_boats", p.teacher_boats, f"{unknown} not among boats")
+        unknown = [t for t in p.takeover_boats if t not in p.boats or t in p.teacher_boats]
+        if unknown:
+            raise InvalidParameterValueException("takeover_boats", p.takeover_boats, f"{unknown} are not robots")
         self.checkpoints = Checkpoints(p.checkpoint_path, p.checkpoint_interval_steps, p.resume)
         if p.evaluate and not self.checkpoints.resumes:
             raise InvalidParameterValueException(
@@ -100,7 +157,7 @@ class AgentNode(Node):
         self.inputs: FrameInputs | None = None
         self.anchoring: Anchoring | None = None
         self._queue: deque[FrameInput] = deque()
-        self._newest_stamp = 0
+        self.frame_subscriptions: FrameSubscriptions | None = None
         self.commands: CommandOutputs | None = None
         self.hops = hop_log(self.get_fully_qualified_name())
         self._phase_pub = self.create_publisher(String, "~/phase", LATCHED)
@@ -120,16 +177,13 @@ class AgentNode(Node):
         except (CheckpointError, OSError) as exc:
             raise InvalidParameterValueException("checkpoint_path", p.checkpoint_path, str(exc)) from exc
         compile_kernels(self.agent.config, self.boats, p.teacher_boats, p.state_size)  # before it listens
+        watched = [self.boats.index(b) for b in p.takeover_boats]
         self.inputs = FrameInputs(self.boats, p.state_size, self.agent.config.turn_rate_radps, time.monotonic,
-                                  p.missing_boat_timeout_s, self.faults.drop)
+                                  p.missing_boat_timeout_s, self.faults.drop, watched)
+        self.taught = np.zeros(len(self.boats), dtype=np.bool_)  # the robots the teacher sailed in the last frame
         self.anchoring = Anchoring(self, self.boats, self.faults, p.service_timeout_s, p.service_retries,
                                    p.anchoring)
-        qos = stream_qos(p.mode)
-        drop = self.faults.drop  # raw: each message read from its bytes (sail_common.wire)
-        for i, boat in enumerate(self.boats):
-            subscribe(self, PointCloud2, f"{boat}/state", lambda m, i=i: self._on_state(i, m), qos, drop)
-            subscribe(self, PointCloud2, f"{boat}/reward", lambda m, i=i: self._on_reward(i, m), qos, drop)
-            subscribe(self, Odometry, f"{boat}/odom", lambda m, i=i: self._on_odom(i, m), qos, drop)
+        self.frame_subscriptions = FrameSubscriptions(self, self.inputs, self._take, stream_qos(p.mode))
         self.commands = CommandOutputs(self, self.boats, list(p.teacher_boats))
         # Steady clock: in lockstep the sim clock stands still while a boat is silent.
         self.create_timer(min(0.05, p.missing_boat_timeout_s), lambda: self._take(self.inputs.poll()),
@@ -142,37 +196,6 @@ class AgentNode(Node):
             f"turn rate {world.turn_rate_radps:.4f} rad/s, target reward "
             f"{world.reward_target}, {world.targets_per_round} targets a round, phase {self.agent.phase.value} "
             f"at step {self.agent.step_count}{resumed}")
-
-    # --- inputs -------------------------------------------------------------------------------
-
-    def _stamp(self, i: int, kind: str, msg) -> int | None:
-        stamp = msg.header.stamp
-        if stamp.sec < 0 or stamp.nanosec >= NS_PER_S:
-            self.faults.drop(f"{self.boats[i]}/{kind}", "invalid stamp")
-            return None
-        ns = stamp_ns(stamp)
-        self._newest_stamp = max(self._newest_stamp, ns)
-        return ns
-
-    def _on_state(self, i: int, msg: PointCloud2) -> None:
-        stamp = self._stamp(i, "state", msg)
-        if stamp is not None:
-            self.hops.mark(stamp, f"state:{self.boats[i]}")
-            fault = record_fault(msg)
-            values = None if fault else np.frombuffer(msg.data, dtype=np.float32)
-            self._take(self.inputs.state(i, stamp, values, fault))
-
-    def _on_reward(self, i: int, msg: PointCloud2) -> None:
-        stamp = self._stamp(i, "reward", msg)
-        if stamp is not None:
-            fault = REWARD.fault(msg)
-            reward = 0.0 if fault else float(REWARD.values(msg)[0])
-            self._take(self.inputs.reward(i, stamp, reward, fault))
-
-    def _on_odom(self, i: int, msg: Odometry) -> None:
-        stamp = self._stamp(i, "odom", msg)
-        if stamp is not None:
-            self._take(self.inputs.odom(i, stamp, float(msg.twist.twist.angular.z), pose_fault(msg.pose.pose)))
 
     # --- frames -------------------------------------------------------------------------------
 
@@ -193,11 +216,14 @@ class AgentNode(Node):
         if frame.after_jump:  # no transition spans the break
             self.get_logger().warning(jump_message(self.inputs.assembler))
             self.agent.forget_pending()
-        decision = self.agent.step(frame.states, frame.rewards, frame.applied, frame.present)
+        taught = self.taught if frame.teacher_actions is not None else None
+        decision = self.agent.step(frame.states, frame.rewards, frame.applied, frame.present, taught)
         self._report(decision)
         if self.checkpoints.due(decision.step):
             self.save_checkpoint()
         actions = decision.actions
+        if frame.teacher_actions is not None:
+            take_teacher_actions(decision.phase, actions, frame.teacher_actions, self.taught)
         if not self.anchoring.request(decision.anchored, lambda: self._after_anchoring(frame.stamp, actions)):
             self._publish_commands(frame.stamp, actions)
 
@@ -237,7 +263,8 @@ class AgentNode(Node):
             ok, message = self.save_checkpoint()
             self.get_logger().info(message)
         if self.agent is not None:
-            self._publish_commands(self._newest_stamp, np.full(len(self.boats), STRAIGHT, dtype=np.int64))
+            straight = np.full(len(self.boats), STRAIGHT, dtype=np.int64)
+            self._publish_commands(self.frame_subscriptions.newest_stamp, straight)
 
 
 def main(args=None):

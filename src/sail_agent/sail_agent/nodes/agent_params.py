@@ -74,6 +74,9 @@ NODE_SPECS = [
               "<boat>/anchored); false on a real boat, whose boats always sail", read_only=True),
     ParamSpec("service_retries", 2, "times a set_anchored call without a reply is sent again before its frame "
               "goes on without it (the next frame asks again)", low=0, high=100, read_only=True),
+    ParamSpec("takeover_boats", [], "robots whose teacher's takeover record (<robot>/takeover, one per frame) the "
+              "agent pairs with their frames: in ANCHOR a robot the teacher sails gets the teacher's command and its "
+              "frames are learnt as the teacher's; [] = none", read_only=True),
 ]
 if set(LEARNER_SPECS) != {f.name for f in fields(AgentConfig)} - set(WORLD_FIELDS):
     raise ImportError("agent_params.LEARNER_SPECS must list every AgentConfig field but the world's")
@@ -94,6 +97,7 @@ class AgentNodeParams:
     service_timeout_s: float
     anchoring: bool
     service_retries: int
+    takeover_boats: list
     learner: dict  # every LEARNER_SPECS value, by name
 
     @classmethod

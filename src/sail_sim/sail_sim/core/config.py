@@ -67,6 +67,12 @@ class WorldConfig:
     wind_shift_std_deg: float = 0.0
     wind_gust_std_fraction: float = 0.0
     wind_variation_time_constant_s: float = 20.0
+    # Restarts (off when 0): a boat that completes its restart_every_rounds-th round since its start is put back
+    # at a varied start: its course start moved uniformly within restart_start_jitter_m and turned uniformly
+    # within +-restart_heading_jitter_deg (sail_sim.core.starts.jittered_start).
+    restart_every_rounds: int = 0
+    restart_start_jitter_m: float = 5.0
+    restart_heading_jitter_deg: float = 45.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -80,7 +86,8 @@ class WorldConfig:
             if getattr(self, name) <= 0:
                 raise ValueError(f"WorldConfig.{name} must be > 0, got {getattr(self, name)}")
         for name in ("true_wind_speed_mps", "stall_speed_mps", "contact_margin_m", "contact_rearm_distance_m",
-                     "wind_shift_std_deg", "wind_gust_std_fraction"):
+                     "wind_shift_std_deg", "wind_gust_std_fraction", "restart_start_jitter_m",
+                     "restart_heading_jitter_deg"):
             if getattr(self, name) < 0:
                 raise ValueError(f"WorldConfig.{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.dead_zone_half_angle_deg <= 180.0:
@@ -91,6 +98,9 @@ class WorldConfig:
         if too_high:
             raise ValueError(f"WorldConfig: {', '.join(too_high)} must be below reward_target ({self.reward_target}): "
                              "a reward at or above it marks a target entry")
+        if isinstance(self.restart_every_rounds, bool) or not isinstance(self.restart_every_rounds, int) or \
+                self.restart_every_rounds < 0:
+            raise ValueError(f"WorldConfig.restart_every_rounds must be an int >= 0, got {self.restart_every_rounds!r}")
         if isinstance(self.n_rays, bool) or not isinstance(self.n_rays, int) or self.n_rays < 4 or self.n_rays % 4:
             raise ValueError(f"WorldConfig.n_rays must be a multiple of 4 and >= 4 (the state's harmonics need "
                              f"a quarter turn to be a whole number of rays), got {self.n_rays!r}")

@@ -45,14 +45,21 @@ heading += clamp(cmd) / frame_rate_hz (kinematic heading; non-finite commands ar
 Anchored boats do not move (velocity zero, heading and position held), apply yaw rate 0,
 get reward 0 and no events; their scans and wind are still observed.
 
+### Restarts (``restart_every_rounds`` > 0)
+After the frame, a boat not anchored that has completed restart_every_rounds rounds since its start is put
+back at a varied start (its course start moved within restart_start_jitter_m and turned within
++-restart_heading_jitter_deg, at rest, its count of rounds since the start cleared; its target, the first
+after a round, is kept): sailed by learners, the legs from the starts recur instead of coming once.
+
 ### Observation (``observe()``)
 pose, body velocity, applied yaw rate, apparent wind (body), true wind (map), ranges along
 the R = n_rays rays (ray j at j * 360 / R deg CCW from the bow) to the current target area (0 when inside it)
 and to the boundary, +inf where a ray misses; current target index; anchored flags.
 
 ### Determinism
-Wind shifts and gusts (off by default) come from a numpy Generator seeded with ``seed``;
-the same seed and the same commands give the same trajectory, bit for bit. ``reset()``
+Wind shifts and gusts (off by default) come from a numpy Generator seeded with ``seed``, the restarts'
+starts from another (PCG64([seed, RESTART_SEED_WORD])); the same seed and the same commands give the same
+trajectory, bit for bit. ``reset()``
 restores the world as constructed (frame 0, generator reseeded, all boats released).
 """
 
@@ -69,6 +76,7 @@ from sail_sim.core.config import WorldConfig
 from sail_sim.core.course import Course, default_course
 
 EVENT_NAMES = ("target_reached", "round_complete", "boundary_contact", "stall")
+RESTART_SEED_WORD = 0x5EA7  # the restarts' Generator: PCG64([seed, RESTART_SEED_WORD])
 
 
 @dataclass(slots=True)
@@ -132,6 +140,7 @@ class World:
         """The world as constructed: frame 0, generator reseeded, every boat released at its start."""
         self.frame = 0
         self.rng = np.random.default_rng(self.seed)
+        self.restart_rng = np.random.Generator(np.random.PCG64([self.seed, RESTART_SEED_WORD]))
         self._wind_shift_rad = 0.0
         self._wind_gust_fraction = 0.0
         self._wind = self.config.true_wind_map()
@@ -241,6 +250,8 @@ class World:
         self.frame += 1
         if self.config.wind_shift_std_deg > 0.0 or self.config.wind_gust_std_fraction > 0.0:
             self._vary_wind()
+        if self.config.restart_every_rounds and events[1].any():
+            restart_due(self, events[1])
         return StepResult(reward, events[0], events[1], events[2], events[3])
 
     def _vary_wind(self) -> None:
@@ -253,6 +264,20 @@ class World:
         self._wind_gust_fraction = decay * self._wind_gust_fraction + kick * cfg.wind_gust_std_fraction * noise[1]
         speed = cfg.true_wind_speed_mps * max(0.0, 1.0 + self._wind_gust_fraction)
         self._wind = cfg.true_wind_map(speed, cfg.true_wind_from_deg + math.degrees(self._wind_shift_rad))
+
+
+def restart_due(world: World, round_complete: np.ndarray) -> None:
+    """Put the boats due for a restart back at varied starts (see Restarts in the module docstring)."""
+    from sail_sim.core.starts import jittered_start
+
+    istate, c = world._istate, world.config
+    due = round_complete & (istate[:, kernels.I_ROUNDS] >= c.restart_every_rounds) & \
+        (istate[:, kernels.I_ANCHORED] == 0)
+    for b in np.flatnonzero(due):
+        x, y, yaw = jittered_start(world.course, world.start_poses[b], c.restart_start_jitter_m,
+                                   c.restart_heading_jitter_deg, world.restart_rng)
+        world.place_boat(int(b), x, y, yaw)
+        istate[b, kernels.I_ROUNDS] = 0
 
 
 def compile_kernels(world: World) -> None:
@@ -268,7 +293,7 @@ def world_state(world: World) -> tuple[dict, dict[str, np.ndarray]]:
     """What a World holds beyond its constructor's arguments, as JSON values (frame, generator state, wind
     variation) and arrays (per-boat float and int state, the wind now), for ``restore_world_state``."""
     values = {"frame": world.frame, "rng": world.rng.bit_generator.state, "wind_shift_rad": world._wind_shift_rad,
-              "wind_gust_fraction": world._wind_gust_fraction}
+              "wind_gust_fraction": world._wind_gust_fraction, "restart_rng": world.restart_rng.bit_generator.state}
     return values, {"state": world._state.copy(), "istate": world._istate.copy(), "wind": world._wind.copy()}
 
 
@@ -277,6 +302,7 @@ def restore_world_state(world: World, values: dict, arrays: dict[str, np.ndarray
     them (shapes, dtypes and ranges: what a World can hold)."""
     world.frame = int(values["frame"])
     world.rng.bit_generator.state = values["rng"]
+    world.restart_rng.bit_generator.state = values["restart_rng"]
     world._wind_shift_rad = float(values["wind_shift_rad"])
     world._wind_gust_fraction = float(values["wind_gust_fraction"])
     world._state[...] = arrays["state"]

@@ -63,6 +63,10 @@ SPECS = [
     _world("stall_speed_mps", "below this speed in the dead zone a boat has stalled (m/s)", 0.0, 50.0),
     _world("wind_shift_std_deg", "std of seeded wind shifts (deg); 0 = off", 0.0, 90.0),
     _world("wind_gust_std_fraction", "std of seeded gusts as a fraction of the wind speed; 0 = off", 0.0, 1.0),
+    _world("restart_every_rounds", "a boat that completes this many rounds since its start is put back at a varied "
+           "start; 0 = never", 0, 1_000_000),
+    _world("restart_start_jitter_m", "a restart's start: the course start moved within this radius (m)", 0.0, 1000.0),
+    _world("restart_heading_jitter_deg", "and turned within +- this (deg)", 0.0, 180.0),
     _world("reward_target", "reward for entering the current target; every other reward is below it",
            1.0, MAX_REWARD),
     _world("reward_boundary", "reward for a boundary contact", -MAX_REWARD, MAX_REWARD),
@@ -81,7 +85,8 @@ SPECS = [
 # The parameters that are WorldConfig fields of the same name.
 WORLD_FIELDS = ("frame_rate_hz", "true_wind_speed_mps", "true_wind_from_deg", "max_turn_deg_per_frame",
                 "contact_resets_to_start", "dead_zone_half_angle_deg", "stall_speed_mps", "wind_shift_std_deg",
-                "wind_gust_std_fraction", "reward_target", "reward_boundary", "reward_stall", "reward_step",
+                "wind_gust_std_fraction", "restart_every_rounds", "restart_start_jitter_m",
+                "restart_heading_jitter_deg", "reward_target", "reward_boundary", "reward_stall", "reward_step",
                 "n_rays", "seed")
 
 # The parameters that select the world's description (world_node declares these alone, as sim_node declares them).
@@ -126,6 +131,9 @@ class SimParams:
     stall_speed_mps: float
     wind_shift_std_deg: float
     wind_gust_std_fraction: float
+    restart_every_rounds: int
+    restart_start_jitter_m: float
+    restart_heading_jitter_deg: float
     reward_target: float
     reward_boundary: float
     reward_stall: float

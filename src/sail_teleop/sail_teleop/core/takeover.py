@@ -1,38 +1,51 @@
 """The teacher taking over a robot in trouble, and sailing it until it is clear.
 
 A person who teaches robots keeps an eye on them while they sail alone and takes one over when it heads
-for the shore, steers it clear, and gives it back: the frames the teacher sails are demonstrations from
-the states the robots themselves get into (HG-DAgger, Kelly et al. 2019: the expert takes control when it
-judges the novice unsafe and hands it back once it is safe again). ``Takeover`` is that supervision, by the
+for the shore or goes astray, steers it, and gives it back: the frames the teacher sails are demonstrations
+from the states the robots themselves get into (HG-DAgger, Kelly et al. 2019: the expert takes control when
+it judges the novice unsafe and hands it back once it is safe again). ``Takeover`` is that supervision, by the
 scripted teacher's judgement and hands:
 
 - A robot is in trouble when the shore is nearer than ``takeover_lookahead_s`` seconds of sailing at its
   speed, or than ``takeover_min_distance_m``, along any of ``TROUBLE_RAYS`` headings within
   +-``takeover_ahead_deg`` of its bow: what a person sees on the chart.
-- A robot is lost when it has come no nearer to its current target (its aim point, within 1 m) for
-  ``takeover_no_progress_s``: what a person sees when a boat sails away from where it should go.
-- The teacher takes over one robot at a time (one person, one keyboard), only while it is ``allowed`` (its
-  own boat anchored), the robot nearest the shore first, then a lost one. It sails that robot with an
-  ``Autopilot`` of its own, aimed at the robot's current target, for at least ``takeover_hold_s`` and until
-  the robot is out of trouble.
+- A robot is astray when it has come no nearer to its current target (its aim point, within 1 m) for
+  ``takeover_no_progress_s``: what a person sees when a boat sails away from where it should go. Each robot's
+  current target is followed from its poses as the referee does (on to the next once inside the current
+  one), so the supervision needs nothing but the robots' odometry, the wind and the course.
+- The teacher takes one robot at a time (one person, one keyboard), the one nearest the shore first, and
+  sails it with an ``Autopilot`` of its own, aimed at that robot's target, for at least ``takeover_hold_s``
+  and until it is out of trouble.
 
-``act`` is called once per frame, after the robots have chosen; it replaces the chosen action of the robot in
-control with the teacher's and returns which robots the teacher sailed this frame (the ``taught`` mask the
-agent takes with the next frame's states).
+``propose`` is called once per frame with every boat's observation and says which robot the teacher sails
+this frame and how; whoever runs the schedule takes the offer only while the teacher's own boat is anchored
+(the agent's ANCHOR phase) and then learns those frames as the teacher's. The supervision itself runs on in
+every phase, so its state depends on the robots' poses alone.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 from sail_sim.core import Course, WorldConfig
-from sail_sim.core.kernels import first_crossing
+from sail_sim.core.kernels import first_crossing, point_in_polygon
 
 from sail_teleop.core.autopilot import Autopilot, AutopilotConfig
 
 TROUBLE_RAYS = 5  # headings checked across the bow, evenly from -takeover_ahead_deg to +takeover_ahead_deg
+PROGRESS_M = 1.0  # nearer than ever on the leg by this much counts as progress
+NOBODY = (-1, -1)
+
+
+class Sighting(NamedTuple):
+    """What the supervision sees of every boat at a frame (a ``sail_sim.core.Observation`` is one too)."""
+
+    pose: np.ndarray  # (B, 3) x m, y m, yaw rad in map
+    velocity_body: np.ndarray  # (B, 2) surge, sway m/s
+    true_wind_map: np.ndarray  # (2,) air velocity in map, m/s
 
 
 @numba.njit(cache=True)
@@ -60,24 +73,29 @@ def shore_margins(poses, velocities, rows, boundary, limits, n_rays, margins):
 
 
 @numba.njit(cache=True)
-def progress_frames(poses, rows, target_index, aims, best, since):
-    """Per robot row r: frames since it last came 1 m nearer its target's aim point than ever on this leg
-    (``since[r]``, with the nearest so far in ``best[r]``, both restarted when its target changes, in
-    ``since``'s last column the target seen)."""
+def follow_and_progress(poses, rows, verts, offsets, aims, target, best, since):
+    """Per robot row r of ``rows``: on to its next target once inside its current one (``target[r]``), then
+    the frames since it last came PROGRESS_M nearer that target's aim point than ever on this leg (``since[r]``,
+    the nearest so far ``best[r]``; both start anew with each leg)."""
+    n_targets = offsets.shape[0] - 1
     for r in range(rows.shape[0]):
         b = rows[r]
-        i = target_index[b]
-        d = math.hypot(poses[b, 0] - aims[i, 0], poses[b, 1] - aims[i, 1])
-        if since[r, 1] != i or d < best[r] - 1.0:
+        x, y = poses[b, 0], poses[b, 1]
+        i = target[r]
+        if point_in_polygon(x, y, verts, offsets[i], offsets[i + 1]):
+            i = (i + 1) % n_targets
+            target[r] = i
+            best[r] = np.inf
+        d = math.hypot(x - aims[i, 0], y - aims[i, 1])
+        if d < best[r] - PROGRESS_M:
             best[r] = d
-            since[r, 0] = 0
-            since[r, 1] = i
+            since[r] = 0
         else:
-            since[r, 0] += 1
+            since[r] += 1
 
 
 class Takeover:
-    """The teacher's supervision of the robots (see the module docstring); ``act`` once per frame."""
+    """The teacher's supervision of the robots (see the module docstring); ``propose`` once per frame."""
 
     def __init__(self, course: Course, world_config: WorldConfig, robots, config: AutopilotConfig | None = None):
         self.config = config or AutopilotConfig()
@@ -87,17 +105,21 @@ class Takeover:
             raise ValueError("a takeover needs at least one robot to watch")
         self.pilots = {int(b): Autopilot(course, world_config, c) for b in self.robots}
         self.boundary = np.ascontiguousarray(course.boundary)
-        self.hold_frames = max(1, round(c.takeover_hold_s * world_config.frame_rate_hz))
-        self._limits = (c.takeover_lookahead_s, c.takeover_min_distance_m, math.radians(c.takeover_ahead_deg))
-        self._margins = np.zeros(len(self.robots))
-        self.no_progress_frames = max(1, round(c.takeover_no_progress_s * world_config.frame_rate_hz))
+        self.targets = course.packed_targets
         self.aims = next(iter(self.pilots.values())).aim_points
-        self.best_m = np.full(len(self.robots), np.inf)  # per robot: nearest to its target on this leg
-        self.since = np.full((len(self.robots), 2), -1, dtype=np.int64)  # frames without progress, target seen
+        rate = world_config.frame_rate_hz
+        self.hold_frames = max(1, round(c.takeover_hold_s * rate))
+        self.no_progress_frames = max(1, round(c.takeover_no_progress_s * rate))
+        self._limits = (c.takeover_lookahead_s, c.takeover_min_distance_m, math.radians(c.takeover_ahead_deg))
+        n = len(self.robots)
+        self._margins = np.zeros(n)
+        self.target = np.zeros(n, dtype=np.int64)  # per robot: its current target, followed from its poses
+        self.best_m = np.full(n, np.inf)  # per robot: the nearest it came to that target on this leg
+        self.since = np.zeros(n, dtype=np.int64)  # per robot: frames since it came nearer
         self.in_control = -1  # the boat the teacher sails, or -1
         self.held_frames = 0  # frames it has sailed that boat
-        self.takeovers = 0  # robots taken over so far
-        self.frames_in_control = 0  # frames the teacher sailed a robot so far
+        self.takeovers = 0  # takeovers whose frames were taken (``accepted``)
+        self.frames_in_control = 0  # frames taken
 
     def margins(self, obs) -> np.ndarray:
         """(R,) each watched robot's margin to the shore, metres (negative: in trouble)."""
@@ -105,62 +127,54 @@ class Takeover:
                       self._margins)
         return self._margins
 
-    def act(self, obs, allowed: bool, actions: np.ndarray, taught: np.ndarray) -> None:
-        """Take over, keep or give back a robot for this frame; the teacher's action replaces the robot's own in
-        ``actions`` (B,), and ``taught`` (B,) is set to which robots the teacher sailed."""
-        taught[:] = False
-        progress_frames(obs.pose, self.robots, obs.target_index, self.aims, self.best_m, self.since)
-        if not allowed:
-            self.in_control = -1
-            return
+    def in_trouble(self, obs) -> np.ndarray:
+        """(R,) bool: the shore too near, or no progress for takeover_no_progress_s."""
+        return (self.margins(obs) < 0.0) | (self.since >= self.no_progress_frames)
+
+    def propose(self, obs) -> tuple[int, int]:
+        """(boat, action) the teacher sails this frame, or (-1, -1); ``obs`` has every boat's pose,
+        body velocity and the true wind (an Observation or a ``Sighting``)."""
+        follow_and_progress(obs.pose, self.robots, *self.targets, self.aims, self.target, self.best_m, self.since)
         if self.in_control >= 0 and self.held_frames >= self.hold_frames and \
-                not self._in_trouble(self.margins(obs))[self._row(self.in_control)]:
+                not self.in_trouble(obs)[self._row(self.in_control)]:
             self.in_control = -1
         if self.in_control < 0:
-            margins = self.margins(obs)
-            trouble = self._in_trouble(margins) & ~obs.anchored[self.robots]
+            trouble = self.in_trouble(obs)
             if not trouble.any():
-                return
-            worst = int(np.argmin(np.where(trouble, margins, np.inf)))
-            self._take(obs, int(self.robots[worst]))
+                return NOBODY
+            self._take(int(self.robots[int(np.argmin(np.where(trouble, self._margins, np.inf)))]))
         b = self.in_control
-        actions[b] = self.pilots[b].act(obs, b)
-        taught[b] = True
         self.held_frames += 1
+        return b, self.pilots[b].act(obs, b)
+
+    def accepted(self, boat: int) -> None:
+        """The frame proposed for ``boat`` was sailed by the teacher (counted)."""
+        self.takeovers += int(self.held_frames == 1)
         self.frames_in_control += 1
-
-    def _in_trouble(self, margins: np.ndarray) -> np.ndarray:
-        """(R,) bool: the shore too near, or no progress for takeover_no_progress_s."""
-        return (margins < 0.0) | (self.since[:, 0] >= self.no_progress_frames)
-
-    def restarted(self, boat: int) -> None:
-        """The world put ``boat`` at a new start: its progress is measured from there."""
-        row = self._row(boat)
-        self.best_m[row], self.since[row, 0] = np.inf, 0
 
     def _row(self, boat: int) -> int:
         return int(np.searchsorted(self.robots, boat))
 
-    def _take(self, obs, boat: int) -> None:
+    def _take(self, boat: int) -> None:
+        row = self._row(boat)
         pilot = self.pilots[boat]
         pilot.reset()
-        pilot.target_index = int(obs.target_index[boat])
+        pilot.target_index = int(self.target[row])
         self.in_control, self.held_frames = boat, 0
-        self.takeovers += 1
-        self.restarted(boat)  # the teacher sails the leg anew
+        self.best_m[row], self.since[row] = np.inf, 0  # the teacher sails the leg anew
 
     def state(self) -> dict:
         """What the supervision remembers between frames, as JSON values (``restore`` takes them back)."""
-        best = [v if math.isfinite(v) else None for v in self.best_m.tolist()]
         return {"in_control": self.in_control, "held_frames": self.held_frames, "takeovers": self.takeovers,
-                "frames_in_control": self.frames_in_control, "best_m": best,
-                "since": self.since.tolist(),
-                "pilots": {str(b): pilot.state() for b, pilot in self.pilots.items()}}
+                "frames_in_control": self.frames_in_control, "target": self.target.tolist(),
+                "best_m": [v if math.isfinite(v) else None for v in self.best_m.tolist()],
+                "since": self.since.tolist(), "pilots": {str(b): pilot.state() for b, pilot in self.pilots.items()}}
 
     def restore(self, state: dict) -> None:
         """Undo ``state()``; the caller has checked the values."""
         self.in_control, self.held_frames = int(state["in_control"]), int(state["held_frames"])
         self.takeovers, self.frames_in_control = int(state["takeovers"]), int(state["frames_in_control"])
+        self.target[:] = state["target"]
         self.best_m[:] = [math.inf if v is None else v for v in state["best_m"]]
         self.since[:] = state["since"]
         for b, pilot in self.pilots.items():

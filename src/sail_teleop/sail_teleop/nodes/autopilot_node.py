@@ -32,6 +32,7 @@ from sail_common.world import WorldDescription, WorldMismatch
 from sail_sim.core import world_of
 
 from sail_teleop.core import Autopilot, AutopilotConfig
+from sail_teleop.nodes.takeover_watch import TakeoverWatch
 
 _A = AutopilotConfig()
 AUTOPILOT_SPECS = [
@@ -43,6 +44,8 @@ SPECS = [
     ParamSpec("boat", "teacher", "the boat to drive: its <boat>/odom in, <boat>/cmd_vel out", read_only=True),
     ParamSpec("mode", "realtime", "stepping mode of the sim (sets the QoS of odom and wind)", choices=STEPPING_MODES,
               read_only=True),
+    ParamSpec("takeover_boats", [], "robots the teacher watches: each frame it offers to sail the one in trouble, "
+              "on <robot>/takeover (agent_node takes the offer in ANCHOR); [] = none", read_only=True),
 ] + AUTOPILOT_SPECS
 
 
@@ -50,6 +53,7 @@ SPECS = [
 class AutopilotSettings:
     boat: str
     mode: str
+    takeover_boats: list
 
 
 class AutopilotNode(Node):
@@ -71,13 +75,19 @@ class AutopilotNode(Node):
         self.hops = hop_log(self.get_fully_qualified_name())
         self._pose = np.zeros(3)
         self._velocity = np.zeros(2)
-        self.world = WorldListener(self, self._on_world, self.faults,
-                                   on_restart=lambda: self._answer(self.pairing.restart()))
+        self.watch: TakeoverWatch | None = None
+        self.world = WorldListener(self, self._on_world, self.faults, on_restart=self._on_restart)
+
+    def _on_restart(self) -> None:
+        self._answer(self.pairing.restart())
+        if self.watch is not None:
+            self.watch.restart()
 
     def _on_world(self, world: WorldDescription) -> None:
-        boat = self.settings.boat
-        if boat not in world.boats:
-            raise WorldMismatch(f"boat: the world has boats {list(world.boats)}, autopilot_node drives {boat!r}")
+        boat, watched = self.settings.boat, list(self.settings.takeover_boats)
+        if boat not in world.boats or boat in watched or not set(watched) <= set(world.boats):
+            raise WorldMismatch(f"boat, takeover_boats: the world has boats {list(world.boats)}, autopilot_node "
+                                f"drives {boat!r} and watches {watched}")
         try:
             world_config, course = world_of(world)
             self.autopilot = Autopilot(course, world_config, self.pilot_config)
@@ -94,6 +104,8 @@ class AutopilotNode(Node):
         # raw: each message read from its bytes (sail_common.wire)
         subscribe(self, Odometry, self._odom_topic, self._on_odom, qos, self.faults.drop)
         subscribe(self, Vector3Stamped, "wind", self._on_wind, qos, self.faults.drop)
+        if watched:
+            self.watch = TakeoverWatch(self, watched, world_config, course, self.pilot_config, qos)
         # Created after the subscriptions: the sim's lockstep start gate waits for this publisher.
         self.publisher = self.create_publisher(TwistStamped, f"{boat}/cmd_vel", COMMAND)
         self.get_logger().info(
@@ -105,6 +117,8 @@ class AutopilotNode(Node):
             self.faults.drop("wind", "non-finite wind")
             return
         self._offer("wind", "wind", msg.header.stamp, wind)
+        if self.watch is not None:
+            self.watch.on_wind(msg.header.stamp, wind)
 
     def _on_odom(self, msg: Odometry) -> None:
         fault = pose_fault(msg.pose.pose)

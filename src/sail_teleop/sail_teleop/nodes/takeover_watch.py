@@ -1,0 +1,86 @@
+"""The robots the scripted teacher watches on the graph, and its offers to sail them (autopilot_node's part).
+
+For ``takeover_boats``, autopilot_node pairs each watched robot's ``odom`` and the true wind by stamp
+(``sail_common.frames.FrameAssembler``) and, for every frame that has them all, asks sail_teleop's
+``Takeover`` (the headless trainer's call) which robot the teacher would sail and how; it publishes one
+``<robot>/takeover`` record per watched robot and frame (``sail_common.records.TAKEOVER``, stamped with the
+frame): in_control 1 and the teacher's yaw rate for the robot it would sail, 0 for the others. agent_node
+(its ``takeover_boats``) takes the offer in ANCHOR and learns those frames as the teacher's.
+"""
+
+from __future__ import annotations
+
+import time
+
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import Odometry
+import numpy as np
+from sail_common.clock import stamp_ns
+from sail_common.frames import AHEAD, BEHIND, FRAME_WINDOW_NS, FrameAssembler
+from sail_common.messages import pose_fault, yaw_of_quaternion
+from sail_common.records import TAKEOVER
+from sail_common.wire import subscribe
+from sail_common.wire_out import RecordTemplate
+from sensor_msgs.msg import PointCloud2
+
+from sail_teleop.core.takeover import Sighting, Takeover
+
+
+class TakeoverWatch:
+    """Watched robots' odom and the wind in, each frame's takeover records out (see the module docstring)."""
+
+    def __init__(self, node, robots: list[str], world_config, course, pilot_config, qos):
+        self.node, self.robots = node, list(robots)
+        n = len(self.robots)
+        self.takeover = Takeover(course, world_config, range(n), pilot_config)
+        self.yaw_rates_radps = next(iter(self.takeover.pilots.values())).yaw_rates_radps
+        self.pairing = FrameAssembler((*range(n), "wind"), time.monotonic, keep_incomplete=False,
+                                      window_ns=FRAME_WINDOW_NS)
+        self._pose, self._velocity = np.zeros((n, 3)), np.zeros((n, 2))
+        record = RecordTemplate(TAKEOVER.message(np.zeros(TAKEOVER.size), Time()))
+        self._record, self._values = record, np.zeros(TAKEOVER.size)
+        self.publishers = [node.create_publisher(PointCloud2, f"{robot}/takeover", qos) for robot in self.robots]
+        for i, robot in enumerate(self.robots):
+            subscribe(node, Odometry, f"{robot}/odom", lambda m, i=i: self._on_odom(i, m), qos, node.faults.drop)
+        self.offers = 0  # frames in which the teacher offered to sail a robot
+
+    def on_wind(self, stamp, wind: np.ndarray) -> None:
+        self._offer("wind", "wind", stamp, wind)
+
+    def restart(self) -> None:
+        self._answer(self.pairing.restart())
+
+    def _on_odom(self, i: int, msg: Odometry) -> None:
+        topic = f"{self.robots[i]}/odom"
+        fault = pose_fault(msg.pose.pose)
+        t = msg.twist.twist.linear
+        if fault is None and not (np.isfinite(t.x) and np.isfinite(t.y)):
+            fault = "non-finite velocity"
+        if fault is not None:
+            self.node.faults.drop(topic, fault)
+            return
+        p = msg.pose.pose.position
+        pose = (p.x, p.y, yaw_of_quaternion(msg.pose.pose.orientation))
+        self._offer(i, topic, msg.header.stamp, (pose, (t.x, t.y), msg.header.stamp))
+
+    def _offer(self, part, topic: str, stamp, value) -> None:
+        counts = self.pairing.counts
+        ahead, behind = counts[AHEAD], counts[BEHIND]
+        frames = self.pairing.offer(stamp_ns(stamp), part, value)
+        if counts[AHEAD] > ahead:
+            self.node.faults.drop(topic, "stamp far ahead of the current frame")
+        elif counts[BEHIND] > behind:
+            self.node.faults.drop(topic, "stamp far behind the current frame")
+        self._answer(frames)
+
+    def _answer(self, frames) -> None:
+        for frame in frames:
+            stamp = None
+            for i in range(len(self.robots)):
+                pose, velocity, stamp = frame.parts[i]
+                self._pose[i], self._velocity[i] = pose, velocity
+            boat, action = self.takeover.propose(Sighting(self._pose, self._velocity, frame.parts["wind"]))
+            self.offers += int(boat >= 0)
+            for i, pub in enumerate(self.publishers):
+                self._values[:] = (1.0, self.yaw_rates_radps[action]) if i == boat else (0.0, 0.0)
+                pub.publish(self._record.bytes_of(stamp, self._values))
