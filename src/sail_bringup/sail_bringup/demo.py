@@ -52,7 +52,7 @@ from sail_common.domain import claim_domain
 from sail_common.qos import LATCHED
 from std_msgs.msg import String
 
-from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
+from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig, variant_settings
 from sail_bringup.graph import InProcessGraph, NodeSpec, ProcessGraph, parameter_list, venv_prefix
 from sail_bringup.monitor import Monitor, ReplayMonitor
 from sail_bringup.scenario import BOAT_LAUNCH_FILE, TEACHERS, GraphConfig, ReplayConfig, boat_specs, graph_specs
@@ -206,9 +206,10 @@ def train_headless(args: argparse.Namespace, run_dir: Path) -> Path:
 
     course = (Course.from_yaml(args.course) if args.course else default_course()).to_dict()
     agent = AgentConfig(m=args.m, seed=args.seed, total_steps=args.train_steps, **LEARNER_VARIANTS[args.learner])
-    config = ExperimentConfig(agent=agent, world=WorldConfig(contact_resets_to_start=args.contact_resets,
-                                                             seed=args.seed),
-                              course=course, trainer=TrainerConfig(label=args.learner, lake_seed=args.lake))
+    world = WorldConfig(**variant_settings(args.learner, "world"), contact_resets_to_start=args.contact_resets,
+                        seed=args.seed)
+    trainer = TrainerConfig(**variant_settings(args.learner, "trainer"), label=args.learner, lake_seed=args.lake)
+    config = ExperimentConfig(agent=agent, world=world, course=course, trainer=trainer)
     print(f"[demo] the robots learn headless first: learner {args.learner}, {args.train_steps:,} frames")
     with tqdm(total=args.train_steps, unit="frame", desc="[demo] training", unit_scale=True) as bar:
         result = run_one(config, run_dir / "training", progress=lambda step, _total: bar.update(step - bar.n))

@@ -46,6 +46,16 @@ LEARNER_VARIANTS = {
            "train_every_steps": 16},
     "bc_td": {"learner": "dqfd", "td_weight": 0.1, "demo_loss": "cross_entropy", "learning_rate": 0.001},
 }
+# bc taught also from the robots' own states: the teacher takes over a robot in trouble while its own boat is
+# anchored (sail_teleop.core.takeover, HG-DAgger), and every boat restarts at a varied start every two rounds.
+LEARNER_VARIANTS["bc_takeover"] = LEARNER_VARIANTS["bc"]
+# What a variant sets beside its agent values, by section (flags given override them).
+VARIANT_SETTINGS = {"bc_takeover": {"trainer": {"takeover": True}, "world": {"restart_every_rounds": 2}}}
+
+
+def variant_settings(name: str | None, section: str) -> dict:
+    """The values variant ``name`` sets in ``section`` ('world', 'trainer') beside its agent values."""
+    return dict(VARIANT_SETTINGS.get(name or "paper", {}).get(section, {}))
 # Agent fields that get their own flags (or none): m, seed, total_steps and evaluate are set per run,
 # learner names a variant; turn_rate_radps, target_reward and targets_per_round are the world's.
 _AGENT_OWN_FLAGS = ("m", "seed", "total_steps", "evaluate", "discretiser", "learner", "turn_rate_radps",
@@ -92,6 +102,12 @@ class TrainerConfig:
     # The generated lake the run sails (--lake SEED: sail_teleop's sailable_lake of that seed), None when the course
     # is a file's or the default; a run's files name it only when it is set.
     lake_seed: int | None = None
+    # Many lakes in one run: the generated lakes of these seeds sailed in turn, lake_every_steps frames each
+    # (every boat put at the next lake's starts; the course above is the first's); () = the course alone.
+    train_lakes: tuple[int, ...] = ()
+    lake_every_steps: int = 20_000
+    # Evaluate also on the generated lakes of these seeds, each K rounds, pooled (lakes never trained on).
+    evaluate_lakes: tuple[int, ...] = ()
     # While its own boat is anchored the teacher takes over a robot heading for the shore and sails it clear
     # (sail_teleop.core.takeover; its limits are the teacher's takeover_* values): demonstrations from the
     # robots' own states, as a person at the console gives them.
@@ -114,10 +130,21 @@ class TrainerConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 problems.append(f"{name} = {value} must be finite and >= 0")
-        if self.lake_seed is not None and not (isinstance(self.lake_seed, int) and self.lake_seed >= 0):
-            problems.append(f"lake_seed = {self.lake_seed!r} must be None or an int >= 0")
+        problems += self._lake_problems()
         if problems:
             raise ValueError("invalid TrainerConfig: " + "; ".join(problems))
+
+
+    def _lake_problems(self) -> list[str]:
+        problems = []
+        if self.lake_seed is not None and not (isinstance(self.lake_seed, int) and self.lake_seed >= 0):
+            problems.append(f"lake_seed = {self.lake_seed!r} must be None or an int >= 0")
+        for name in ("train_lakes", "evaluate_lakes"):
+            if any(isinstance(v, bool) or not isinstance(v, int) or v < 0 for v in getattr(self, name)):
+                problems.append(f"{name} = {getattr(self, name)!r} must be lake seeds (ints >= 0)")
+        if self.lake_every_steps < 1:
+            problems.append(f"lake_every_steps = {self.lake_every_steps} must be >= 1")
+        return problems
 
 
 @dataclass(frozen=True)
@@ -155,11 +182,22 @@ class ExperimentConfig:
     def make_course(self) -> Course:
         return Course.from_dict(self.course)
 
+    def course_at(self, step: int) -> Course:
+        """The course sailed from frame ``step`` on: with ``train_lakes`` the lake of that stretch, else the course."""
+        t = self.trainer
+        if not t.train_lakes:
+            return self.make_course()
+        return lake_course(t.train_lakes[(step // t.lake_every_steps) % len(t.train_lakes)], self.world)
+
     def as_dict(self) -> dict:
-        """Every value, JSON-ready (tuples become lists); the trainer's ``lake_seed`` only when it is set."""
+        """Every value, JSON-ready (tuples become lists); the trainer's lake values only when they are set."""
         trainer = asdict(self.trainer)
         if trainer["lake_seed"] is None:
             del trainer["lake_seed"]
+        if not trainer["train_lakes"]:
+            del trainer["train_lakes"], trainer["lake_every_steps"]
+        if not trainer["evaluate_lakes"]:
+            del trainer["evaluate_lakes"]
         return json.loads(json.dumps({
             "agent": asdict(self.agent), "world": asdict(self.world), "perception": asdict(self.perception),
             "teacher": asdict(self.teacher), "course": self.course, "trainer": trainer,
@@ -168,8 +206,9 @@ class ExperimentConfig:
     @classmethod
     def from_dict(cls, data: dict) -> ExperimentConfig:
         trainer = dict(data["trainer"])
-        for name in ("boats", "teacher_boats"):
-            trainer[name] = tuple(trainer[name])
+        for name in ("boats", "teacher_boats", "train_lakes", "evaluate_lakes"):
+            if name in trainer:
+                trainer[name] = tuple(trainer[name])
         return cls(agent=AgentConfig(**data["agent"]), world=WorldConfig(**data["world"]),
                    perception=PerceptionConfig(**data["perception"]),
                    teacher=autopilot_config_class()(**data["teacher"]), course=data["course"],
@@ -237,6 +276,11 @@ def add_flags(parser: argparse.ArgumentParser) -> None:
     course.add_argument("--lake", type=int, default=None, metavar="SEED",
                         help="sail the generated lake of this seed (the first draw the scripted teacher sails "
                              "cleanly in this world; sail-lake SEED writes it)")
+    course.add_argument("--train-lakes", default=None, metavar="SEEDS",
+                        help="sail the generated lakes of these seeds in turn, --lake-every-steps frames each "
+                             "(seeds and ranges: 0-99,120)")
+    run.add_argument("--evaluate-lakes", default=None, metavar="SEEDS",
+                     help="with --evaluate K: also K rounds on each of these generated lakes, pooled")
     run.add_argument("--learner", choices=tuple(LEARNER_VARIANTS), default=None,
                      help="the learner variant (its AgentConfig values, under the agent flags given; a run other "
                           "than the paper's is labelled with it); default: paper")
@@ -260,13 +304,22 @@ def add_flags(parser: argparse.ArgumentParser) -> None:
                          skip=("wire_exact", "evaluate_rounds", "boats", "teacher_boats", "teacher_bag"))
 
 
+def parse_seeds(text: str) -> list[int]:
+    """'1,3,10-12' -> [1, 3, 10, 11, 12]."""
+    seeds = []
+    for part in text.split(","):
+        low, _, high = part.strip().partition("-")
+        seeds += list(range(int(low), int(high or low) + 1))
+    return seeds
+
+
 def _section_values(args: argparse.Namespace, prefix: str) -> dict:
     return {k[len(prefix):]: v for k, v in vars(args).items() if k.startswith(prefix) and v is not None}
 
 
 def config_from_args(args: argparse.Namespace, m: int, seed: int, discretiser: str) -> ExperimentConfig:
     """The run configuration from parsed flags, for one (m, seed, discretiser)."""
-    world = WorldConfig(**{**_section_values(args, "world."), "seed": seed})
+    world = WorldConfig(**{**variant_settings(args.learner, "world"), **_section_values(args, "world."), "seed": seed})
     course = run_course(args, world)
     variant = LEARNER_VARIANTS[args.learner or "paper"]
     agent = AgentConfig(**{**variant, **_section_values(args, "agent."), "m": m, "seed": seed,
@@ -277,13 +330,18 @@ def config_from_args(args: argparse.Namespace, m: int, seed: int, discretiser: s
     if "seed" in {f.name for f in fields(teacher_cls)}:
         teacher_values["seed"] = seed
     teacher = teacher_cls(**teacher_values)
-    trainer_values = _section_values(args, "trainer.")
+    trainer_values = {**variant_settings(args.learner, "trainer"), **_section_values(args, "trainer.")}
     if trainer_values.get("teacher_bag"):
         trainer_values["teacher_bag"] = str(Path(trainer_values["teacher_bag"]).resolve())
     if args.learner not in (None, "paper"):
         trainer_values.setdefault("label", args.learner)
+    for name in ("train_lakes", "evaluate_lakes"):
+        if getattr(args, name, None):
+            trainer_values[name] = tuple(parse_seeds(getattr(args, name)))
     trainer = TrainerConfig(**trainer_values, wire_exact=bool(args.wire_exact),
                             evaluate_rounds=args.evaluate or 0, lake_seed=getattr(args, "lake", None))
+    if trainer.train_lakes:
+        course = lake_course(trainer.train_lakes[0], world).to_dict()
     return ExperimentConfig(agent=agent, world=world, perception=perception, teacher=teacher, course=course,
                             trainer=trainer)
 
@@ -292,11 +350,17 @@ def run_course(args: argparse.Namespace, world: WorldConfig) -> dict:
     """The course dict of the flags: ``--lake SEED``'s sailable lake in ``world``, ``--course FILE``'s, or the
     default course."""
     if getattr(args, "lake", None) is not None:
-        return _lake_course(args.lake, replace(world, seed=0)).to_dict()
+        return lake_course(args.lake, world).to_dict()
     return (Course.from_yaml(args.course) if args.course else default_course()).to_dict()
 
 
-@functools.lru_cache(maxsize=16)
+def lake_course(seed: int, world: WorldConfig) -> Course:
+    """The generated lake of ``seed`` sailable in ``world`` (its physics and contact rule; its seed and restarts
+    do not matter)."""
+    return _lake_course(seed, replace(world, seed=0, restart_every_rounds=0))
+
+
+@functools.lru_cache(maxsize=128)
 def _lake_course(seed: int, world: WorldConfig) -> Course:
     """A lake's course, checked once per (seed, world) however many runs of a grid sail it (the check seeds its
     world by the lake seed, so the run's own seed does not matter)."""

@@ -33,12 +33,12 @@ from sail_perception.core import NearnessFourier
 from sail_sim.core import Course, World, shipped_course
 from sail_sim.core.starts import jittered_start
 
-from sail_bringup.exp_config import ExperimentConfig
+from sail_bringup.exp_config import ExperimentConfig, lake_course
 from sail_bringup.exp_files import CHECKPOINT_NAME
 from sail_bringup.exp_loop import C_CONTACTS, C_ROUNDS, FrameLoop, make_autopilot
 
 SETTINGS = ("evaluate_rounds", "evaluate_rounds_in_a_row", "evaluate_max_steps", "evaluate_start_jitter_m",
-            "evaluate_heading_jitter_deg", "evaluate_held_out", "evaluate_held_out_course")
+            "evaluate_heading_jitter_deg", "evaluate_held_out", "evaluate_held_out_course", "evaluate_lakes")
 HELD_OUT_WIND = {"wind_shift_std_deg": 10.0, "wind_gust_std_fraction": 0.2}
 WILSON_Z = 1.959963984540054  # the normal quantile of a two-sided 95 % interval
 
@@ -230,12 +230,26 @@ def curve_point(config: ExperimentConfig, checkpoint: Path, step: int) -> dict:
 
 
 def held_out_conditions(config: ExperimentConfig) -> dict:
-    """{name: (course, world config)} of the held-out evaluations the config asks for."""
-    if not config.trainer.evaluate_held_out:
-        return {}
-    return {"wind": (config.make_course(), replace(config.world, **HELD_OUT_WIND)),
-            "course": (Course.from_yaml(config.trainer.evaluate_held_out_course or shipped_course("course_lake")),
-                       config.world)}
+    """{name: (course, world config)} of the held-out evaluations the config asks for: the wind and the held-out
+    course (``evaluate_held_out``), and ``lake<seed>`` for every seed of ``evaluate_lakes``."""
+    conditions = {}
+    if config.trainer.evaluate_held_out:
+        conditions["wind"] = (config.make_course(), replace(config.world, **HELD_OUT_WIND))
+        conditions["course"] = (Course.from_yaml(config.trainer.evaluate_held_out_course
+                                                 or shipped_course("course_lake")), config.world)
+    for seed in config.trainer.evaluate_lakes:
+        conditions[f"lake{seed}"] = (lake_course(seed, config.world), config.world)
+    return conditions
+
+
+def pooled_lakes(config: ExperimentConfig, held_out: dict) -> dict | None:
+    """The robots' figures over every ``evaluate_lakes`` lake's rounds together (None without such lakes)."""
+    if not config.trainer.evaluate_lakes:
+        return None
+    t = config.trainer
+    records = [r for seed in t.evaluate_lakes for r in held_out[f"lake{seed}"]["records"]
+               if r["boat"] not in t.teacher_boats]
+    return {"lakes": list(t.evaluate_lakes), **_rates(records)}
 
 
 def evaluate_run(config: ExperimentConfig, folder: str | os.PathLike, rounds: int) -> dict:
@@ -252,6 +266,7 @@ def evaluate_run(config: ExperimentConfig, folder: str | os.PathLike, rounds: in
                                 in_a_row=r)
     result["held_out"] = {name: evaluate_condition(config, checkpoint, rounds, course, world, in_a_row=r)
                           for name, (course, world) in held_out_conditions(config).items()}
+    result["held_out_lakes"] = pooled_lakes(config, result["held_out"])
     settings = {name: getattr(t, name) for name in SETTINGS}
     settings["evaluate_rounds"] = rounds
     return {"rounds": rounds, "settings": settings, "wall_time_s": time.perf_counter() - started, **result,

@@ -103,7 +103,7 @@ def _number(path: Path, name: str, value, bound: float) -> float:
 
 def _world(path: Path, config: ExperimentConfig, header: dict, fields: Fields) -> World:
     """The run's world, rebuilt from the config, with the file's checked state."""
-    world = World(config.world, config.make_course(), config.trainer.boats)
+    world = World(config.world, config.course_at(header["step"]), config.trainer.boats)
     values = header["world"]
     if not isinstance(values, dict) or \
             set(values) != {"frame", "rng", "wind_shift_rad", "wind_gust_fraction", "restart_rng"}:
@@ -183,7 +183,7 @@ def _pilot_state(path: Path, name: str, state, n_targets: int) -> None:
 
 
 def _check_takeover(path: Path, state, loop: FrameLoop) -> None:
-    keys = {"in_control", "held_frames", "takeovers", "frames_in_control", "target", "best_m", "since", "pilots"}
+    keys = {"in_control", "held_frames", "takeovers", "frames_in_control", "target", "mark_m", "since", "pilots"}
     if not isinstance(state, dict) or set(state) != keys:
         _fail(path, "field 'loop.teaching.takeover' is not the takeover's state")
     takeover, n_targets = loop.takeover, len(loop.world.course.targets)
@@ -192,10 +192,10 @@ def _check_takeover(path: Path, state, loop: FrameLoop) -> None:
     for name in ("held_frames", "takeovers", "frames_in_control"):
         check_count(path, f"loop.teaching.takeover.{name}", state[name])
     n = len(takeover.robots)
-    best = state["best_m"]
+    best = state["mark_m"]
     if not isinstance(best, list) or len(best) != n or \
-            any(v is not None and _number(path, "loop.teaching.takeover.best_m", v, 1e12) < 0 for v in best):
-        _fail(path, "field 'loop.teaching.takeover.best_m' is not a distance (or null) per robot")
+            any(v is not None and _number(path, "loop.teaching.takeover.mark_m", v, 1e12) < 0 for v in best):
+        _fail(path, "field 'loop.teaching.takeover.mark_m' is not a distance (or null) per robot")
     for name, high in (("since", MAX_COUNT), ("target", n_targets - 1)):
         if not isinstance(state[name], list) or len(state[name]) != n:
             _fail(path, f"field 'loop.teaching.takeover.{name}' is not a count per robot")

@@ -1,15 +1,42 @@
-"""The teacher taking over robots in the headless trainer: sail_teleop's ``Takeover`` on the trainer's frames.
+"""The headless trainer's teaching beyond the paper's: the teacher taking over robots, and many lakes in one run.
+
+``teacher_takes``: sail_teleop's ``Takeover`` on the trainer's frames.
 
 Every frame the supervision proposes the robot the teacher would sail and its action (it watches the robots in
 every phase); the proposal is taken only while the agent is in ANCHOR (the teacher's own boat anchored): the
 robot's action is then the teacher's, and the agent learns that frame as the teacher's with the next frame's
 states (``SharedAgent.step``'s ``taught``). agent_node takes autopilot_node's proposals the same way.
+
+``sail_to``: the run moves on to another lake (``TrainerConfig.train_lakes``): a World on the new course takes
+over the old one's frame, generators, wind and anchoring with every boat at the new course's starts; the
+teacher and its supervision are made for the new course, and no transition spans the move.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from sail_agent.core import NO_TEACHER, Phase, take_teacher_actions
+
+
+def sail_to(loop, course) -> None:
+    """Move ``loop`` (a FrameLoop) and all its boats to ``course`` (see the module docstring)."""
+    from sail_sim.core import World
+
+    from sail_bringup.exp_loop import make_autopilot
+
+    old, config = loop.world, loop.config
+    world = World(old.config, course, old.boat_names, seed=old.seed)
+    world.frame = old.frame
+    world.rng.bit_generator.state = old.rng.bit_generator.state
+    world.restart_rng.bit_generator.state = old.restart_rng.bit_generator.state
+    world._wind_shift_rad, world._wind_gust_fraction, world._wind = old._wind_shift_rad, old._wind_gust_fraction, \
+        old.true_wind_map
+    for b in np.flatnonzero(old.anchored):
+        world.set_anchored(int(b), True)
+    loop.world, loop.autopilot = world, make_autopilot(config, course)
+    loop.takeover = make_takeover(config, course) if loop.takeover is not None else None
+    loop.taught[:] = False
+    loop.agent.forget_pending()
 
 
 def make_takeover(config, course, world_config=None):

@@ -38,6 +38,7 @@ from sail_bringup.exp_loop import FrameLoop, make_autopilot
 from sail_bringup.exp_results import run_summary
 from sail_bringup.exp_resume import load_run_state, save_run_state
 from sail_bringup.exp_teacher_bag import open_teacher_bag
+from sail_bringup.exp_teaching import sail_to
 
 PROGRESS_EVERY_STEPS = 10_000
 
@@ -56,7 +57,7 @@ class Trainer:
         self.config = config
         self.folder = Path(folder)
         t = config.trainer
-        course = config.make_course()
+        course = config.course_at(0)
         state_size = NearnessFourier(config.perception).state_size
         n_track = -(-t.track_last_steps // t.track_every_steps) if t.track_last_steps else 0
         self.track = np.full((n_track, len(t.boats), 3), np.nan)
@@ -95,6 +96,8 @@ class Trainer:
             bounds.append(track_start)
         if t.curve_rounds:
             bounds.append((step // t.curve_every_steps + 1) * t.curve_every_steps)
+        if t.train_lakes:
+            bounds.append((step // t.lake_every_steps + 1) * t.lake_every_steps)
         return min(bounds) - step
 
     def _curve_point(self) -> None:
@@ -133,6 +136,8 @@ class Trainer:
         wall_before = self.wall_time_s
         while self.step < total:
             self._run(self._chunk(self.step, total, track_start), track_start)
+            if t.train_lakes and self.step < total and self.step % t.lake_every_steps == 0:
+                sail_to(self.loop, self.config.course_at(self.step))
             if t.curve_rounds and self.step % t.curve_every_steps == 0:
                 self._curve_point()
             self.wall_time_s = wall_before + time.perf_counter() - started

@@ -36,6 +36,7 @@ from sail_bringup.exp_config import (
     ExperimentConfig,
     add_flags,
     config_from_args,
+    parse_seeds,
 )
 from sail_bringup.exp_evaluate import SETTINGS, evaluate_run
 from sail_bringup.exp_files import SUMMARY_NAME, RunStateError, attach_evaluation, remove_stale_files
@@ -95,7 +96,7 @@ def _evaluation_wanted(config: ExperimentConfig, summary: dict) -> bool:
     if not done:
         return True
     t = config.trainer
-    wanted = {name: getattr(t, name) for name in SETTINGS}
+    wanted = json.loads(json.dumps({name: getattr(t, name) for name in SETTINGS}))  # as summary.json holds them
     return done.get("settings") != wanted
 
 
@@ -478,15 +479,6 @@ def learner_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
                               evaluate_rounds=c.trainer.evaluate_rounds or LEARNER_EVALUATE_ROUNDS)
             configs.append(replace(c, trainer=trainer))
     return configs
-
-
-def parse_seeds(text: str) -> list[int]:
-    """'1,3,10-12' -> [1, 3, 10, 11, 12]."""
-    seeds = []
-    for part in text.split(","):
-        low, _, high = part.partition("-")
-        seeds += list(range(int(low), int(high or low) + 1))
-    return seeds
 
 
 def lake_configs(args: argparse.Namespace) -> list[ExperimentConfig]:

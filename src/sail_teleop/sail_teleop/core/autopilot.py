@@ -43,18 +43,20 @@ class AutopilotConfig:
     escape_distance_m: float = 2.0  # ...the boat steers the heading that sails it clear soonest
     # Taking over a robot in trouble (sail_teleop.core.takeover): the shore across its bow nearer than this many
     # seconds of sailing, or than this many metres, within this angle of its bow; the teacher keeps it this long.
-    takeover_lookahead_s: float = 3.0
+    takeover_lookahead_s: float = 4.0
     takeover_min_distance_m: float = 8.0
-    takeover_ahead_deg: float = 20.0
-    takeover_hold_s: float = 5.0
-    takeover_no_progress_s: float = 30.0  # ...and takes over a robot no nearer its target for this long
+    takeover_ahead_deg: float = 45.0
+    takeover_hold_s: float = 10.0
+    takeover_no_progress_s: float = 10.0  # ...and takes over a robot that has not come this much nearer its target
+    takeover_progress_m: float = 20.0  # within this long
 
     def __post_init__(self):
         for name in ("dead_zone_margin_deg", "lookahead_s", "lookahead_margin_m", "tack_min_speed_mps",
                      "switch_margin", "heading_deadband_deg", "reset_jump_m", "sweep_step_deg",
                      "escape_speed_mps", "escape_distance_m", "path_straight_s", "path_clearance_m",
                      "waypoint_offset_m", "waypoint_radius_m", "takeover_lookahead_s", "takeover_min_distance_m",
-                     "takeover_ahead_deg", "takeover_hold_s", "takeover_no_progress_s"):
+                     "takeover_ahead_deg", "takeover_hold_s", "takeover_no_progress_s",
+                     "takeover_progress_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"AutopilotConfig.{name} must be finite and >= 0, got {value}")

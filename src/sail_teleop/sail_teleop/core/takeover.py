@@ -9,8 +9,9 @@ scripted teacher's judgement and hands:
 - A robot is in trouble when the shore is nearer than ``takeover_lookahead_s`` seconds of sailing at its
   speed, or than ``takeover_min_distance_m``, along any of ``TROUBLE_RAYS`` headings within
   +-``takeover_ahead_deg`` of its bow: what a person sees on the chart.
-- A robot is astray when it has come no nearer to its current target (its aim point, within 1 m) for
-  ``takeover_no_progress_s``: what a person sees when a boat sails away from where it should go. Each robot's
+- A robot is astray when it has not come ``takeover_progress_m`` nearer to its current target (its aim point)
+  within ``takeover_no_progress_s``: what a person sees when a boat sails away from where it should go, circles,
+  or dawdles. Each robot's
   current target is followed from its poses as the referee does (on to the next once inside the current
   one), so the supervision needs nothing but the robots' odometry, the wind and the course.
 - The teacher takes one robot at a time (one person, one keyboard), the one nearest the shore first, and
@@ -36,7 +37,6 @@ from sail_sim.core.kernels import first_crossing, point_in_polygon
 from sail_teleop.core.autopilot import Autopilot, AutopilotConfig
 
 TROUBLE_RAYS = 5  # headings checked across the bow, evenly from -takeover_ahead_deg to +takeover_ahead_deg
-PROGRESS_M = 1.0  # nearer than ever on the leg by this much counts as progress
 NOBODY = (-1, -1)
 
 
@@ -73,10 +73,12 @@ def shore_margins(poses, velocities, rows, boundary, limits, n_rays, margins):
 
 
 @numba.njit(cache=True)
-def follow_and_progress(poses, rows, verts, offsets, aims, target, best, since):
-    """Per robot row r of ``rows``: on to its next target once inside its current one (``target[r]``), then
-    the frames since it last came PROGRESS_M nearer that target's aim point than ever on this leg (``since[r]``,
-    the nearest so far ``best[r]``; both start anew with each leg)."""
+def follow_and_progress(poses, rows, targets, aims, progress_m, target, mark, since):
+    """Per robot row r of ``rows``: on to its next target once inside its current one (``target[r]``; ``targets``
+    is ``Course.packed_targets``: vertices and offsets), then
+    the frames since it last came ``progress_m`` nearer that target's aim point (``since[r]``, counted from the
+    distance ``mark[r]``, which starts anew with each leg and with each such progress)."""
+    verts, offsets = targets
     n_targets = offsets.shape[0] - 1
     for r in range(rows.shape[0]):
         b = rows[r]
@@ -85,13 +87,35 @@ def follow_and_progress(poses, rows, verts, offsets, aims, target, best, since):
         if point_in_polygon(x, y, verts, offsets[i], offsets[i + 1]):
             i = (i + 1) % n_targets
             target[r] = i
-            best[r] = np.inf
+            mark[r] = np.inf
         d = math.hypot(x - aims[i, 0], y - aims[i, 1])
-        if d < best[r] - PROGRESS_M:
-            best[r] = d
+        if d <= mark[r] - progress_m or mark[r] == np.inf:
+            mark[r] = d
             since[r] = 0
         else:
             since[r] += 1
+
+
+@numba.njit(cache=True)
+def watch(obs_arrays, rows, chart, limits, memory, no_progress_frames, current):
+    """One frame of the supervision's judgement: follow every robot's target and progress, and its margin to the
+    shore. ``obs_arrays`` is (poses, body velocities), ``chart`` (boundary, packed targets, aim points),
+    ``limits`` the shore limits of ``shore_margins`` and the progress needed (m), ``memory`` (target, mark, since,
+    margins). Returns (whether row ``current`` is in trouble, the row in trouble nearest the shore or -1)."""
+    poses, velocities = obs_arrays
+    boundary, targets, aims = chart
+    target, mark, since, margins = memory
+    follow_and_progress(poses, rows, targets, aims, limits[3], target, mark, since)
+    shore_margins(poses, velocities, rows, boundary, limits[:3], TROUBLE_RAYS, margins)
+    worst = -1
+    current_trouble = False
+    for r in range(rows.shape[0]):
+        trouble = margins[r] < 0.0 or since[r] >= no_progress_frames
+        if trouble and (worst < 0 or margins[r] < margins[worst]):
+            worst = r
+        if r == current:
+            current_trouble = trouble
+    return current_trouble, worst
 
 
 class Takeover:
@@ -110,12 +134,15 @@ class Takeover:
         rate = world_config.frame_rate_hz
         self.hold_frames = max(1, round(c.takeover_hold_s * rate))
         self.no_progress_frames = max(1, round(c.takeover_no_progress_s * rate))
-        self._limits = (c.takeover_lookahead_s, c.takeover_min_distance_m, math.radians(c.takeover_ahead_deg))
+        self._limits = np.array([c.takeover_lookahead_s, c.takeover_min_distance_m, math.radians(c.takeover_ahead_deg),
+                                 c.takeover_progress_m])
         n = len(self.robots)
         self._margins = np.zeros(n)
         self.target = np.zeros(n, dtype=np.int64)  # per robot: its current target, followed from its poses
-        self.best_m = np.full(n, np.inf)  # per robot: the nearest it came to that target on this leg
-        self.since = np.zeros(n, dtype=np.int64)  # per robot: frames since it came nearer
+        self.mark_m = np.full(n, np.inf)  # per robot: its distance to that target when it last made progress
+        self.since = np.zeros(n, dtype=np.int64)  # per robot: frames since then
+        self._chart = (self.boundary, self.targets, self.aims)
+        self._memory = (self.target, self.mark_m, self.since, self._margins)
         self.in_control = -1  # the boat the teacher sails, or -1
         self.held_frames = 0  # frames it has sailed that boat
         self.takeovers = 0  # takeovers whose frames were taken (``accepted``)
@@ -123,7 +150,7 @@ class Takeover:
 
     def margins(self, obs) -> np.ndarray:
         """(R,) each watched robot's margin to the shore, metres (negative: in trouble)."""
-        shore_margins(obs.pose, obs.velocity_body, self.robots, self.boundary, self._limits, TROUBLE_RAYS,
+        shore_margins(obs.pose, obs.velocity_body, self.robots, self.boundary, self._limits[:3], TROUBLE_RAYS,
                       self._margins)
         return self._margins
 
@@ -134,15 +161,15 @@ class Takeover:
     def propose(self, obs) -> tuple[int, int]:
         """(boat, action) the teacher sails this frame, or (-1, -1); ``obs`` has every boat's pose,
         body velocity and the true wind (an Observation or a ``Sighting``)."""
-        follow_and_progress(obs.pose, self.robots, *self.targets, self.aims, self.target, self.best_m, self.since)
-        if self.in_control >= 0 and self.held_frames >= self.hold_frames and \
-                not self.in_trouble(obs)[self._row(self.in_control)]:
+        current = self._row(self.in_control) if self.in_control >= 0 else -1
+        current_trouble, worst = watch((obs.pose, obs.velocity_body), self.robots, self._chart, self._limits,
+                                       self._memory, self.no_progress_frames, current)
+        if current >= 0 and self.held_frames >= self.hold_frames and not current_trouble:
             self.in_control = -1
         if self.in_control < 0:
-            trouble = self.in_trouble(obs)
-            if not trouble.any():
+            if worst < 0:
                 return NOBODY
-            self._take(int(self.robots[int(np.argmin(np.where(trouble, self._margins, np.inf)))]))
+            self._take(int(self.robots[worst]))
         b = self.in_control
         self.held_frames += 1
         return b, self.pilots[b].act(obs, b)
@@ -161,13 +188,13 @@ class Takeover:
         pilot.reset()
         pilot.target_index = int(self.target[row])
         self.in_control, self.held_frames = boat, 0
-        self.best_m[row], self.since[row] = np.inf, 0  # the teacher sails the leg anew
+        self.mark_m[row], self.since[row] = np.inf, 0  # the teacher sails the leg anew
 
     def state(self) -> dict:
         """What the supervision remembers between frames, as JSON values (``restore`` takes them back)."""
         return {"in_control": self.in_control, "held_frames": self.held_frames, "takeovers": self.takeovers,
                 "frames_in_control": self.frames_in_control, "target": self.target.tolist(),
-                "best_m": [v if math.isfinite(v) else None for v in self.best_m.tolist()],
+                "mark_m": [v if math.isfinite(v) else None for v in self.mark_m.tolist()],
                 "since": self.since.tolist(), "pilots": {str(b): pilot.state() for b, pilot in self.pilots.items()}}
 
     def restore(self, state: dict) -> None:
@@ -175,7 +202,7 @@ class Takeover:
         self.in_control, self.held_frames = int(state["in_control"]), int(state["held_frames"])
         self.takeovers, self.frames_in_control = int(state["takeovers"]), int(state["frames_in_control"])
         self.target[:] = state["target"]
-        self.best_m[:] = [math.inf if v is None else v for v in state["best_m"]]
+        self.mark_m[:] = [math.inf if v is None else v for v in state["mark_m"]]
         self.since[:] = state["since"]
         for b, pilot in self.pilots.items():
             pilot.restore(state["pilots"][str(b)])
