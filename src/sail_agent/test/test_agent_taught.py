@@ -1,13 +1,30 @@
 """Robots the teacher took over (``SharedAgent.step(..., taught=)``): their transitions are the teacher's, with the
 action applied. Worked frames for the dqfd learner's demonstrations and the paper learner's Q update, the
-checks of the mask, and a run without a mask left exactly as it was."""
+checks of the mask, and a run without a mask left exactly as it was; the teacher's offers taken in ANCHOR only
+(``take_teacher_actions``), and the takeover records paired with the frames (``FrameInputs``' takeover part)."""
 
 from __future__ import annotations
+
+from collections import Counter
+import math
 
 from agent_toy import RingWorld, in_paper_world
 import numpy as np
 import pytest
-from sail_agent.core import STRAIGHT, TURN_LEFT, TURN_RIGHT, AgentConfig, Discretiser, InvalidInput, Phase, SharedAgent
+from sail_agent.core import (
+    NO_TEACHER,
+    STRAIGHT,
+    TURN_LEFT,
+    TURN_RIGHT,
+    AgentConfig,
+    Discretiser,
+    FrameInputs,
+    InvalidInput,
+    Phase,
+    SharedAgent,
+    take_teacher_actions,
+)
+from sail_common.clock import frame_stamp, stamp_ns
 
 BOATS = ["teacher", "robot1", "robot2"]
 BC = in_paper_world(AgentConfig(m=4, seed=5, learner="dqfd", td_weight=0.0, demo_loss="cross_entropy",
@@ -244,3 +261,190 @@ def test_the_paper_learner_refuses_a_taught_robots_bad_action_and_changes_nothin
         agent.step([[0.0], [10.0]], [0.0, 6.0], [STRAIGHT, TURN_LEFT], taught=[True, False, True])
     assert agent.step_count == 1 and agent.checkpoint_bytes() == before
     np.testing.assert_array_equal(agent.q, [[0.0, 0.0, 1.0], [2.0, -1.0, 0.0]])
+
+
+# --- the teacher's offers, taken in ANCHOR only ----------------------------------------------------------------
+
+
+def test_in_anchor_every_robot_with_a_teachers_action_takes_it():
+    actions = np.array([STRAIGHT, TURN_LEFT, TURN_RIGHT, TURN_LEFT, STRAIGHT])
+    offers = np.array([NO_TEACHER, TURN_RIGHT, NO_TEACHER, STRAIGHT, TURN_LEFT])
+    taught = np.array([True, False, True, False, False])  # the last frame's: cleared where no offer
+    take_teacher_actions(Phase.ANCHOR, actions, offers, taught)
+    assert actions.tolist() == [STRAIGHT, TURN_RIGHT, TURN_RIGHT, STRAIGHT, TURN_LEFT]
+    assert taught.tolist() == [False, True, False, True, True]
+    assert offers.tolist() == [NO_TEACHER, TURN_RIGHT, NO_TEACHER, STRAIGHT, TURN_LEFT]
+    assert NO_TEACHER == -1
+
+
+@pytest.mark.parametrize("phase", [Phase.RECORD, Phase.TEACH, Phase.DONE, Phase.EVALUATE])
+def test_outside_anchor_no_offer_is_taken(phase):
+    actions = np.array([STRAIGHT, TURN_LEFT, TURN_RIGHT])
+    taught = np.array([True, True, True])
+    take_teacher_actions(phase, actions, np.array([TURN_LEFT, TURN_RIGHT, STRAIGHT]), taught)
+    assert actions.tolist() == [STRAIGHT, TURN_LEFT, TURN_RIGHT]
+    assert taught.tolist() == [False, False, False]
+
+
+def test_no_offer_in_anchor_takes_nobody():
+    actions = np.array([TURN_LEFT, TURN_RIGHT, STRAIGHT])
+    taught = np.array([False, True, True])
+    take_teacher_actions(Phase.ANCHOR, actions, np.full(3, NO_TEACHER), taught)
+    assert actions.tolist() == [TURN_LEFT, TURN_RIGHT, STRAIGHT] and not taught.any()
+
+
+@pytest.mark.parametrize("phase, robot_demos", [(Phase.ANCHOR, 1), (Phase.TEACH, 0)])
+def test_an_offer_taken_is_the_robots_demonstration_with_the_next_frame(phase, robot_demos):
+    """As the trainer and agent_node run it: the decision, the offers taken into its actions, those actions
+    applied and the mask passed with the next frame. In ANCHOR robot1's frame is a demonstration with the
+    teacher's turn; in TEACH the offer is not taken, and the demonstrations are the sailing teacher's alone."""
+    agent = SharedAgent(BC, BOATS, ["teacher"], 2)
+    agent.schedule.phase = phase
+    taught = np.zeros(3, dtype=bool)
+    decision = agent.step(S0, [0.0, 0.0, 0.0], [STRAIGHT, STRAIGHT, STRAIGHT], taught=taught)
+    actions = decision.actions.copy()
+    take_teacher_actions(decision.phase, actions, np.array([NO_TEACHER, TURN_RIGHT, NO_TEACHER]), taught)
+    assert taught.tolist() == [False, phase is Phase.ANCHOR, False]
+    assert actions[1] == (TURN_RIGHT if phase is Phase.ANCHOR else STRAIGHT)
+    agent.step(S1, [0.0, 6.0, 2.0], actions, taught=taught)
+    demos = agent.learner_step.demos
+    assert len(demos) == robot_demos + int(phase is Phase.TEACH)
+    states, demo_actions, rewards, nexts = rows(demos)
+    if phase is Phase.ANCHOR:
+        np.testing.assert_array_equal(states, S0[1:2].astype(np.float32))
+        assert demo_actions.tolist() == [TURN_RIGHT] and rewards.tolist() == [6.0 * BC.reward_scale]
+        np.testing.assert_array_equal(nexts, S1[1:2].astype(np.float32))
+    else:
+        np.testing.assert_array_equal(states, S0[0:1].astype(np.float32))  # the teacher's own transition
+
+
+# --- the takeover records, paired with the frames (FrameInputs) -------------------------------------------------
+
+
+D = 4
+W = math.radians(40.0)  # the turn rate of these tests' world
+TIMEOUT_S = 0.5
+MALFORMED = "in_control not 0 or 1, or a non-finite yaw rate"
+
+
+class Clock:
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+def stamp(k: int) -> int:
+    return stamp_ns(frame_stamp(k, 40.0))
+
+
+def watched_inputs(takeover_boats=(1, 2)):
+    faults = Counter()
+    clock = Clock()
+    inputs = FrameInputs(BOATS, D, W, clock, TIMEOUT_S, lambda topic, fault: faults.update([f"{topic}:{fault}"]),
+                         takeover_boats=takeover_boats)
+    return inputs, faults, clock
+
+
+def boat_parts(inputs, k: int) -> list:
+    """Every boat's state, reward and odom of frame ``k``: the frames they release."""
+    released = []
+    for b in range(len(BOATS)):
+        released += inputs.state(b, stamp(k), np.full(D, 10.0 * k + b))
+        released += inputs.reward(b, stamp(k), float(k + b))
+        released += inputs.odom(b, stamp(k), 0.0)
+    return released
+
+
+@pytest.mark.parametrize("records, expected", [
+    (((1.0, W), (0.0, 0.0)), [NO_TEACHER, TURN_LEFT, NO_TEACHER]),
+    (((0.0, W), (1.0, -W)), [NO_TEACHER, NO_TEACHER, TURN_RIGHT]),
+    (((1.0, 0.0), (1.0, 0.4 * W)), [NO_TEACHER, STRAIGHT, STRAIGHT]),
+    (((0.0, -W), (0.0, W)), [NO_TEACHER, NO_TEACHER, NO_TEACHER]),
+])
+def test_a_frame_waits_for_its_takeover_records_and_holds_the_teachers_actions(records, expected):
+    inputs, faults, _ = watched_inputs()
+    assert inputs.takeover_boats == (1, 2)
+    assert boat_parts(inputs, 3) == []  # every boat's own parts came: the takeover records are awaited
+    assert inputs.takeover(1, stamp(3), *records[0]) == []
+    (frame,) = inputs.takeover(2, stamp(3), *records[1])
+    assert frame.stamp == stamp(3) and frame.present.tolist() == [True, True, True]
+    assert frame.teacher_actions.dtype == np.int64 and frame.teacher_actions.tolist() == expected
+    assert frame.applied.tolist() == [STRAIGHT] * 3  # the robots' own applied actions are the odom's
+    assert not faults
+
+
+def test_a_missing_takeover_record_leaves_its_robot_to_the_agent_and_is_counted():
+    inputs, faults, clock = watched_inputs()
+    boat_parts(inputs, 5)
+    inputs.takeover(2, stamp(5), 1.0, -W)
+    clock.now = TIMEOUT_S
+    (frame,) = inputs.poll()
+    assert frame.present.tolist() == [True, True, True]  # robot1's own parts all came
+    assert frame.teacher_actions.tolist() == [NO_TEACHER, NO_TEACHER, TURN_RIGHT]
+    assert faults == {"frame:went on without the takeover of robot1": 1}
+    assert inputs.takeover(1, stamp(5), 1.0, W) == []  # it comes after all: late, paired with nothing
+    assert faults == {"frame:went on without the takeover of robot1": 1, "robot1/takeover:late": 1}
+
+
+def test_without_any_takeover_record_the_frame_names_both_robots():
+    inputs, faults, clock = watched_inputs()
+    boat_parts(inputs, 0)
+    clock.now = TIMEOUT_S
+    (frame,) = inputs.poll()
+    assert frame.teacher_actions.tolist() == [NO_TEACHER] * 3
+    assert faults == {"frame:went on without the takeover of robot1, robot2": 1}
+
+
+@pytest.mark.parametrize("in_control, yaw_rate, fault, counted", [
+    (0.5, W, None, MALFORMED),
+    (1.0, math.nan, None, MALFORMED),
+    (1.0, math.inf, None, MALFORMED),
+    (0.0, math.nan, None, MALFORMED),
+    (1.0, W, "2 values of float64, expected 2 of float32", "2 values of float64, expected 2 of float32"),
+])
+def test_a_malformed_takeover_record_completes_its_frame_and_leaves_the_robot_to_the_agent(
+        in_control, yaw_rate, fault, counted):
+    inputs, faults, _ = watched_inputs()
+    boat_parts(inputs, 2)
+    inputs.takeover(2, stamp(2), 1.0, W)
+    (frame,) = inputs.takeover(1, stamp(2), in_control, yaw_rate, fault)  # complete at once: no timeout needed
+    assert frame.present.tolist() == [True, True, True]
+    assert frame.teacher_actions.tolist() == [NO_TEACHER, NO_TEACHER, TURN_LEFT]
+    assert faults == {f"robot1/takeover:{counted}": 1, "frame:went on without the takeover of robot1": 1}
+
+
+def test_a_duplicate_takeover_record_is_dropped_and_the_first_counts():
+    inputs, faults, _ = watched_inputs()
+    boat_parts(inputs, 4)
+    inputs.takeover(1, stamp(4), 1.0, -W)
+    assert inputs.takeover(1, stamp(4), 0.0, 0.0) == []
+    (frame,) = inputs.takeover(2, stamp(4), 0.0, 0.0)
+    assert frame.teacher_actions.tolist() == [NO_TEACHER, TURN_RIGHT, NO_TEACHER]
+    assert faults == {"robot1/takeover:duplicate": 1}
+
+
+def test_frames_follow_one_another_with_their_own_takeover_records():
+    """Three frames, each robot's record in control every other frame: each frame has its own records."""
+    inputs, faults, _ = watched_inputs(takeover_boats=[2, 1])
+    released = []
+    for k in range(3):
+        released += boat_parts(inputs, k)
+        released += inputs.takeover(2, stamp(k), float(k % 2 == 0), -W)
+        released += inputs.takeover(1, stamp(k), float(k % 2 == 1), W)
+    assert [f.stamp for f in released] == [stamp(k) for k in range(3)] and not faults
+    assert [f.teacher_actions.tolist() for f in released] == [
+        [NO_TEACHER, NO_TEACHER, TURN_RIGHT], [NO_TEACHER, TURN_LEFT, NO_TEACHER], [NO_TEACHER, NO_TEACHER, TURN_RIGHT]]
+    np.testing.assert_array_equal(released[1].states[:, 0], [10.0, 11.0, 12.0])
+
+
+@pytest.mark.parametrize("takeover_boats", [(), None])
+def test_without_takeover_boats_nothing_waits_for_a_takeover_record(takeover_boats):
+    faults = Counter()
+    extra = {} if takeover_boats is None else {"takeover_boats": takeover_boats}
+    inputs = FrameInputs(BOATS, D, W, Clock(), TIMEOUT_S, lambda topic, fault: faults.update([f"{topic}:{fault}"]),
+                         **extra)
+    (frame,) = boat_parts(inputs, 1)
+    assert frame.teacher_actions is None and frame.present.all() and not faults
+    assert inputs.takeover_boats == ()
