@@ -36,7 +36,7 @@ from bench_perception import per_boat_loop_reference  # noqa: E402
 from bench_sim import NumpyReferenceWorld  # noqa: E402
 import numpy as np  # noqa: E402
 from sail_agent.core import AgentConfig, Phase, SharedAgent, action_of_yaw_rate, yaw_rate_of_action  # noqa: E402
-from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig  # noqa: E402
+from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig, variant_settings  # noqa: E402
 from sail_bringup.exp_loop import FrameLoop, _tally, make_autopilot  # noqa: E402
 from sail_perception.core import NearnessFourier  # noqa: E402
 from sail_sim.core import World, WorldConfig  # noqa: E402
@@ -48,12 +48,17 @@ BOATS = ("teacher", "robot1", "robot2")
 
 def pipeline(m: int, wire_exact: bool = False, learner: str = "paper", seed: int = 0,
              wind_varies: bool = False) -> FrameLoop:
-    """A FrameLoop past its recording round, in TEACH for as long as the benchmark runs; ``seed`` the agent's and
-    the world's, whose wind shifts and gusts (``wind_varies``) it draws."""
-    world = WorldConfig(seed=seed, wind_shift_std_deg=10.0 if wind_varies else 0.0,
+    """A FrameLoop past its recording round, in TEACH for as long as the benchmark runs (a variant whose teacher
+    takes robots over: in ANCHOR, where it does, after one teaching round); ``seed`` the agent's and the
+    world's, whose wind shifts and gusts (``wind_varies``) it draws."""
+    takes_over = variant_settings(learner, "trainer").get("takeover", False)
+    world = WorldConfig(**variant_settings(learner, "world"), seed=seed,
+                        wind_shift_std_deg=10.0 if wind_varies else 0.0,
                         wind_gust_std_fraction=0.2 if wind_varies else 0.0)
-    config = ExperimentConfig(agent=AgentConfig(m=m, seed=seed, teach_rounds=10**9, total_steps=10**12,
-                                                **LEARNER_VARIANTS[learner]), world=world)
+    schedule = {"teach_rounds": 1, "anchor_steps": 10**12} if takes_over else {"teach_rounds": 10**9}
+    config = ExperimentConfig(agent=AgentConfig(m=m, seed=seed, total_steps=10**12, **schedule,
+                                                **LEARNER_VARIANTS[learner]), world=world,
+                              trainer=TrainerConfig(**variant_settings(learner, "trainer")))
     if wire_exact:
         from dataclasses import replace
 
@@ -61,7 +66,7 @@ def pipeline(m: int, wire_exact: bool = False, learner: str = "paper", seed: int
     course = config.make_course()
     loop = FrameLoop(config, World(config.world, course, BOATS), SharedAgent(config.agent, BOATS, ["teacher"], 72),
                      make_autopilot(config, course))
-    while loop.agent.phase is not Phase.TEACH:
+    while loop.agent.phase is not (Phase.ANCHOR if takes_over else Phase.TEACH):
         loop.run(100)
     loop.run(2_000)  # warm: every kernel compiled or loaded, caches filled
     return loop
@@ -230,12 +235,15 @@ def compare_learner(args) -> int:
     ref.frame()
     us_ref = time_reference(ref, args.reference_frames, max(2, args.repeats // 2))
     rate = n / us * 1e6
-    print(f"pipeline, {n} boats, TEACH phase:")
+    print(f"pipeline, {n} boats, {variant.agent.phase.value.upper()} phase ({paper.agent.phase.value.upper()} for the "
+          "paper learner):")
     print(f"  learner {args.learner:14s} {us:8.1f} us/frame  {rate:10,.0f} boat-steps/s")
     print(f"  paper learner, m = {args.m} {us_paper:8.1f} us/frame  {n / us_paper * 1e6:10,.0f} boat-steps/s")
     print(f"  NumPy reference      {us_ref:8.1f} us/frame  {n / us_ref * 1e6:10,.0f} boat-steps/s")
-    print(f"  ratios: {args.learner} / paper learner {us / us_paper:.2f} (time); reference / {args.learner} "
-          f"{us_ref / us:.1f} x")
+    print(f"  ratios: {args.learner} / paper learner {us / us_paper:.2f} (time), {us_paper / us:.2f} (rate); "
+          f"reference / {args.learner} {us_ref / us:.1f} x")
+    if variant.takeover is not None:
+        print(f"  the teacher sailed a robot in {variant.takeover.frames_in_control:,} of the variant's frames")
     ok = rate >= TARGET_BOAT_STEPS_PER_S
     print(f"target >= {TARGET_BOAT_STEPS_PER_S:,} boat-steps/s: {'met' if ok else 'MISSED'}")
     return 0 if ok else 1

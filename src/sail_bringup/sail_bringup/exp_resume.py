@@ -183,7 +183,8 @@ def _pilot_state(path: Path, name: str, state, n_targets: int) -> None:
 
 
 def _check_takeover(path: Path, state, loop: FrameLoop) -> None:
-    keys = {"in_control", "held_frames", "takeovers", "frames_in_control", "target", "mark_m", "since", "pilots"}
+    keys = {"in_control", "held_frames", "takeovers", "frames_in_control", "target", "mark_m", "since", "last_xy",
+            "pilots"}
     if not isinstance(state, dict) or set(state) != keys:
         _fail(path, "field 'loop.teaching.takeover' is not the takeover's state")
     takeover, n_targets = loop.takeover, len(loop.world.course.targets)
@@ -201,11 +202,22 @@ def _check_takeover(path: Path, state, loop: FrameLoop) -> None:
             _fail(path, f"field 'loop.teaching.takeover.{name}' is not a count per robot")
         for v in state[name]:
             check_count(path, f"loop.teaching.takeover.{name}", v, 0, high)
+    _check_positions(path, "loop.teaching.takeover.last_xy", state["last_xy"], n)
     pilots = state["pilots"]
     if not isinstance(pilots, dict) or set(pilots) != {str(b) for b in takeover.robots.tolist()}:
         _fail(path, "field 'loop.teaching.takeover.pilots' is not a teacher's state per robot")
     for b, pilot in pilots.items():
         _pilot_state(path, f"loop.teaching.takeover.pilots.{b}", pilot, n_targets)
+
+
+def _check_positions(path: Path, name: str, rows, n: int) -> None:
+    """``rows``: n entries, each null or [x, y] of finite numbers."""
+    if not isinstance(rows, list) or len(rows) != n or \
+            any(row is not None and (not isinstance(row, list) or len(row) != 2) for row in rows):
+        _fail(path, f"field {name!r} is not null or [x, y] per robot")
+    for row in rows:
+        for v in row or ():
+            _number(path, name, v, 1e12)
 
 
 def restore_teaching(path: Path, loop: FrameLoop, state) -> None:

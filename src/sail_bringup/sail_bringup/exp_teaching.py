@@ -55,8 +55,9 @@ def teacher_takes(takeover, obs, phase: Phase, actions: np.ndarray, taught: np.n
     scratch."""
     boat, action = takeover.propose(obs)
     teacher_actions[:] = NO_TEACHER
+    new = boat >= 0 and not taught[boat]
     if boat >= 0:
         teacher_actions[boat] = action
     take_teacher_actions(phase, actions, teacher_actions, taught)
     if boat >= 0 and taught[boat]:
-        takeover.accepted(boat)
+        takeover.accepted(boat, new)

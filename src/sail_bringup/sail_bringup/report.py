@@ -41,6 +41,7 @@ from sail_sim.core import Course  # noqa: E402
 
 from sail_bringup.exp_config import LEARNER_VARIANTS as LEARNER_ORDER  # noqa: E402
 from sail_bringup.exp_files import CHECKPOINT_NAME, CSV_NAME, SUMMARY_NAME, TRACKS_NAME  # noqa: E402
+from sail_bringup.report_lakes import lake_seed, trained_on_lakes, write_lakes_report
 
 # The paper's results (NOTES.md): m -> (slope mean, sd, intercept mean, sd) over its two runs.
 PAPER_RESULTS = {
@@ -501,11 +502,14 @@ def write_report(root: str | Path, out: str | Path | None = None) -> Path:
     runs = load_runs(root)
     if not runs:
         raise FileNotFoundError(f"no finished runs (summary.json) under {root}")
-    learner_runs = [r for r in runs if r.label]
-    runs = [r for r in runs if not r.label]
-    head = [f"# Headless experiment report: {len(runs) + len(learner_runs)} runs under `{root}`", ""]
+    lake_runs = [r for r in runs if lake_seed(r) is not None or trained_on_lakes(r)]
+    learner_runs = [r for r in runs if r.label and r not in lake_runs]
+    runs = [r for r in runs if not r.label and r not in lake_runs]
+    head = [f"# Headless experiment report: {len(runs) + len(learner_runs) + len(lake_runs)} runs under `{root}`", ""]
     if learner_runs:
         head += write_learner_report(learner_runs, root, out)
+    if lake_runs:
+        head += write_lakes_report(lake_runs, out)
     if not runs:
         report = out / "report.md"
         report.write_text("\n".join(head) + "\n")

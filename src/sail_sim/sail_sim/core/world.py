@@ -46,10 +46,12 @@ Anchored boats do not move (velocity zero, heading and position held), apply yaw
 get reward 0 and no events; their scans and wind are still observed.
 
 ### Restarts (``restart_every_rounds`` > 0)
-After the frame, a boat not anchored that has completed restart_every_rounds rounds since its start is put
-back at a varied start (its course start moved within restart_start_jitter_m and turned within
-+-restart_heading_jitter_deg, at rest, its count of rounds since the start cleared; its target, the first
-after a round, is kept): sailed by learners, the legs from the starts recur instead of coming once.
+A boat not anchored that has completed restart_every_rounds rounds since its start is put back at a varied
+start (its course start moved within restart_start_jitter_m and turned within +-restart_heading_jitter_deg,
+at rest, its count of rounds since the start cleared; its target, the first after a round, is kept) at the
+beginning of the next step: the frame in which it completed the round is observed in the target, as without
+restarts, and the next one at its new start. Sailed by learners, the legs from the starts recur instead of
+coming once.
 
 ### Observation (``observe()``)
 pose, body velocity, applied yaw rate, apparent wind (body), true wind (map), ranges along
@@ -243,6 +245,8 @@ class World:
         cmd = np.asarray(yaw_rate_cmd_radps, dtype=np.float64)
         if cmd.shape != (self.n_boats,):
             raise ValueError(f"step: expected {self.n_boats} yaw rates, got shape {cmd.shape}")
+        if self.config.restart_every_rounds:
+            restart_due(self)
         bad, reward, events = kernels.step_kernel(self._state, self._istate, cmd, self.start_poses, self._polygons,
                                                   self._offsets, self._physics, self._wind)
         if bad >= 0:
@@ -250,8 +254,6 @@ class World:
         self.frame += 1
         if self.config.wind_shift_std_deg > 0.0 or self.config.wind_gust_std_fraction > 0.0:
             self._vary_wind()
-        if self.config.restart_every_rounds and events[1].any():
-            restart_due(self, events[1])
         return StepResult(reward, events[0], events[1], events[2], events[3])
 
     def _vary_wind(self) -> None:
@@ -266,13 +268,12 @@ class World:
         self._wind = cfg.true_wind_map(speed, cfg.true_wind_from_deg + math.degrees(self._wind_shift_rad))
 
 
-def restart_due(world: World, round_complete: np.ndarray) -> None:
+def restart_due(world: World) -> None:
     """Put the boats due for a restart back at varied starts (see Restarts in the module docstring)."""
     from sail_sim.core.starts import jittered_start
 
     istate, c = world._istate, world.config
-    due = round_complete & (istate[:, kernels.I_ROUNDS] >= c.restart_every_rounds) & \
-        (istate[:, kernels.I_ANCHORED] == 0)
+    due = (istate[:, kernels.I_ROUNDS] >= c.restart_every_rounds) & (istate[:, kernels.I_ANCHORED] == 0)
     for b in np.flatnonzero(due):
         x, y, yaw = jittered_start(world.course, world.start_poses[b], c.restart_start_jitter_m,
                                    c.restart_heading_jitter_deg, world.restart_rng)

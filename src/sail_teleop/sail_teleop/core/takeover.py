@@ -100,11 +100,18 @@ def follow_and_progress(poses, rows, targets, aims, progress_m, target, mark, si
 def watch(obs_arrays, rows, chart, limits, memory, no_progress_frames, current):
     """One frame of the supervision's judgement: follow every robot's target and progress, and its margin to the
     shore. ``obs_arrays`` is (poses, body velocities), ``chart`` (boundary, packed targets, aim points),
-    ``limits`` the shore limits of ``shore_margins`` and the progress needed (m), ``memory`` (target, mark, since,
-    margins). Returns (whether row ``current`` is in trouble, the row in trouble nearest the shore or -1)."""
+    ``limits`` the shore limits of ``shore_margins``, the progress needed (m) and the jump (m) that means the world
+    put the boat elsewhere (a restart or a contact's reset: its progress is measured anew from there),
+    ``memory`` (target, mark, since, margins, last position). Returns (whether row ``current`` is in trouble, the
+    row in trouble nearest the shore or -1)."""
     poses, velocities = obs_arrays
     boundary, targets, aims = chart
-    target, mark, since, margins = memory
+    target, mark, since, margins, last_xy = memory
+    for r in range(rows.shape[0]):
+        x, y = poses[rows[r], 0], poses[rows[r], 1]
+        if (x - last_xy[r, 0]) ** 2 + (y - last_xy[r, 1]) ** 2 > limits[4] ** 2:
+            mark[r] = np.inf
+        last_xy[r, 0], last_xy[r, 1] = x, y
     follow_and_progress(poses, rows, targets, aims, limits[3], target, mark, since)
     shore_margins(poses, velocities, rows, boundary, limits[:3], TROUBLE_RAYS, margins)
     worst = -1
@@ -135,14 +142,15 @@ class Takeover:
         self.hold_frames = max(1, round(c.takeover_hold_s * rate))
         self.no_progress_frames = max(1, round(c.takeover_no_progress_s * rate))
         self._limits = np.array([c.takeover_lookahead_s, c.takeover_min_distance_m, math.radians(c.takeover_ahead_deg),
-                                 c.takeover_progress_m])
+                                 c.takeover_progress_m, c.reset_jump_m])
         n = len(self.robots)
         self._margins = np.zeros(n)
         self.target = np.zeros(n, dtype=np.int64)  # per robot: its current target, followed from its poses
         self.mark_m = np.full(n, np.inf)  # per robot: its distance to that target when it last made progress
         self.since = np.zeros(n, dtype=np.int64)  # per robot: frames since then
+        self.last_xy = np.full((n, 2), np.nan)  # per robot: its position at the last frame
         self._chart = (self.boundary, self.targets, self.aims)
-        self._memory = (self.target, self.mark_m, self.since, self._margins)
+        self._memory = (self.target, self.mark_m, self.since, self._margins, self.last_xy)
         self.in_control = -1  # the boat the teacher sails, or -1
         self.held_frames = 0  # frames it has sailed that boat
         self.takeovers = 0  # takeovers whose frames were taken (``accepted``)
@@ -174,9 +182,9 @@ class Takeover:
         self.held_frames += 1
         return b, self.pilots[b].act(obs, b)
 
-    def accepted(self, boat: int) -> None:
-        """The frame proposed for ``boat`` was sailed by the teacher (counted)."""
-        self.takeovers += int(self.held_frames == 1)
+    def accepted(self, boat: int, new: bool) -> None:
+        """The frame proposed for ``boat`` was sailed by the teacher (counted; ``new``: the last frame was not)."""
+        self.takeovers += int(new)
         self.frames_in_control += 1
 
     def _row(self, boat: int) -> int:
@@ -195,7 +203,9 @@ class Takeover:
         return {"in_control": self.in_control, "held_frames": self.held_frames, "takeovers": self.takeovers,
                 "frames_in_control": self.frames_in_control, "target": self.target.tolist(),
                 "mark_m": [v if math.isfinite(v) else None for v in self.mark_m.tolist()],
-                "since": self.since.tolist(), "pilots": {str(b): pilot.state() for b, pilot in self.pilots.items()}}
+                "since": self.since.tolist(),
+                "last_xy": [None if math.isnan(row[0]) else row for row in self.last_xy.tolist()],
+                "pilots": {str(b): pilot.state() for b, pilot in self.pilots.items()}}
 
     def restore(self, state: dict) -> None:
         """Undo ``state()``; the caller has checked the values."""
@@ -204,5 +214,6 @@ class Takeover:
         self.target[:] = state["target"]
         self.mark_m[:] = [math.inf if v is None else v for v in state["mark_m"]]
         self.since[:] = state["since"]
+        self.last_xy[:] = [(math.nan, math.nan) if row is None else row for row in state["last_xy"]]
         for b, pilot in self.pilots.items():
             pilot.restore(state["pilots"][str(b)])
