@@ -48,7 +48,7 @@ class AutopilotConfig:
     takeover_ahead_deg: float = 45.0
     takeover_hold_s: float = 10.0
     takeover_no_progress_s: float = 10.0  # ...and takes over a robot that has not come this much nearer its target
-    takeover_progress_m: float = 20.0  # within this long
+    takeover_progress_m: float = 40.0  # within this long
 
     def __post_init__(self):
         for name in ("dead_zone_margin_deg", "lookahead_s", "lookahead_margin_m", "tack_min_speed_mps",
