@@ -1,8 +1,9 @@
 """The trainer's teaching from the robots' own states on a short bc run with the world's restarts on: the teacher's
 supervision runs in every phase but its offers are taken only while its own boat is anchored, and the agent
-learns exactly those frames as demonstrations; every boat not anchored is restarted after each round, in every
-phase; the evaluation sails without restarts or takeover; the takeover and the world's restart draws resume bit
-for bit, and a resume file whose teaching or restart state was tampered with is refused naming the field."""
+learns exactly those frames as demonstrations, each run of taken frames one takeover; every boat is restarted in
+the first frame it is not anchored after each round, in every phase; the evaluation sails without restarts or
+takeover; the takeover and the world's restart draws resume bit for bit, and a resume file whose teaching or
+restart state was tampered with is refused naming the field."""
 
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ from sail_bringup.exp_resume import RUN_STATE_FORMAT, RUN_STATE_VERSION
 from sail_bringup.exp_teaching import make_takeover, teacher_takes
 from sail_bringup.exp_trainer import Trainer
 from sail_sim.core import World, WorldConfig
+from sail_sim.core.starts import jittered_start
 from sail_sim.core.world import RESTART_SEED_WORD, world_state
 from sail_teleop.core.takeover import Takeover
 
@@ -55,7 +57,7 @@ def fresh_restart_state(seed: int = 0) -> dict:
 def frames():
     """The run stepped frame by frame: per frame the phase from it on, the robots the teacher sailed, the boat in
     its control and for how long, the takeover and demonstration counters, the boats that completed a round, and
-    the world's poses and rounds since each boat's start; the loop."""
+    the world's poses, yaw rates applied, anchoring and rounds since each boat's start; the loop."""
     loop = new_loop()
     rows = []
     for _ in range(STEPS):
@@ -65,7 +67,9 @@ def frames():
                      "held_frames": loop.takeover.held_frames, "takeovers": loop.takeover.takeovers,
                      "frames_in_control": loop.takeover.frames_in_control, "demos": len(loop.agent.learner_step.demos),
                      "rounds": [boat for _, boat, _ in loop.round_log[rounds_before:]],
-                     "pose": loop.world.observe().pose, "since_start": loop.world.rounds_completed})
+                     "pose": loop.world.observe().pose, "applied": loop.world.observe().applied_yaw_rate_radps,
+                     "anchored": loop.world.anchored,
+                     "since_start": loop.world.rounds_completed})
     return rows, loop
 
 
@@ -77,18 +81,32 @@ def test_the_loop_watches_the_robots_only():
     assert "restart_every_rounds" not in {f.name for f in fields(TrainerConfig)}  # the world's rule now
 
 
-def test_teacher_takes_applies_the_proposal_in_anchor_only_and_counts_what_it_takes():
+A, T = Phase.ANCHOR, Phase.TEACH
+
+
+@pytest.mark.parametrize("taught_before, phases, counts", [
+    # taken, taken again (the same takeover), not taken, taken again: a second takeover in the same hold
+    ([False, False, False], (A, A, T, A), [(1, 1, 1), (2, 1, 2), (3, 1, 2), (4, 2, 3)]),
+    # the hold begun while the teacher's boat sails, held over into ANCHOR: one takeover, at its first taken frame
+    ([False, False, False], (T, T, A, A), [(1, 0, 0), (2, 0, 0), (3, 1, 1), (4, 1, 2)]),
+    # robot1 taken the frame before (as ``taught`` says): its frames go on, no new takeover
+    ([False, True, False], (A, A), [(1, 0, 1), (2, 0, 2)]),
+    # another robot taken the frame before: robot1's first frame is a new takeover
+    ([False, False, True], (A, A), [(1, 1, 1), (2, 1, 2)]),
+], ids=["interrupted", "held-over", "going-on", "other-robot"])
+def test_teacher_takes_applies_the_proposal_in_anchor_only_and_counts_what_it_takes(taught_before, phases, counts):
     """robot1 heading for the east shore 5 m off: the supervision proposes it every frame; in ANCHOR the proposal
-    replaces robot1's action and is counted, in TEACH it is not taken (and the hold goes on)."""
+    replaces robot1's action and its frame is counted, a takeover when robot1 was not taken the frame before; in
+    TEACH it is not taken (and the hold goes on)."""
     course = CONFIG.make_course()
     world = World(CONFIG.world, course, CONFIG.trainer.boats)
     world.place_boat(1, 95.0, 0.0, 0.0)
     world.place_boat(2, 0.0, 0.0, 0.0)
     obs = world.observe()
     takeover, twin = make_takeover(CONFIG, course), make_takeover(CONFIG, course)
-    taught, offers = np.ones(3, dtype=bool), np.zeros(3, dtype=np.int64)
-    counts = []
-    for phase in (Phase.ANCHOR, Phase.TEACH, Phase.ANCHOR):
+    taught, offers = np.array(taught_before), np.zeros(3, dtype=np.int64)
+    got = []
+    for phase in phases:
         boat, action = twin.propose(obs)
         assert boat == 1 and action != STRAIGHT
         actions = np.full(3, STRAIGHT)
@@ -97,9 +115,16 @@ def test_teacher_takes_applies_the_proposal_in_anchor_only_and_counts_what_it_ta
         taken = phase is Phase.ANCHOR
         assert actions.tolist() == [STRAIGHT, action if taken else STRAIGHT, STRAIGHT]
         assert taught.tolist() == [False, taken, False]
-        counts.append((takeover.held_frames, takeover.takeovers, takeover.frames_in_control))
-    assert counts == [(1, 1, 1), (2, 1, 1), (3, 1, 2)]
+        got.append((takeover.held_frames, takeover.takeovers, takeover.frames_in_control))
+    assert got == counts
+
+
+def test_teacher_takes_nobody_when_nobody_is_in_trouble():
+    course = CONFIG.make_course()
+    world = World(CONFIG.world, course, CONFIG.trainer.boats)
     world.place_boat(1, -20.0, 0.0, 0.0)
+    world.place_boat(2, 0.0, 0.0, 0.0)
+    taught, offers = np.ones(3, dtype=bool), np.zeros(3, dtype=np.int64)
     nobody = make_takeover(CONFIG, course)
     actions = np.full(3, STRAIGHT)
     teacher_takes(nobody, world.observe(), Phase.ANCHOR, actions, taught, offers)
@@ -113,7 +138,7 @@ def test_the_teacher_takes_robots_over_in_anchor_and_never_outside_it(frames):
     assert {Phase.RECORD, Phase.TEACH, Phase.ANCHOR, Phase.DONE} <= set(phases)
     taught_frames = watched_outside = 0
     for k, r in enumerate(rows):
-        before = rows[k - 1] if k else {"takeovers": 0, "frames_in_control": 0}
+        before = rows[k - 1] if k else {"takeovers": 0, "frames_in_control": 0, "taught": np.zeros(3, dtype=bool)}
         if r["phase"] is not Phase.ANCHOR:
             assert not r["taught"].any(), k
             assert r["takeovers"] == before["takeovers"] and r["frames_in_control"] == before["frames_in_control"], k
@@ -126,10 +151,29 @@ def test_the_teacher_takes_robots_over_in_anchor_and_never_outside_it(frames):
         else:
             assert r["in_control"] == -1  # in ANCHOR every proposal is taken
         assert r["frames_in_control"] - before["frames_in_control"] == int(r["taught"].any())
-        assert r["takeovers"] - before["takeovers"] == int(r["taught"].any() and r["held_frames"] == 1), k
+        assert r["takeovers"] - before["takeovers"] == int((r["taught"] & ~before["taught"]).any()), k
     assert rows[-1]["takeovers"] >= 2 and taught_frames == rows[-1]["frames_in_control"] > 0
     assert watched_outside > 0  # the supervision runs on outside ANCHOR; its proposals are not taken there
     assert loop.takeover.takeovers == rows[-1]["takeovers"]
+
+
+def test_a_takeover_held_over_from_teach_into_anchor_is_counted_once(frames):
+    """Each run of frames in which the teacher sails a robot is one takeover; two of the runs begin in the first
+    frame of ANCHOR with the hold begun in TEACH (the proposals not taken there): counted at their first taken
+    frame, once each."""
+    rows, loop = frames
+    runs, held_over = [], []
+    for k, r in enumerate(rows):
+        before = rows[k - 1]["taught"] if k else np.zeros(3, dtype=bool)
+        for b in np.flatnonzero(r["taught"] & ~before):
+            runs.append(k)
+            if r["held_frames"] > 1:
+                assert rows[k - 1]["phase"] is Phase.TEACH and r["phase"] is Phase.ANCHOR, k
+                assert rows[k - 1]["in_control"] == b and rows[k - 1]["held_frames"] == r["held_frames"] - 1, k
+                held_over.append((k, int(b), r["held_frames"]))
+    assert held_over == [(2608, 1, 1409), (6414, 2, 760)]
+    assert loop.takeover.takeovers == rows[-1]["takeovers"] == len(runs) == 11
+    assert loop.takeover.frames_in_control == sum(int(r["taught"].any()) for r in rows) == 4051
 
 
 def test_the_agent_learns_each_taught_frame_as_one_demonstration(frames):
@@ -144,33 +188,69 @@ def test_the_agent_learns_each_taught_frame_as_one_demonstration(frames):
     assert checked > 0
 
 
-def near_start(course, boat: int, pose) -> bool:
-    x, y, yaw = course.start_poses(3)[boat]
-    return math.hypot(pose[0] - x, pose[1] - y) <= WORLD.restart_start_jitter_m and \
-        abs(math.remainder(pose[2] - yaw, 2 * math.pi)) <= math.radians(WORLD.restart_heading_jitter_deg) + 1e-9
+def restart_draws(seed: int = 0) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64([seed, RESTART_SEED_WORD]))
+
+
+def next_start(course, boat: int, rng: np.random.Generator) -> np.ndarray:
+    """``boat``'s varied start from ``rng``'s next draw, as the World's restart draws it."""
+    return jittered_start(course, course.start_poses(3)[boat], WORLD.restart_start_jitter_m,
+                          WORLD.restart_heading_jitter_deg, rng)
+
+
+def sailed_from(course, boat: int, start, yaw_rate: float) -> list[float]:
+    """The pose ``boat`` reaches in one frame at ``yaw_rate`` from ``start`` at rest, in the run's steady wind (a
+    world of its own: the boats do not meet)."""
+    world = World(replace(WORLD, restart_every_rounds=0), course, CONFIG.trainer.boats)
+    world.place_boat(boat, *start)
+    rates = np.zeros(3)
+    rates[boat] = yaw_rate
+    world.step(rates)
+    return world.observe().pose[boat].tolist()
 
 
 def test_every_round_restarts_its_boat_in_every_phase(frames):
-    """Each round completed (the teacher's in RECORD and TEACH, the robots' in TEACH and ANCHOR) puts its boat back
-    near its own start with its rounds since the start cleared; anchored boats complete none."""
+    """Each round completed (the teacher's in RECORD and TEACH, the robots' in TEACH and ANCHOR) is seen in the
+    boat's last target, a round since its start; the boat is held there while it is anchored (the teacher through
+    ANCHOR after its round in TEACH) and sails from its next varied start, the restarts' draws in their order, in
+    the first frame it is not, its rounds since the start cleared; anchored boats complete none."""
     rows, loop = frames
     course = CONFIG.make_course()
-    restarted = set()
+    rng = restart_draws()
+    rounds, held, restarted = set(), set(), set()
+    due: set[int] = set()
+    n_restarts = 0
     for k, r in enumerate(rows):
+        for b in sorted(due):
+            if r["anchored"][b]:
+                assert r["pose"][b].tolist() == rows[k - 1]["pose"][b].tolist(), (k, b)
+                held.add((r["phase"], b))
+            else:
+                start = next_start(course, b, rng)
+                assert r["pose"][b].tolist() == sailed_from(course, b, start, r["applied"][b]), (k, b)
+                restarted.add((r["phase"], b))
+                due.remove(b)
+                n_restarts += 1
         for b in r["rounds"]:
-            assert near_start(course, b, r["pose"][b]), (k, b)
-            assert r["since_start"][b] == 0, (k, b)
-            restarted.add((r["phase"], b))
+            assert not r["anchored"][b] and b not in due, (k, b)
+            assert course.inside_target(1, r["pose"][b][:2]).tolist() == [True], (k, b)
+            rounds.add((r["phase"], b))
             assert (r["phase"] is not Phase.ANCHOR) if b == 0 else (r["phase"] is not Phase.RECORD), (k, b)
-        assert r["since_start"].tolist() == [0, 0, 0], k
-    assert {(Phase.RECORD, 0), (Phase.TEACH, 0), (Phase.ANCHOR, 1), (Phase.ANCHOR, 2)} <= restarted
-    assert len(loop.round_log) == int(loop.counts[C_ROUNDS].sum()) >= 5
-    assert loop.world.restart_rng.bit_generator.state != fresh_restart_state()
+            due.add(b)
+        assert r["since_start"].tolist() == [int(b in due) for b in range(3)], k
+    assert rounds == {(Phase.RECORD, 0), (Phase.TEACH, 0), (Phase.ANCHOR, 1), (Phase.ANCHOR, 2)}
+    assert held == {(Phase.ANCHOR, 0)}
+    # the teacher's round in RECORD ends RECORD: it sails from its start in TEACH
+    assert restarted == {(Phase.TEACH, 0), (Phase.ANCHOR, 1), (Phase.ANCHOR, 2)}
+    assert n_restarts == len(loop.round_log) == int(loop.counts[C_ROUNDS].sum()) == 10 and not due
+    assert loop.world.restart_rng.bit_generator.state == rng.bit_generator.state != fresh_restart_state()
 
 
 def test_a_round_completed_in_done_restarts_the_boat_too(frames):
     _, loop = frames
+    course = CONFIG.make_course()
     assert loop.agent.phase is Phase.DONE
+    assert loop.world.rounds_completed.tolist() == [0, 0, 0]  # nobody due: the boat placed stays where it is put
     loop.world.place_boat(1, -58.0, 0.0, math.pi, velocity_body_mps=(3.0, 0.0), target_index=1)
     rounds = int(loop.counts[C_ROUNDS, 1])
     for _ in range(40):
@@ -178,8 +258,16 @@ def test_a_round_completed_in_done_restarts_the_boat_too(frames):
         if loop.counts[C_ROUNDS, 1] > rounds:
             break
     assert loop.counts[C_ROUNDS, 1] == rounds + 1
-    assert near_start(CONFIG.make_course(), 1, loop.world.observe().pose[1])  # not left where it completed it
-    assert loop.world.rounds_completed[1] == 0
+    pose = loop.world.observe().pose[1]
+    assert course.inside_target(1, pose[:2]).tolist() == [True] and loop.world.rounds_completed.tolist() == [0, 1, 0]
+    rng = restart_draws()
+    rng.bit_generator.state = loop.world.restart_rng.bit_generator.state
+    start = next_start(course, 1, rng)
+    loop.run(1)
+    obs = loop.world.observe()
+    assert obs.pose[1].tolist() == sailed_from(course, 1, start, obs.applied_yaw_rate_radps[1])  # from its start
+    assert loop.world.rounds_completed.tolist() == [0, 0, 0]
+    assert loop.world.restart_rng.bit_generator.state == rng.bit_generator.state
 
 
 # --- resume ------------------------------------------------------------------------------------------------
@@ -276,8 +364,8 @@ def test_the_teaching_state_decides_the_resumed_run(runs, tmp_path):
 
 
 def test_the_restart_draws_decide_the_resumed_run(runs, tmp_path):
-    """The world's restart generator put back to its seeded start: the run resumes, and its later restarts (and
-    so its end) differ from the uninterrupted run's."""
+    """The world's restart generator put back to its seeded start: the run resumes, and its rounds after the stop
+    (and so its end) differ from the uninterrupted run's."""
     plain, _, stopped, trainers = runs
 
     def rewind(header):
@@ -286,9 +374,12 @@ def test_the_restart_draws_decide_the_resumed_run(runs, tmp_path):
     write_state(tmp_path, stopped, rewind)
     trainer = Trainer(CONFIG, tmp_path)
     assert trainer.loop.world.restart_rng.bit_generator.state == fresh_restart_state()
+    stop = trainer.resumed_from_step
     assert trainer.train().status == "trained"
-    assert trainer.loop.round_log[:1] == trainers[0].loop.round_log[:1]
-    assert world_state(trainer.loop.world)[0]["restart_rng"] != world_state(trainers[0].loop.world)[0]["restart_rng"]
+    logs = (trainer.loop.round_log, trainers[0].loop.round_log)
+    before_stop = [[row for row in log if row[0] <= stop] for log in logs]
+    assert before_stop[0] == before_stop[1] and len(before_stop[0]) >= 1
+    assert logs[0] != logs[1]
     trainer.write_results()
     assert (plain / CHECKPOINT_NAME).read_bytes() != (tmp_path / CHECKPOINT_NAME).read_bytes()
 
@@ -320,6 +411,8 @@ def _delete(path):
 
 TEACHING = ("loop", "teaching")
 TAKEOVER = (*TEACHING, "takeover")
+LAST_XY = (*TAKEOVER, "last_xy")
+NOT_POSITIONS = r"'loop\.teaching\.takeover\.last_xy' is not null or \[x, y\] per robot"
 
 
 @pytest.mark.parametrize("change, match", [
@@ -336,6 +429,14 @@ TAKEOVER = (*TEACHING, "takeover")
     (_set((*TAKEOVER, "target"), [0, 2]), r"loop\.teaching\.takeover\.target"),
     (_set((*TAKEOVER, "target"), [-1, 0]), r"loop\.teaching\.takeover\.target"),
     (_set((*TAKEOVER, "target"), [0, 1, 0]), r"'loop\.teaching\.takeover\.target' is not a count per robot"),
+    (_delete(LAST_XY), r"'loop\.teaching\.takeover' is not the takeover's state"),
+    (_set(LAST_XY, None), NOT_POSITIONS),
+    (_set(LAST_XY, [[0.0, 0.0]]), NOT_POSITIONS),
+    (_set(LAST_XY, [[0.0, 0.0], [1.0]]), NOT_POSITIONS),
+    (_set(LAST_XY, [None, 3.0]), NOT_POSITIONS),
+    (_set(LAST_XY, [[0.0, "x"], None]), r"'loop\.teaching\.takeover\.last_xy' is 'x', expected a number"),
+    (_set(LAST_XY, [None, [True, 0.0]]), r"'loop\.teaching\.takeover\.last_xy' is True, expected a number"),
+    (_set(LAST_XY, [[1e16, 0.0], None]), r"'loop\.teaching\.takeover\.last_xy' is 1e\+16, expected a number"),
     (_delete((*TAKEOVER, "pilots", "2")), r"'loop\.teaching\.takeover\.pilots' is not a teacher's state per robot"),
     (_set((*TAKEOVER, "pilots", "1", "target_index"), 2), r"loop\.teaching\.takeover\.pilots\.1\.target_index"),
     (_set((*TAKEOVER, "pilots", "2", "side"), 3), r"loop\.teaching\.takeover\.pilots\.2\.side"),

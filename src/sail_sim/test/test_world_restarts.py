@@ -1,7 +1,8 @@
 """The World's restarts (``WorldConfig.restart_every_rounds``) on the default course: a boat that completes its
-N-th round since its start is put back within the jitter of its course start, at rest, its rounds cleared,
-from the restarts' own seeded Generator; anchored boats never; the same seed the same restarts; the wind's
-draws and a world without restarts untouched; the restart draws resumed exactly through ``world_state``."""
+N-th round since its start is seen in its target in that frame and put back within the jitter of its course
+start, at rest, its rounds cleared, at the beginning of the next step, from the restarts' own seeded Generator;
+anchored boats not until released; the same seed the same restarts; the wind's draws and a world without
+restarts untouched; the restart draws resumed exactly through ``world_state``."""
 
 from __future__ import annotations
 
@@ -42,6 +43,28 @@ def pose(world: World, boat: int) -> np.ndarray:
     return world.observe().pose[boat]
 
 
+def sailed_from(world: World, boat: int, start, cmd=STILL) -> list[float]:
+    """The pose ``boat`` reaches in the next frame of ``world`` with ``cmd``, from ``start`` (x, y, yaw) at rest: one
+    frame of a copy of the world without restarts, in which the boat is put there."""
+    copy = World(replace(world.config, restart_every_rounds=0), world.course, world.boat_names, seed=world.seed)
+    restore_world_state(copy, *world_state(world))
+    copy.place_boat(boat, *start)
+    copy.step(cmd)
+    return copy.observe().pose[boat].tolist()
+
+
+def restart_frame(world: World, boat: int, rng: np.random.Generator) -> np.ndarray:
+    """The step after ``boat``'s round, every boat still: it sails it from the varied start of ``rng``'s next draw
+    (returned)."""
+    c = world.config
+    start = jittered_start(COURSE, world.start_poses[boat], c.restart_start_jitter_m, c.restart_heading_jitter_deg,
+                           rng)
+    expected = sailed_from(world, boat, start)
+    world.step(STILL)
+    assert pose(world, boat).tolist() == expected
+    return start
+
+
 def test_the_restart_seed_word():
     assert RESTART_SEED_WORD == 0x5EA7
     assert WorldConfig().restart_every_rounds == 0
@@ -54,15 +77,27 @@ def test_a_boat_completing_its_nth_round_is_put_within_the_jitter_of_its_start_a
     assert pose(world, 1)[0] < -60.0 and world.rounds_completed.tolist() == [0, 1, 0]
     assert world.restart_rng.bit_generator.state == restart_rng(0).bit_generator.state  # nothing drawn
     for w in (world, unrestarted):
-        complete_round(w, 1)  # its second: put back
+        complete_round(w, 1)  # its second: due
+    # the frame of the round is seen as without restarts: in the last target, the first one current
+    obs = world.observe()
+    assert obs.pose.tolist() == unrestarted.observe().pose.tolist()
+    assert COURSE.inside_target(1, obs.pose[1, :2]).tolist() == [True] and obs.target_index.tolist() == [0, 0, 0]
+    assert world.rounds_completed.tolist() == [0, 2, 0]
+    assert world.restart_rng.bit_generator.state == restart_rng(0).bit_generator.state
+    # the next step puts it back first, then sails it with that frame's command
     rng = restart_rng(0)
     x, y, yaw = jittered_start(COURSE, world.start_poses[1], 5.0, 45.0, rng)
-    obs = world.observe()
-    assert obs.pose[1].tolist() == [x, y, wrap_angle(yaw)]
     start = world.start_poses[1]
     assert 0.0 < math.hypot(x - start[0], y - start[1]) <= 5.0
     assert abs(math.remainder(yaw - start[2], 2.0 * math.pi)) <= math.radians(45.0)
-    assert obs.velocity_body[1].tolist() == [0.0, 0.0] and obs.applied_yaw_rate_radps[1] == 0.0
+    turn = np.array([0.0, RESTARTS.max_yaw_rate_radps, 0.0])
+    expected = sailed_from(world, 1, (x, y, yaw), turn)
+    for w in (world, unrestarted):
+        w.step(turn)
+    obs = world.observe()
+    assert obs.pose[1].tolist() == expected
+    assert expected[2] == wrap_angle(wrap_angle(yaw) + RESTARTS.max_yaw_rate_radps * RESTARTS.dt_s)
+    assert obs.applied_yaw_rate_radps[1] == RESTARTS.max_yaw_rate_radps
     assert world.rounds_completed.tolist() == [0, 0, 0]
     assert obs.target_index.tolist() == [0, 0, 0]  # the first target, as after any round
     assert world.restart_rng.bit_generator.state == rng.bit_generator.state
@@ -76,10 +111,12 @@ def test_without_jitter_a_restart_is_the_course_start_itself():
                           restart_heading_jitter_deg=0.0), COURSE)
     result = complete_round(world, 2)
     assert result.round_complete.tolist() == [False, False, True]  # the event of the round is reported
-    assert pose(world, 2).tolist() == world.start_poses[2].tolist()
+    assert pose(world, 2)[0] < -60.0 and world.rounds_completed.tolist() == [0, 0, 1]
+    assert restart_frame(world, 2, restart_rng(0)).tolist() == world.start_poses[2].tolist()
     rng = restart_rng(0)
     rng.random(3)  # one draw: radius, angle, heading
     assert world.restart_rng.bit_generator.state == rng.bit_generator.state
+    assert world.rounds_completed.tolist() == [0, 0, 0]
 
 
 def test_every_boat_is_restarted_after_its_own_rounds_the_teachers_too():
@@ -87,9 +124,10 @@ def test_every_boat_is_restarted_after_its_own_rounds_the_teachers_too():
     rng = restart_rng(0)
     for boat in (2, 0, 1, 2):
         complete_round(world, boat)
-        x, y, yaw = jittered_start(COURSE, world.start_poses[boat], 5.0, 45.0, rng)
-        assert pose(world, boat).tolist() == [x, y, wrap_angle(yaw)], boat
-        assert world.rounds_completed[boat] == 0
+        assert world.rounds_completed[boat] == 1, boat
+        restart_frame(world, boat, rng)
+        assert world.rounds_completed.tolist() == [0, 0, 0], boat
+    assert world.restart_rng.bit_generator.state == rng.bit_generator.state
 
 
 def test_an_anchored_boat_is_not_restarted():
@@ -102,15 +140,46 @@ def test_an_anchored_boat_is_not_restarted():
     world.set_anchored(2, True)
     result = complete_round(world, 1)
     assert result.round_complete.tolist() == [False, True, False]
+    restart_frame(world, 1, restart_rng(0))
     assert pose(world, 2).tolist() == [*INSIDE[1], SOUTH]
-    assert world.target_index.tolist() == [0, 0, 1]
-    assert math.hypot(*(pose(world, 1)[:2] - world.start_poses[1, :2])) <= 5.0
+    assert world.target_index.tolist() == [0, 0, 1] and world.rounds_completed.tolist() == [0, 0, 0]
+
+
+def test_a_boat_anchored_after_its_round_is_restarted_at_the_first_step_after_its_release():
+    world = World(replace(RESTARTS, restart_every_rounds=1), COURSE)
+    complete_round(world, 1)
+    world.set_anchored(1, True)
+    held = pose(world, 1).tolist()
+    for _ in range(3):
+        world.step(STILL)
+    assert pose(world, 1).tolist() == held and world.rounds_completed.tolist() == [0, 1, 0]
+    assert world.restart_rng.bit_generator.state == restart_rng(0).bit_generator.state
+    world.set_anchored(1, False)
+    restart_frame(world, 1, restart_rng(0))
+    assert world.rounds_completed.tolist() == [0, 0, 0]
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="World.step puts the due boats back (and draws their starts) before the step kernel "
+                          "refuses a non-finite command, so a refused step changes the world")
+def test_a_step_refused_for_a_non_finite_command_restarts_nobody():
+    world = World(replace(RESTARTS, restart_every_rounds=1), COURSE)
+    complete_round(world, 1)
+    before = world_state(world)
+    with pytest.raises(ValueError, match="not finite"):
+        world.step(np.array([0.0, 0.0, math.nan]))
+    after = world_state(world)
+    assert after[0] == before[0]
+    for key, array in before[1].items():
+        np.testing.assert_array_equal(after[1][key], array, err_msg=key)
 
 
 def restart_poses(world: World, boats) -> list[list[float]]:
+    """Each boat's round in turn, and its pose after the step that restarted it."""
     poses = []
     for boat in boats:
         complete_round(world, boat)
+        world.step(STILL)
         poses.append(pose(world, boat).tolist())
     return poses
 
@@ -186,7 +255,7 @@ def sailed_states(config: WorldConfig) -> tuple[list, World]:
 
 def test_restart_every_rounds_zero_changes_nothing_bit_for_bit():
     """With wind shifts and gusts: restarts off (whatever their jitter) are a world in which no restart ever falls
-    due, bit for bit, frame by frame; on, the worlds part at the first round."""
+    due, bit for bit, frame by frame; on, the worlds part in the frame after the first round."""
     base = WorldConfig(wind_shift_std_deg=5.0, wind_gust_std_fraction=0.1, seed=2)
     off, world = sailed_states(base)
     assert world.rounds_completed.tolist() == [2, 2, 2]
@@ -194,7 +263,7 @@ def test_restart_every_rounds_zero_changes_nothing_bit_for_bit():
     assert sailed_states(replace(base, restart_start_jitter_m=50.0, restart_heading_jitter_deg=180.0))[0] == off
     assert sailed_states(replace(base, restart_every_rounds=1_000_000))[0] == off
     on, _ = sailed_states(replace(base, restart_every_rounds=1))
-    assert on[:1] == off[:1] and on[1] != off[1]
+    assert on[:2] == off[:2] and on[2] != off[2]
 
 
 @pytest.mark.parametrize("values, match", [

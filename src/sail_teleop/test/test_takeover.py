@@ -36,7 +36,8 @@ PILOT = AutopilotConfig(takeover_lookahead_s=3.0, takeover_min_distance_m=8.0, t
 CIRCLING = AutopilotConfig(takeover_lookahead_s=0.0, takeover_min_distance_m=8.0, takeover_ahead_deg=20.0,
                            takeover_hold_s=5.0, takeover_no_progress_s=10.0, takeover_progress_m=1.0)
 INSIDE_EAST = (70.0, 0.0)  # inside target 0 (x 60..80, y -15..15)
-STATE_KEYS = {"in_control", "held_frames", "takeovers", "frames_in_control", "target", "mark_m", "since", "pilots"}
+STATE_KEYS = {"in_control", "held_frames", "takeovers", "frames_in_control", "target", "mark_m", "since", "last_xy",
+              "pilots"}
 
 
 def fresh_world(config: WorldConfig = WORLD) -> World:
@@ -50,12 +51,19 @@ def watching(robots=ROBOTS, config: AutopilotConfig = PILOT) -> Takeover:
     return Takeover(COURSE, WORLD, robots, config)
 
 
-def taken(takeover: Takeover, obs) -> tuple[int, int]:
-    """One frame whose proposal is taken, as the trainer takes it in ANCHOR: (boat, action)."""
-    boat, action = takeover.propose(obs)
-    if boat >= 0:
-        takeover.accepted(boat)
-    return boat, action
+class Taking:
+    """Every frame's proposal of ``takeover`` taken, as the trainer takes them in ANCHOR: ``take(obs)`` is
+    (boat, action), accepted as new when ``boat`` was not the one taken the frame before (``last``)."""
+
+    def __init__(self, takeover: Takeover, last: int = -1):
+        self.takeover, self.last = takeover, last
+
+    def __call__(self, obs) -> tuple[int, int]:
+        boat, action = self.takeover.propose(obs)
+        if boat >= 0:
+            self.takeover.accepted(boat, boat != self.last)
+        self.last = boat
+        return boat, action
 
 
 def rates(actions) -> np.ndarray:
@@ -183,17 +191,19 @@ def test_progress_is_counted_from_the_mark_not_from_the_nearest():
 
 def test_the_watch_kernel_judges_every_robot_and_picks_the_one_nearest_the_shore():
     """The 20 m square as the shore, the two small squares as targets, one ray ahead, need 1 m (limits (0 s, 1 m,
-    0 rad, 1 m of progress)), astray after 3 frames without progress. Rows: boat 1 held heading for the shore
-    0.5 m off (margin -0.5), turned away at frame 3 (margin 18.5); boat 2 held mid-square (margin 9); boat 3
-    sailing 1 m a frame at its target's aim (progress every frame). At frame 3 both held boats are astray and
-    the one nearer the shore is picked. The current row: none, boat 1's, boat 2's, boat 2's."""
+    0 rad, 1 m of progress, a jump beyond 5 m)), astray after 3 frames without progress. Rows: boat 1 held
+    heading for the shore 0.5 m off (margin -0.5), turned away at frame 3 (margin 18.5); boat 2 held mid-square
+    (margin 9); boat 3 sailing 1 m a frame at its target's aim (progress every frame, no jump). At frame 3 both
+    held boats are astray and the one nearer the shore is picked. The current row: none, boat 1's, boat 2's, boat
+    2's."""
     boundary = np.array([[-10.0, -10.0], [10.0, -10.0], [10.0, 10.0], [-10.0, 10.0]])
     poses = np.array([[0.0, 0.0, 0.0], [9.5, 5.0, 0.0], [0.0, 5.0, 0.0], [-6.0, 0.0, 0.0]])
     velocities = np.zeros((4, 2))
     rows = np.array([1, 2, 3])
     chart = (boundary, SQUARES, SQUARE_AIMS)
-    limits = np.array([0.0, 1.0, 0.0, 1.0])
-    memory = (np.zeros(3, dtype=np.int64), np.full(3, np.inf), np.zeros(3, dtype=np.int64), np.zeros(3))
+    limits = np.array([0.0, 1.0, 0.0, 1.0, 5.0])
+    memory = (np.zeros(3, dtype=np.int64), np.full(3, np.inf), np.zeros(3, dtype=np.int64), np.zeros(3),
+              np.full((3, 2), np.nan))
     judged = []
     for frame, current in enumerate((-1, 0, 1, 1)):
         if frame == 3:
@@ -204,45 +214,84 @@ def test_the_watch_kernel_judges_every_robot_and_picks_the_one_nearest_the_shore
     np.testing.assert_allclose(memory[3], [18.5, 9.0, 12.0], rtol=0, atol=1e-12)
     assert memory[2].tolist() == [3, 3, 0] and memory[0].tolist() == [0, 0, 0]
     assert memory[1].tolist() == [math.hypot(9.5, 5.0), 5.0, 3.0]
+    assert memory[4].tolist() == [[9.5, 5.0], [0.0, 5.0], [-3.0, 0.0]]  # where each row was at the last frame
 
 
-def sail_and_follow(config: WorldConfig, frames: int) -> tuple[list[int], World]:
+def watch_along(points) -> list[tuple[int, float, int, list[float]]]:
+    """Boat 1 at each (x, y) of ``points`` in turn, through the watch kernel on SQUARES inside a 400 m square, 20 m
+    of progress needed, a jump beyond 5 m: (target, mark, since, last position) after each."""
+    boundary = np.array([[-200.0, -200.0], [200.0, -200.0], [200.0, 200.0], [-200.0, 200.0]])
+    limits = np.array([0.0, 1.0, 0.0, 20.0, 5.0])
+    memory = (np.zeros(1, dtype=np.int64), np.full(1, np.inf), np.zeros(1, dtype=np.int64), np.zeros(1),
+              np.full((1, 2), np.nan))
+    seen = []
+    for x, y in points:
+        poses = np.array([[100.0, 0.0, 0.0], [x, y, 0.0]])
+        watch((poses, np.zeros((2, 2))), np.array([1]), (boundary, SQUARES, SQUARE_AIMS), limits, memory, 1000, -1)
+        seen.append((int(memory[0][0]), float(memory[1][0]), int(memory[2][0]), memory[4][0].tolist()))
+    return seen
+
+
+def test_the_watch_kernel_measures_the_progress_anew_after_a_jump():
+    """A move beyond 5 m in one frame is the world putting the boat elsewhere: its mark is where it now is, even
+    nearer the aim by less than the progress needed; a move of exactly 5 m (along x, or 3 and 4 m) is none."""
+    assert watch_along([(50.0, 0.0), (50.0, 0.0), (55.0, 0.0), (60.5, 0.0), (60.5, 0.0), (45.0, 0.0),
+                        (48.0, 4.0), (52.0, 7.0), (56.0, 11.0)]) == [
+        (0, 50.0, 0, [50.0, 0.0]),  # the first frame: no position before it, the leg's mark
+        (0, 50.0, 1, [50.0, 0.0]),
+        (0, 50.0, 2, [55.0, 0.0]),  # 5 m: no jump
+        (0, 60.5, 0, [60.5, 0.0]),  # 5.5 m: measured anew, farther from the aim
+        (0, 60.5, 1, [60.5, 0.0]),
+        (0, 45.0, 0, [45.0, 0.0]),  # 15.5 m nearer, less than 20 m of progress: measured anew all the same
+        (0, 45.0, 1, [48.0, 4.0]),  # 3 and 4 m: 5 m, no jump
+        (0, 45.0, 2, [52.0, 7.0]),
+        (0, math.hypot(56.0, 11.0), 0, [56.0, 11.0]),  # 4 and 4 m: a jump
+    ]
+
+
+def sail_and_follow(config: WorldConfig, frames: int) -> tuple[list[int], list[int], list[int], World]:
     """Every boat sailed from its start by an Autopilot of its own (the proposals not taken), in a world of
     ``config``: after each frame's proposal the followed target of every robot is the World's target_index at
-    that frame, and each new leg is measured from that frame's distance. Returns each robot's target changes."""
+    that frame, and each new leg, and the leg of each robot the World restarted in the frame before, is measured
+    from that frame's distance. Returns each robot's target changes, its targets reached by the World's referee,
+    and its restarts."""
     world = fresh_world(config)
     world.set_anchored(0, False)
     pilots = [Autopilot(COURSE, config, PILOT) for _ in range(3)]
     takeover = Takeover(COURSE, config, ROBOTS, PILOT)
-    changes = [0, 0]
+    changes, reached, restarts = [0, 0], [0, 0], [0, 0]
+    due = np.zeros(2, dtype=bool)
     for _ in range(frames):
         obs = world.observe()
         before = takeover.target.copy()
         takeover.propose(obs)
         np.testing.assert_array_equal(takeover.target, obs.target_index[1:])
-        for row in np.flatnonzero(takeover.target != before):
-            changes[row] += 1
+        for row in np.flatnonzero((takeover.target != before) | due):
+            changes[row] += int(takeover.target[row] != before[row])
+            restarts[row] += int(due[row])
             b = ROBOTS[row]
             aim = takeover.aims[takeover.target[row]]
             assert takeover.mark_m[row] == math.hypot(obs.pose[b, 0] - aim[0], obs.pose[b, 1] - aim[1])
             assert takeover.since[row] == 0
-        world.step(rates([p.act(obs, b) for b, p in enumerate(pilots)]))
-    return changes, world
+        due = (world.rounds_completed[1:] >= config.restart_every_rounds) if config.restart_every_rounds else due
+        result = world.step(rates([p.act(obs, b) for b, p in enumerate(pilots)]))
+        reached = [n + int(r) for n, r in zip(reached, result.target_reached[1:], strict=True)]
+    return changes, reached, restarts, world
 
 
 def test_the_followed_target_is_the_worlds_frame_by_frame():
     """Through both targets, a round each."""
-    changes, world = sail_and_follow(WORLD, 1400)
+    changes, reached, restarts, world = sail_and_follow(WORLD, 1400)
     assert world.rounds_completed.tolist() == [1, 1, 1]
-    assert changes == [2, 2]
+    assert changes == reached == [2, 2] and restarts == [0, 0]
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="the World restarts a boat at its start in the frame it completes its round, so the "
-                          "supervision never sees it inside its last target and stays on that target")
 def test_the_followed_target_is_the_worlds_with_the_worlds_restarts():
-    changes, _ = sail_and_follow(WorldConfig(restart_every_rounds=1), 1400)
-    assert changes == [2, 2]
+    """Each robot is seen inside its last target in the frame of its round, and its leg from the start the
+    World put it back at is measured anew in the next; robot2 reaches the east target again before the end."""
+    changes, reached, restarts, world = sail_and_follow(WorldConfig(restart_every_rounds=1), 1400)
+    assert world.rounds_completed.tolist() == [0, 0, 0] and world.target_index.tolist() == [0, 0, 1]
+    assert changes == reached == [2, 3] and restarts == [1, 1]
 
 
 # --- who is proposed, and when -----------------------------------------------------------------------------
@@ -268,13 +317,34 @@ def test_a_robot_in_trouble_is_proposed_and_counted_only_when_taken():
     teacher = Autopilot(COURSE, WORLD, PILOT)  # aimed at the robot's followed target, the first
     assert takeover.propose(obs) == (1, teacher.act(obs, 1))
     assert (takeover.in_control, takeover.held_frames, takeover.takeovers, takeover.frames_in_control) == (1, 1, 0, 0)
-    takeover.accepted(1)  # the first frame of the takeover taken: a takeover
+    takeover.accepted(1, True)  # the first frame of the takeover taken: a takeover
     assert (takeover.takeovers, takeover.frames_in_control) == (1, 1)
     assert takeover.propose(obs) == (1, teacher.act(obs, 1))
-    takeover.accepted(1)
+    takeover.accepted(1, False)  # the frame before was taken too: the same takeover
     assert (takeover.held_frames, takeover.takeovers, takeover.frames_in_control) == (2, 1, 2)
     assert takeover.propose(obs)[0] == 1  # proposed, not taken: the hold goes on, nothing is counted
     assert (takeover.held_frames, takeover.takeovers, takeover.frames_in_control) == (3, 1, 2)
+    assert takeover.propose(obs)[0] == 1
+    takeover.accepted(1, True)  # taken again after a frame not taken: another takeover, in the same hold
+    assert (takeover.in_control, takeover.held_frames, takeover.takeovers, takeover.frames_in_control) == (1, 4, 2, 3)
+
+
+def test_a_hold_begun_in_frames_not_taken_is_counted_once_at_its_first_taken_frame():
+    """robot1 proposed for 10 frames that are not taken (the teacher's boat sailing), then for 5 that are (it
+    anchored): one takeover of 5 frames, in a hold of 15."""
+    world = fresh_world()
+    world.place_boat(1, 95.0, 0.0, EAST)
+    world.place_boat(2, 0.0, 0.0, EAST)
+    takeover = watching()
+    obs = world.observe()
+    for _ in range(10):
+        assert takeover.propose(obs)[0] == 1
+    assert (takeover.held_frames, takeover.takeovers, takeover.frames_in_control) == (10, 0, 0)
+    take = Taking(takeover)
+    for _ in range(5):
+        assert take(obs)[0] == 1
+    assert (takeover.in_control, takeover.held_frames, takeover.takeovers, takeover.frames_in_control) == \
+        (1, 15, 1, 5)
 
 
 def test_the_teachers_actions_are_an_autopilots_aimed_at_the_robots_target():
@@ -284,12 +354,13 @@ def test_the_teachers_actions_are_an_autopilots_aimed_at_the_robots_target():
     world.place_boat(1, 92.0, 20.0, EAST, velocity_body_mps=(3.0, 0.0))
     world.place_boat(2, -20.0, 0.0, EAST)
     takeover = watching()
+    take = Taking(takeover)
     teacher = Autopilot(COURSE, WORLD, PILOT)
     sailed = []
     for _ in range(150):  # within the hold: the teacher keeps the robot throughout
         obs = world.observe()
         expected = teacher.act(obs, 1)
-        proposal = taken(takeover, obs)
+        proposal = take(obs)
         assert proposal == (1, expected)
         actions = sail(world, (STRAIGHT, LEFT, RIGHT), proposal)
         assert actions[0] == STRAIGHT and actions[2] == RIGHT
@@ -304,10 +375,11 @@ def test_the_teacher_keeps_a_robot_exactly_hold_frames_once_it_is_out_of_trouble
     world.place_boat(2, 0.0, 0.0, EAST)
     world.place_boat(1, 95.0, 0.0, EAST)
     takeover = watching()
-    held = [taken(takeover, world.observe())[0] == 1]
+    take = Taking(takeover)
+    held = [take(world.observe())[0] == 1]
     world.place_boat(1, -20.0, 0.0, EAST)  # out of trouble from the next frame on
     for _ in range(250):
-        boat, _ = taken(takeover, world.observe())
+        boat, _ = take(world.observe())
         assert boat in (-1, 1)
         held.append(boat == 1)
     assert held == [True] * 200 + [False] * 51
@@ -318,11 +390,12 @@ def test_a_robot_still_in_trouble_is_kept_beyond_the_hold():
     world = fresh_world()
     world.place_boat(2, 0.0, 0.0, EAST)
     takeover = watching()
+    take = Taking(takeover)
     for _ in range(260):
         world.place_boat(1, 95.0, 0.0, EAST)  # put back in trouble every frame
-        assert taken(takeover, world.observe())[0] == 1
+        assert take(world.observe())[0] == 1
     world.place_boat(1, -20.0, 0.0, EAST)
-    assert taken(takeover, world.observe()) == NOBODY
+    assert take(world.observe()) == NOBODY
     assert (takeover.takeovers, takeover.frames_in_control, takeover.held_frames) == (1, 260, 260)
 
 
@@ -332,12 +405,13 @@ def test_one_robot_at_a_time_the_nearer_the_shore_first_then_the_other():
     world.place_boat(2, 0.0, -36.0, SOUTH)  # margin 4 - 8 = -4: first
     takeover = watching()
     np.testing.assert_allclose(takeover.margins(world.observe()), [-3.0, -4.0], atol=1e-9)
-    assert taken(takeover, world.observe())[0] == 2
+    take = Taking(takeover)
+    assert take(world.observe())[0] == 2
     world.place_boat(2, 0.0, 0.0, EAST)  # clear, while robot1 stays in trouble
     for _ in range(199):
-        assert taken(takeover, world.observe())[0] == 2
+        assert take(world.observe())[0] == 2
     # robot2 given back, robot1 taken in the same frame
-    assert taken(takeover, world.observe())[0] == 1
+    assert take(world.observe())[0] == 1
     assert (takeover.in_control, takeover.held_frames, takeover.takeovers, takeover.frames_in_control) == \
         (1, 1, 2, 201)
 
@@ -369,11 +443,12 @@ def test_a_sighting_is_all_the_supervision_needs():
     world.place_boat(1, -30.0, -10.0, EAST)
     world.place_boat(2, 92.0, 20.0, EAST, velocity_body_mps=(3.0, 0.0))
     seen, sighted = watching(config=CIRCLING), watching(config=CIRCLING)
+    take_seen, take_sighted = Taking(seen), Taking(sighted)
     proposed = set()
     for _ in range(700):
         obs = world.observe()
-        proposal = taken(seen, obs)
-        assert taken(sighted, Sighting(obs.pose, obs.velocity_body, obs.true_wind_map)) == proposal
+        proposal = take_seen(obs)
+        assert take_sighted(Sighting(obs.pose, obs.velocity_body, obs.true_wind_map)) == proposal
         proposed.add(proposal[0])
         sail(world, (STRAIGHT, LEFT, STRAIGHT), proposal)
     assert proposed == {-1, 1, 2}
@@ -405,12 +480,13 @@ def sail_circling(world: World, takeover: Takeover, frames: int):
     aim = takeover.aims[0]
     mark, since = math.inf, 0
     proposal = NOBODY
+    take = Taking(takeover)
     for frame in range(frames):
         obs = world.observe()
         d = math.hypot(obs.pose[1, 0] - aim[0], obs.pose[1, 1] - aim[1])
         mark, since = (d, 0) if d <= mark - 1.0 or mark == math.inf else (mark, since + 1)
         assert takeover.margins(obs)[0] > 0.0  # never near the shore: the trouble is the lack of progress
-        proposal = taken(takeover, obs)
+        proposal = take(obs)
         assert takeover.target.tolist() == [0]
         if proposal != NOBODY:
             return frame, since, proposal
@@ -437,11 +513,12 @@ def test_a_robot_that_enters_its_target_counts_its_progress_on_the_new_leg():
     world.place_boat(1, 0.0, 0.0, EAST)
     world.set_anchored(1, True)
     takeover = watching(robots=(1,), config=CIRCLING)
+    take = Taking(takeover)
     proposed = []
     for frame in range(800):
         if frame == 300:
             world.place_boat(1, *INSIDE_EAST, EAST)
-        proposed.append(taken(takeover, world.observe())[0])
+        proposed.append(take(world.observe())[0])
         if frame in (299, 300):
             assert (takeover.target.tolist(), takeover.since.tolist()) == ([frame - 299], [299 * (frame == 299)])
         world.step(rates((STRAIGHT, STRAIGHT, STRAIGHT)))
@@ -493,23 +570,28 @@ def test_state_through_json_restores_into_a_fresh_takeover_with_identical_propos
     world.set_anchored(2, False)
     world.place_boat(2, 95.0, 10.0, EAST, velocity_body_mps=(3.0, 0.0))  # heading for the east shore
     original = watching(config=CIRCLING)
+    take_original = Taking(original)
     own = (STRAIGHT, LEFT, STRAIGHT)
     for _ in range(150):  # robot2 is taken at once and is in the middle of its hold
-        sail(world, own, taken(original, world.observe()))
+        obs = world.observe()
+        sail(world, own, take_original(obs))
     assert original.in_control == 2 and original.held_frames == 150
     saved = json.loads(json.dumps(original.state()))
     assert set(saved) == STATE_KEYS and len(saved["target"]) == 2
+    assert saved["last_xy"] == obs.pose[1:, :2].tolist()  # where the robots were at the last frame watched
     restored = watching(config=CIRCLING)
     restored.restore(saved)
     assert restored.state() == original.state()
     unrestored = watching(config=CIRCLING)
+    # the boat taken the frame before is the trainer's (its ``taught``), not the takeover's
+    take_restored, take_unrestored = Taking(restored, last=2), Taking(unrestored, last=2)
     differs = False
     boats_taken = set()
     for _ in range(700):
         obs = world.observe()
-        proposal = taken(original, obs)
-        assert taken(restored, obs) == proposal
-        differs |= taken(unrestored, obs) != proposal
+        proposal = take_original(obs)
+        assert take_restored(obs) == proposal
+        differs |= take_unrestored(obs) != proposal
         boats_taken.add(proposal[0])
         sail(world, own, proposal)
     assert restored.state() == original.state()
@@ -526,6 +608,7 @@ def test_the_followed_target_is_part_of_the_state():
     west, fresh = watching(), watching()
     state = west.state()
     assert state["target"] == [0, 0] and state["mark_m"] == [None, None] and state["since"] == [0, 0]
+    assert state["last_xy"] == [None, None]
     west.restore({**state, "target": [1, 0]})
     obs = world.observe()
     assert west.propose(obs) == fresh.propose(obs) == NOBODY
@@ -535,3 +618,83 @@ def test_the_followed_target_is_part_of_the_state():
     obs = world.observe()
     assert west.propose(obs)[0] == fresh.propose(obs)[0] == 1
     assert (west.pilots[1].target_index, fresh.pilots[1].target_index) == (1, 0)
+
+
+def test_the_last_position_is_part_of_the_state():
+    """robot1 watched at rest mid-lake for 50 frames; a Takeover restored with its state goes on counting, one
+    restored with robot1's last position 6 m off (or with none) measures robot1's progress anew (or, knowing no
+    position before, goes on counting: no jump is seen)."""
+    world = fresh_world()
+    world.place_boat(1, -30.0, -10.0, EAST)
+    world.set_anchored(1, True)
+    original = watching(robots=(1,), config=CIRCLING)
+    for _ in range(50):
+        assert original.propose(world.observe()) == NOBODY
+    state = json.loads(json.dumps(original.state()))
+    assert (state["since"], state["last_xy"]) == ([49], [[-30.0, -10.0]])
+    restored, moved, forgotten = (watching(robots=(1,), config=CIRCLING) for _ in range(3))
+    restored.restore(state)
+    moved.restore({**state, "last_xy": [[-24.0, -10.0]]})
+    forgotten.restore({**state, "last_xy": [None]})
+    assert np.isnan(forgotten.last_xy).all()
+    obs = world.observe()
+    mark = math.hypot(-30.0 - original.aims[0, 0], -10.0 - original.aims[0, 1])
+    for takeover, since in ((original, 50), (restored, 50), (moved, 0), (forgotten, 50)):
+        assert takeover.propose(obs) == NOBODY
+        assert (takeover.since.tolist(), takeover.mark_m.tolist(), takeover.last_xy.tolist()) == \
+            ([since], [mark], [[-30.0, -10.0]])
+
+
+# --- a robot the world puts elsewhere -----------------------------------------------------------------------
+
+
+def test_a_robot_put_elsewhere_is_measured_anew_in_that_frame():
+    """robot1 held at rest mid-lake (CIRCLING's 1 m of progress, reset_jump_m 5 m): moved 4 m farther from its
+    aim at frame 100 it is no nearer (the count goes on); put 30 m away at frame 200 its progress is measured
+    anew from there in that very frame; astray 400 frames after that, not after the first frame."""
+    assert CIRCLING.reset_jump_m == 5.0
+    world = fresh_world()
+    world.set_anchored(1, True)
+    world.place_boat(1, 0.0, 0.0, EAST)
+    world.place_boat(2, 30.0, -10.0, EAST)
+    takeover = watching(robots=(1,), config=CIRCLING)
+    aim = takeover.aims[0]
+    proposed = []
+    for frame in range(700):
+        if frame == 100:
+            world.place_boat(1, -4.0, 0.0, EAST)
+        if frame == 200:
+            world.place_boat(1, -34.0, 0.0, EAST)
+        proposed.append(takeover.propose(world.observe())[0])
+        if frame in (99, 100, 199):
+            assert (takeover.since.tolist(), takeover.mark_m.tolist()) == ([frame], [math.hypot(-aim[0], -aim[1])])
+        if frame in (200, 201):
+            assert (takeover.since.tolist(), takeover.mark_m.tolist()) == \
+                ([frame - 200], [math.hypot(-34.0 - aim[0], -aim[1])])
+        world.step(rates((STRAIGHT, STRAIGHT, STRAIGHT)))
+    assert proposed.index(1) == 600 and set(proposed[:600]) == {-1}
+
+
+def test_a_robot_the_shore_sends_back_to_its_start_is_measured_anew_in_that_frame():
+    """With contact_resets_to_start: robot1 sailing east 3 m/s from 2 m short of the east shore (the shore's
+    margin off: no need to keep off it), away from its aim, touches the shore and is put back at its start; the
+    supervision measures its leg anew from the start in the frame it is seen there."""
+    config = replace(WORLD, contact_resets_to_start=True)
+    world = fresh_world(config)
+    world.place_boat(1, 98.0, 0.0, EAST, velocity_body_mps=(3.0, 0.0))
+    world.place_boat(2, 30.0, -10.0, EAST)
+    world.set_anchored(2, True)
+    takeover = Takeover(COURSE, config, (1,), replace(CIRCLING, takeover_min_distance_m=0.0))
+    aim = takeover.aims[0]
+    for frame in range(100):
+        assert takeover.propose(world.observe()) == NOBODY
+        assert takeover.target.tolist() == [0] and takeover.since.tolist() == [frame]
+        if world.step(rates((STRAIGHT, STRAIGHT, STRAIGHT))).boundary_contact[1]:
+            break
+    assert 0 < frame < 99
+    obs = world.observe()
+    start = world.start_poses[1]
+    assert obs.pose[1].tolist() == start.tolist()
+    assert takeover.propose(obs) == NOBODY
+    assert (takeover.target.tolist(), takeover.since.tolist(), takeover.mark_m.tolist()) == \
+        ([0], [0], [math.hypot(start[0] - aim[0], start[1] - aim[1])])
