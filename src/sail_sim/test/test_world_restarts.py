@@ -159,9 +159,6 @@ def test_a_boat_anchored_after_its_round_is_restarted_at_the_first_step_after_it
     assert world.rounds_completed.tolist() == [0, 0, 0]
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="World.step puts the due boats back (and draws their starts) before the step kernel "
-                          "refuses a non-finite command, so a refused step changes the world")
 def test_a_step_refused_for_a_non_finite_command_restarts_nobody():
     world = World(replace(RESTARTS, restart_every_rounds=1), COURSE)
     complete_round(world, 1)

@@ -245,7 +245,7 @@ class World:
         cmd = np.asarray(yaw_rate_cmd_radps, dtype=np.float64)
         if cmd.shape != (self.n_boats,):
             raise ValueError(f"step: expected {self.n_boats} yaw rates, got shape {cmd.shape}")
-        if self.config.restart_every_rounds:
+        if self.config.restart_every_rounds and np.isfinite(cmd).all():  # a refused step changes nothing
             restart_due(self)
         bad, reward, events = kernels.step_kernel(self._state, self._istate, cmd, self.start_poses, self._polygons,
                                                   self._offsets, self._physics, self._wind)
