@@ -22,6 +22,7 @@ contacts per 10,000 frames.
 from __future__ import annotations
 
 from dataclasses import replace
+import json
 import math
 import os
 from pathlib import Path
@@ -229,6 +230,15 @@ def curve_point(config: ExperimentConfig, checkpoint: Path, step: int) -> dict:
             "success_interval": robots["success_interval"], "mean_steps_per_round": robots["mean_steps_per_round"]}
 
 
+def evaluation_settings(trainer) -> dict:
+    """The trainer's evaluation settings as summary.json holds them (``evaluate_lakes`` only when it has lakes, as
+    the run's config holds it)."""
+    settings = json.loads(json.dumps({name: getattr(trainer, name) for name in SETTINGS}))
+    if not settings["evaluate_lakes"]:
+        del settings["evaluate_lakes"]
+    return settings
+
+
 def held_out_conditions(config: ExperimentConfig) -> dict:
     """{name: (course, world config)} of the held-out evaluations the config asks for: the wind and the held-out
     course (``evaluate_held_out``), and ``lake<seed>`` for every seed of ``evaluate_lakes``."""
@@ -267,8 +277,7 @@ def evaluate_run(config: ExperimentConfig, folder: str | os.PathLike, rounds: in
     result["held_out"] = {name: evaluate_condition(config, checkpoint, rounds, course, world, in_a_row=r)
                           for name, (course, world) in held_out_conditions(config).items()}
     result["held_out_lakes"] = pooled_lakes(config, result["held_out"])
-    settings = {name: getattr(t, name) for name in SETTINGS}
-    settings["evaluate_rounds"] = rounds
+    settings = {**evaluation_settings(t), "evaluate_rounds": rounds}
     return {"rounds": rounds, "settings": settings, "wall_time_s": time.perf_counter() - started, **result,
             "track_every_steps": t.track_every_steps, "_track": first_track}
 

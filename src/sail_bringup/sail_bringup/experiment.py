@@ -38,7 +38,7 @@ from sail_bringup.exp_config import (
     config_from_args,
     parse_seeds,
 )
-from sail_bringup.exp_evaluate import SETTINGS, evaluate_run
+from sail_bringup.exp_evaluate import evaluate_run, evaluation_settings
 from sail_bringup.exp_files import SUMMARY_NAME, RunStateError, attach_evaluation, remove_stale_files
 from sail_bringup.exp_trainer import Trainer
 
@@ -96,8 +96,7 @@ def _evaluation_wanted(config: ExperimentConfig, summary: dict) -> bool:
     if not done:
         return True
     t = config.trainer
-    wanted = json.loads(json.dumps({name: getattr(t, name) for name in SETTINGS}))  # as summary.json holds them
-    return done.get("settings") != wanted
+    return done.get("settings") != evaluation_settings(t)
 
 
 

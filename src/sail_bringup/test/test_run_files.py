@@ -127,10 +127,11 @@ FIELD_CASES = [
     (None, None, {"step": STOP_AT - 1}, f"agent at step {STOP_AT}, run state at {STOP_AT - 1}"),
     (None, None, {"autopilot": {"target_index": 0, "side": 5, "desired_heading_rad": None, "last_xy": None}},
      "field 'autopilot.side' is 5, expected an integer in [0, 1]"),
-    (None, None, {"loop": {"frame": 7, "anchoring_known": True}},
+    (None, None, {"loop": {"frame": 7, "anchoring_known": True, "teaching": {"takeover": None, "taught": [False] * 3}}},
      f"field 'loop.frame' is 7, expected an integer in [{STOP_AT}, {STOP_AT}]"),
     (None, None, {"world": {"frame": STOP_AT, "rng": {"bit_generator": "PCG64"}, "wind_shift_rad": 0.0,
-                            "wind_gust_fraction": 0.0}}, "field 'world.rng' is not a PCG64 generator state"),
+                            "wind_gust_fraction": 0.0, "restart_rng": {"bit_generator": "PCG64"}}},
+     "field 'world.rng' is not a PCG64 generator state"),
     (None, None, {"config": {"agent": 5}}, "field 'config' is not a run's configuration"),
 ]
 

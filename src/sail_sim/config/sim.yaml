@@ -21,6 +21,9 @@ sail_sim:
     stall_speed_mps: 1.0
     wind_shift_std_deg: 0.0
     wind_gust_std_fraction: 0.0
+    restart_every_rounds: 0
+    restart_start_jitter_m: 5.0
+    restart_heading_jitter_deg: 45.0
     reward_target: 1000.0
     reward_boundary: -10000.0
     reward_stall: -2000.0
