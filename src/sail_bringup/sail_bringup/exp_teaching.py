@@ -9,7 +9,8 @@ states (``SharedAgent.step``'s ``taught``). agent_node takes autopilot_node's pr
 
 ``sail_to``: the run moves on to another lake (``TrainerConfig.train_lakes``): a World on the new course takes
 over the old one's frame, generators, wind and anchoring with every boat at the new course's starts; the
-teacher and its supervision are made for the new course, and no transition spans the move.
+teacher and its supervision are made for the new course (the supervision's counts go on), and no transition
+spans the move.
 """
 
 from __future__ import annotations
@@ -34,7 +35,10 @@ def sail_to(loop, course) -> None:
     for b in np.flatnonzero(old.anchored):
         world.set_anchored(int(b), True)
     loop.world, loop.autopilot = world, make_autopilot(config, course)
-    loop.takeover = make_takeover(config, course) if loop.takeover is not None else None
+    if loop.takeover is not None:
+        old_takeover, loop.takeover = loop.takeover, make_takeover(config, course)
+        loop.takeover.takeovers, loop.takeover.frames_in_control = old_takeover.takeovers, \
+            old_takeover.frames_in_control  # the run's counts go on
     loop.taught[:] = False
     loop.agent.forget_pending()
 
