@@ -10,8 +10,9 @@ the last summed reward. At the end (the frame budget, the schedule's end, or Ctr
 the run folder: the agent checkpoint, ``scene.png`` (the boats' tracks on the course),
 ``summed_reward.csv`` and ``summed_reward.png``; no process is left behind.
 
-By default (``--learner bc``) the robots first learn headless from the scripted teacher
-(``sail-experiment``'s trainer, ``--train-steps`` frames, a progress bar), then the graph runs
+By default (``--learner bc_takeover``) the robots first learn headless from the scripted teacher, which
+also takes over a robot in trouble while its own boat is anchored (``sail-experiment``'s trainer,
+``--train-steps`` frames, a progress bar), then the graph runs
 with the robots acting greedily from that checkpoint, so the demo shows robots that sail.
 ``--learner paper`` learns in the graph instead, as the paper did (the robots do not learn to
 sail in a demo's few thousand frames). ``--checkpoint FILE --evaluate`` starts the agent from a
@@ -58,7 +59,7 @@ from sail_bringup.monitor import Monitor, ReplayMonitor
 from sail_bringup.scenario import BOAT_LAUNCH_FILE, TEACHERS, GraphConfig, ReplayConfig, boat_specs, graph_specs
 
 DEFAULT_FRAMES = 24_000  # the first round, ten teaching rounds and the start of anchor mode
-DEFAULT_LEARNER = "bc"  # the learner variant that sails (sail_bringup README, learners)
+DEFAULT_LEARNER = "bc_takeover"  # the learner variant that sails any lake (sail_bringup README, learners)
 DEFAULT_TRAIN_STEPS = 300_000  # the learners grid's budget, in which bc meets its target on every seed
 DEFAULT_MEASURE_EVERY = 1_000  # frames per summed-reward row
 REPLAY_MEASURE_EVERY = 100  # a replay's frames (odoms) per summed-reward row: 10 s of a 10 Hz GNSS

@@ -494,6 +494,19 @@ def write_learner_report(runs: list[Run], root: Path, out: Path) -> list[str]:
             *learner_table(runs), "", "### Learning curves", "", f"![learning curves]({path.name})", ""]
 
 
+def _learner_sections(runs: list[Run], root: Path, out: Path) -> tuple[list[str], list[Run]]:
+    """The report's head with the learners' and the lakes' sections, and the runs of the paper's grid left."""
+    lake_runs = [r for r in runs if lake_seed(r) is not None or trained_on_lakes(r)]
+    learner_runs = [r for r in runs if r.label and r not in lake_runs]
+    paper_runs = [r for r in runs if not r.label and r not in lake_runs]
+    head = [f"# Headless experiment report: {len(runs)} runs under `{root}`", ""]
+    if learner_runs:
+        head += write_learner_report(learner_runs, root, out)
+    if lake_runs:
+        head += write_lakes_report(lake_runs, out)
+    return head, paper_runs
+
+
 def write_report(root: str | Path, out: str | Path | None = None) -> Path:
     """Every figure and report.md for the runs under ``root`` (into ``out``, default ``root``)."""
     root = Path(root)
@@ -502,14 +515,7 @@ def write_report(root: str | Path, out: str | Path | None = None) -> Path:
     runs = load_runs(root)
     if not runs:
         raise FileNotFoundError(f"no finished runs (summary.json) under {root}")
-    lake_runs = [r for r in runs if lake_seed(r) is not None or trained_on_lakes(r)]
-    learner_runs = [r for r in runs if r.label and r not in lake_runs]
-    runs = [r for r in runs if not r.label and r not in lake_runs]
-    head = [f"# Headless experiment report: {len(runs) + len(learner_runs) + len(lake_runs)} runs under `{root}`", ""]
-    if learner_runs:
-        head += write_learner_report(learner_runs, root, out)
-    if lake_runs:
-        head += write_lakes_report(lake_runs, out)
+    head, runs = _learner_sections(runs, root, out)
     if not runs:
         report = out / "report.md"
         report.write_text("\n".join(head) + "\n")

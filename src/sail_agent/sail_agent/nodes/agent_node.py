@@ -190,6 +190,7 @@ class AgentNode(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._phase_pub.publish(String(data=self.agent.phase.value))
         resumed = f", resumed from {p.checkpoint_path}" if self.checkpoints.resumes else ""
+        resumed += f", the teacher's takeovers of {list(p.takeover_boats)}" if p.takeover_boats else ""
         self.get_logger().info(
             f"serving boats {self.boats} (teachers {list(p.teacher_boats)}), mode {p.mode}, "
             f"{self.agent.config.learner} learner, m = {self.agent.config.m}, "

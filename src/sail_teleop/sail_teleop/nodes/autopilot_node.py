@@ -108,8 +108,9 @@ class AutopilotNode(Node):
             self.watch = TakeoverWatch(self, watched, world_config, course, self.pilot_config, qos)
         # Created after the subscriptions: the sim's lockstep start gate waits for this publisher.
         self.publisher = self.create_publisher(TwistStamped, f"{boat}/cmd_vel", COMMAND)
+        watching = f", watching {watched} to take them over in trouble" if watched else ""
         self.get_logger().info(
-            f"driving {boat} on a course with {len(course.targets)} targets ({self.settings.mode})")
+            f"driving {boat} on a course with {len(course.targets)} targets ({self.settings.mode}){watching}")
 
     def _on_wind(self, msg: Vector3Stamped) -> None:
         wind = np.array([msg.vector.x, msg.vector.y])
