@@ -116,8 +116,8 @@ def test_the_default_demo_trains_headless_then_its_robots_sail_clean_rounds_in_t
     proc = demo(tmp_path / "run", "--frames", "4000")
     out = finish(proc, 600)
     assert proc.returncode == 0, out[-3000:]
-    assert "[demo] the robots learn headless first: learner bc, 300,000 frames" in out, out[-3000:]
-    assert (tmp_path / "run" / "training" / "bc_seed0" / "checkpoint.npz").is_file()
+    assert "[demo] the robots learn headless first: learner bc_takeover, 600,000 frames" in out, out[-3000:]
+    assert (tmp_path / "run" / "training" / "bc_takeover_seed0" / "checkpoint.npz").is_file()
     last = [line for line in out.splitlines() if line.startswith("[demo] frame")][-1]
     assert "phase evaluate" in last, last
     for robot in ("robot1", "robot2"):
