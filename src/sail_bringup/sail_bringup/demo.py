@@ -60,7 +60,7 @@ from sail_bringup.scenario import BOAT_LAUNCH_FILE, TEACHERS, GraphConfig, Repla
 
 DEFAULT_FRAMES = 24_000  # the first round, ten teaching rounds and the start of anchor mode
 DEFAULT_LEARNER = "bc_takeover"  # the learner variant that sails any lake (sail_bringup README, learners)
-DEFAULT_TRAIN_STEPS = 600_000  # frames in which bc_takeover learns the default course on seeds 0-2 (sail_bringup README)
+DEFAULT_TRAIN_STEPS = 600_000  # frames in which bc_takeover learns the default course on seeds 0-2 (its README)
 DEFAULT_MEASURE_EVERY = 1_000  # frames per summed-reward row
 REPLAY_MEASURE_EVERY = 100  # a replay's frames (odoms) per summed-reward row: 10 s of a 10 Hz GNSS
 

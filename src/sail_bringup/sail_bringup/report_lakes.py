@@ -104,7 +104,8 @@ def fig_lakes(runs: list, out: Path) -> Path:
     hi = np.array([(row.get("interval") or (0.0, 0.0))[1] for row in rows])
     fig, ax = plt.subplots(figsize=(max(6.0, 0.45 * len(runs) + 2), 4.2))
     ax.bar(x, rate, color="tab:blue", alpha=0.7, label="clean rounds in a row")
-    ax.errorbar(x, rate, yerr=[rate - lo, hi - rate], fmt="none", ecolor="black", capsize=2, lw=0.8)
+    yerr = np.maximum(0.0, [rate - lo, hi - rate])  # an interval's end may round past its rate
+    ax.errorbar(x, rate, yerr=yerr, fmt="none", ecolor="black", capsize=2, lw=0.8)
     ax.axhline(TARGET_CLEAN, color="grey", lw=0.8, ls="--")
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("clean share of the rounds in a row")

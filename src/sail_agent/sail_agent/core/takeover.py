@@ -10,6 +10,7 @@ teacher's, and with the next frame's states its transition is the teacher's (``S
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from sail_agent.core.config import Phase
@@ -20,7 +21,12 @@ NO_TEACHER = -1  # a robot the teacher does not sail this frame
 def take_teacher_actions(phase: Phase, actions: np.ndarray, teacher_actions: np.ndarray, taught: np.ndarray) -> None:
     """In ANCHOR, every robot with a teacher's action sails it: ``actions`` (B,) takes it and ``taught`` (B,)
     marks it; in any other phase nothing is taken (``taught`` all False)."""
-    taught[:] = False
-    if phase is Phase.ANCHOR:
-        np.greater_equal(teacher_actions, 0, out=taught)
-        actions[taught] = teacher_actions[taught]
+    _take(teacher_actions, actions, taught, phase is Phase.ANCHOR)
+
+
+@numba.njit(cache=True)
+def _take(teacher_actions, actions, taught, anchor):
+    for b in range(teacher_actions.shape[0]):
+        taught[b] = anchor and teacher_actions[b] >= 0
+        if taught[b]:
+            actions[b] = teacher_actions[b]

@@ -135,6 +135,7 @@ class Takeover:
         if len(self.robots) == 0:
             raise ValueError("a takeover needs at least one robot to watch")
         self.pilots = {int(b): Autopilot(course, world_config, c) for b in self.robots}
+        self._rows = {int(b): row for row, b in enumerate(self.robots)}
         self.boundary = np.ascontiguousarray(course.boundary)
         self.targets = course.packed_targets
         self.aims = next(iter(self.pilots.values())).aim_points
@@ -188,7 +189,7 @@ class Takeover:
         self.frames_in_control += 1
 
     def _row(self, boat: int) -> int:
-        return int(np.searchsorted(self.robots, boat))
+        return self._rows[boat]
 
     def _take(self, boat: int) -> None:
         row = self._row(boat)
