@@ -8,16 +8,33 @@ boats do not move and get 0.
 
 ``PAPER_WORLD`` is the description of sail_sim's default world (40 frames/s, target reward
 1000, two targets a round), which the toy world follows; ``in_paper_world(config)`` sets a
-config's world values from it.
+config's world values from it. ``ManualClock`` and ``stamp`` serve the frame-pairing tests: an
+injected clock the test moves, and frame k's stamp at 40 frames/s.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from sail_agent.core import STRAIGHT, AgentConfig
+from sail_common.clock import frame_stamp, stamp_ns
 from sail_sim.core import WorldConfig, default_course, describe
 
 PAPER_WORLD = describe(WorldConfig(), default_course(), ("teacher", "robot1", "robot2"))
+
+
+class ManualClock:
+    """A clock that says ``now`` (seconds), which the test sets."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+def stamp(k: int) -> int:
+    """Frame k's stamp (integer ns) at 40 frames/s."""
+    return stamp_ns(frame_stamp(k, 40.0))
 
 
 def in_paper_world(config: AgentConfig) -> AgentConfig:

@@ -4,13 +4,13 @@ from collections import Counter
 import itertools
 import math
 
+from agent_toy import ManualClock, stamp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
 from sail_agent.core import STRAIGHT, TURN_LEFT, TURN_RIGHT, FrameInputs
 from sail_agent.core.frame_inputs import mispaired
-from sail_common.clock import frame_stamp, stamp_ns
 from sail_common.frames import Frame
 
 BOATS = ("teacher", "robot1", "robot2")
@@ -19,21 +19,9 @@ W = math.radians(40.0)  # the turn rate of these tests' world
 TIMEOUT_S = 0.5
 
 
-class Clock:
-    def __init__(self):
-        self.now = 0.0
-
-    def __call__(self):
-        return self.now
-
-
-def stamp(k: int) -> int:
-    return stamp_ns(frame_stamp(k, 40.0))
-
-
 def make(boats=BOATS, turn_rate=W):
     faults = Counter()
-    clock = Clock()
+    clock = ManualClock()
     inputs = FrameInputs(boats, D, turn_rate, clock, TIMEOUT_S,
                          lambda topic, fault: faults.update([f"{topic}:{fault}"]))
     return inputs, faults, clock

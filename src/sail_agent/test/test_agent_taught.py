@@ -8,7 +8,7 @@ from __future__ import annotations
 from collections import Counter
 import math
 
-from agent_toy import RingWorld, in_paper_world
+from agent_toy import ManualClock, RingWorld, in_paper_world, stamp
 import numpy as np
 import pytest
 from sail_agent.core import (
@@ -24,7 +24,6 @@ from sail_agent.core import (
     SharedAgent,
     take_teacher_actions,
 )
-from sail_common.clock import frame_stamp, stamp_ns
 
 BOATS = ["teacher", "robot1", "robot2"]
 BC = in_paper_world(AgentConfig(m=4, seed=5, learner="dqfd", td_weight=0.0, demo_loss="cross_entropy",
@@ -327,21 +326,9 @@ TIMEOUT_S = 0.5
 MALFORMED = "in_control not 0 or 1, or a non-finite yaw rate"
 
 
-class Clock:
-    def __init__(self):
-        self.now = 0.0
-
-    def __call__(self):
-        return self.now
-
-
-def stamp(k: int) -> int:
-    return stamp_ns(frame_stamp(k, 40.0))
-
-
 def watched_inputs(takeover_boats=(1, 2)):
     faults = Counter()
-    clock = Clock()
+    clock = ManualClock()
     inputs = FrameInputs(BOATS, D, W, clock, TIMEOUT_S, lambda topic, fault: faults.update([f"{topic}:{fault}"]),
                          takeover_boats=takeover_boats)
     return inputs, faults, clock
@@ -443,7 +430,8 @@ def test_frames_follow_one_another_with_their_own_takeover_records():
 def test_without_takeover_boats_nothing_waits_for_a_takeover_record(takeover_boats):
     faults = Counter()
     extra = {} if takeover_boats is None else {"takeover_boats": takeover_boats}
-    inputs = FrameInputs(BOATS, D, W, Clock(), TIMEOUT_S, lambda topic, fault: faults.update([f"{topic}:{fault}"]),
+    inputs = FrameInputs(BOATS, D, W, ManualClock(), TIMEOUT_S,
+                         lambda topic, fault: faults.update([f"{topic}:{fault}"]),
                          **extra)
     (frame,) = boat_parts(inputs, 1)
     assert frame.teacher_actions is None and frame.present.all() and not faults

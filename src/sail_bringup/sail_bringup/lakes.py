@@ -48,7 +48,7 @@ def draw_lakes(lakes, world_config, path: str | Path, columns: int = COLUMNS) ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from sail_sim.core import diameter_m
-    from sail_sim.render import BOAT_COLORS, draw_boat, draw_course, draw_wind
+    from sail_sim.render import BOAT_COLORS, draw_boat, draw_course, draw_wind, save_figure
 
     rows = math.ceil(len(lakes) / columns)
     fig, axes = plt.subplots(rows, columns, figsize=(4.0 * columns, 4.0 * rows), dpi=90, squeeze=False)
@@ -69,12 +69,7 @@ def draw_lakes(lakes, world_config, path: str | Path, columns: int = COLUMNS) ->
                      f"{len(course.targets)} targets", fontsize=9)
     for ax in list(axes.flat)[len(lakes):]:
         ax.axis("off")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:

@@ -103,6 +103,11 @@ def render_scene(world: World, path: str | Path, tracks: Tracks | None = None, t
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
     ax.set_title(title or f"frame {obs.frame} ({obs.frame / world.config.frame_rate_hz:.1f} s)")
+    return save_figure(fig, path)
+
+
+def save_figure(fig, path: str | Path) -> Path:
+    """Write ``fig`` to ``path`` (its folder made if need be), laid out tightly, and close it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()

@@ -29,8 +29,10 @@ from sail_sim.nodes.sim_node import SimNode
 from sail_teleop.core.keys import HOLD_TIMEOUT_S
 from sail_teleop.nodes.teleop_node import TeleopNode
 from sail_teleop.nodes.web_console_node import WebConsoleNode
-from selenium import webdriver
-from selenium.webdriver.chrome.service import Service
+
+os.environ["SE_AVOID_STATS"] = "true"  # Selenium's manager sends no statistics; the driver's path is given below
+from selenium import webdriver  # noqa: E402
+from selenium.webdriver.chrome.service import Service  # noqa: E402
 from selenium.webdriver.common.action_chains import ActionChains
 from selenium.webdriver.common.keys import Keys
 from std_msgs.msg import Float64MultiArray, String
