@@ -35,8 +35,8 @@ class StepLog:
         self._agent = agent
         agent.step = self  # the instance attribute shadows the method for this object only
 
-    def __call__(self, states, rewards, applied, present=None):
-        decision = self._step(states, rewards, applied, present)
+    def __call__(self, states, rewards, applied, present=None, taught=None):
+        decision = self._step(states, rewards, applied, present, taught)
         if len(self.rows) < self.frames:
             self.rows.append((np.array(states, dtype=np.float64), np.array(rewards, dtype=np.float64),
                               np.array(applied), decision.actions.copy(), decision.phase))

@@ -14,6 +14,7 @@
   <depend>rosgraph_msgs</depend>
   <depend>builtin_interfaces</depend>
   <depend>rcl_interfaces</depend>
+  <depend>sensor_msgs</depend>
   <depend>sail_common</depend>
   <depend>sail_sim</depend>
   <exec_depend>python3-numpy</exec_depend>

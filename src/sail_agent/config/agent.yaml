@@ -40,3 +40,4 @@ sail_agent:
     service_timeout_s: 1.0  # steady-clock time a set_anchored call waits for its reply before it is sent again
     anchoring: true  # whether the boats' world anchors them (a sim's <boat>/set_anchored and <boat>/anchored); false on a real boat, whose boats always sail
     service_retries: 2  # times a set_anchored call without a reply is sent again before its frame goes on without it (the next frame asks again)
+    takeover_boats: []  # robots whose teacher's takeover record (<robot>/takeover) the agent pairs with their frames; [] = none

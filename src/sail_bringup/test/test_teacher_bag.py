@@ -58,9 +58,9 @@ class TeacherTap:
             self.obs = observe()
             return self.obs
 
-        def tapped_step(states, rewards, applied, present=None):
+        def tapped_step(states, rewards, applied, present=None, taught=None):
             self.write(np.asarray(states), np.asarray(rewards))
-            return step(states, rewards, applied, present)
+            return step(states, rewards, applied, present, taught)
 
         loop.world.observe, loop.agent.step = tapped_observe, tapped_step
 
