@@ -22,18 +22,18 @@ from sail_agent.core import NO_TEACHER, Phase, take_teacher_actions
 def sail_to(loop, course) -> None:
     """Move ``loop`` (a FrameLoop) and all its boats to ``course`` (see the module docstring)."""
     from sail_sim.core import World
+    from sail_sim.core.kernels import I_ANCHORED
+    from sail_sim.core.world import restore_world_state, world_state
 
     from sail_bringup.exp_loop import make_autopilot
 
     old, config = loop.world, loop.config
     world = World(old.config, course, old.boat_names, seed=old.seed)
-    world.frame = old.frame
-    world.rng.bit_generator.state = old.rng.bit_generator.state
-    world.restart_rng.bit_generator.state = old.restart_rng.bit_generator.state
-    world._wind_shift_rad, world._wind_gust_fraction, world._wind = old._wind_shift_rad, old._wind_gust_fraction, \
-        old.true_wind_map
-    for b in np.flatnonzero(old.anchored):
-        world.set_anchored(int(b), True)
+    values, arrays = world_state(old)  # the frame, the generators and the wind go on
+    _, fresh = world_state(world)  # every boat at the new course's starts, at rest
+    fresh["wind"] = arrays["wind"]
+    fresh["istate"][:, I_ANCHORED] = arrays["istate"][:, I_ANCHORED]
+    restore_world_state(world, values, fresh)
     loop.world, loop.autopilot = world, make_autopilot(config, course)
     if loop.takeover is not None:
         old_takeover, loop.takeover = loop.takeover, make_takeover(config, course)
