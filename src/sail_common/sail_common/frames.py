@@ -248,3 +248,20 @@ class FrameAssembler:
                 del self._open[s]
                 self.counts[AHEAD] += 1
         return released
+
+
+WINDOW_FAULTS = {AHEAD: "stamp far ahead of the current frame", BEHIND: "stamp far behind the current frame"}
+
+
+def offer_counted(assembler: FrameAssembler, stamp: int, part: Hashable, value: object,
+                  drop: Callable[[str, str], None], topic: str) -> list[Frame]:
+    """``assembler.offer(stamp, part, value)``; when that dropped a part as far ahead of or behind the window,
+    ``drop(topic, WINDOW_FAULTS[...])`` once (ahead first)."""
+    counts = assembler.counts
+    ahead, behind = counts[AHEAD], counts[BEHIND]
+    frames = assembler.offer(stamp, part, value)
+    if counts[AHEAD] > ahead:
+        drop(topic, WINDOW_FAULTS[AHEAD])
+    elif counts[BEHIND] > behind:
+        drop(topic, WINDOW_FAULTS[BEHIND])
+    return frames

@@ -310,3 +310,16 @@ def test_a_restart_forgets_what_was_kept_ahead_of_the_window():
     assert a.restart() == []
     assert a.open_stamps == [1]
     assert stamps(feed(a, 1, ("target", "boundary"))) == [(1, True)]
+
+
+def test_offer_counted_names_the_topic_of_a_part_dropped_outside_the_window():
+    from sail_common.frames import WINDOW_FAULTS, offer_counted
+
+    assembler = FrameAssembler(("a",), lambda: 0.0, window_ns=10)
+    drops = []
+    drop = lambda topic, fault: drops.append((topic, fault))  # noqa: E731
+    assert [f.stamp for f in offer_counted(assembler, 100, "a", 1, drop, "t/a")] == [100]
+    assert offer_counted(assembler, 200, "a", 2, drop, "t/far") == []
+    assert offer_counted(assembler, 50, "a", 3, drop, "t/old") == []
+    assert [f.stamp for f in offer_counted(assembler, 105, "a", 4, drop, "t/a")] == [105]
+    assert drops == [("t/far", WINDOW_FAULTS["ahead"]), ("t/old", WINDOW_FAULTS["behind"])]

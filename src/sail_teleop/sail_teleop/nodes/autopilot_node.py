@@ -20,7 +20,7 @@ from rclpy.node import Node
 from sail_common.clock import stamp_ns
 from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
-from sail_common.frames import AHEAD, BEHIND, FRAME_WINDOW_NS, FrameAssembler
+from sail_common.frames import FRAME_WINDOW_NS, FrameAssembler, offer_counted
 from sail_common.hops import hop_log
 from sail_common.messages import pose_fault, yaw_of_quaternion
 from sail_common.params import ParamSpec, declare
@@ -137,14 +137,7 @@ class AutopilotNode(Node):
 
     def _offer(self, part: str, topic: str, stamp, value) -> None:
         """Offer a part to the pairing; count a stamp far from the current frame's; answer what it releases."""
-        counts = self.pairing.counts
-        ahead, behind = counts[AHEAD], counts[BEHIND]
-        frames = self.pairing.offer(stamp_ns(stamp), part, value)
-        if counts[AHEAD] > ahead:
-            self.faults.drop(topic, "stamp far ahead of the current frame")
-        elif counts[BEHIND] > behind:
-            self.faults.drop(topic, "stamp far behind the current frame")
-        self._answer(frames)
+        self._answer(offer_counted(self.pairing, stamp_ns(stamp), part, value, self.faults.drop, topic))
 
     def _answer(self, frames) -> None:
         """Act on every frame whose odom and wind both came (a frame missing one is dropped: no answer)."""

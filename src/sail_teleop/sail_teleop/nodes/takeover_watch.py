@@ -16,8 +16,8 @@ from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 import numpy as np
 from sail_common.clock import stamp_ns
-from sail_common.frames import AHEAD, BEHIND, FRAME_WINDOW_NS, FrameAssembler
-from sail_common.messages import pose_fault, yaw_of_quaternion
+from sail_common.frames import FRAME_WINDOW_NS, FrameAssembler, offer_counted
+from sail_common.messages import odometry_fault, yaw_of_quaternion
 from sail_common.records import TAKEOVER
 from sail_common.wire import subscribe
 from sail_common.wire_out import RecordTemplate
@@ -52,26 +52,16 @@ class TakeoverWatch:
 
     def _on_odom(self, i: int, msg: Odometry) -> None:
         topic = f"{self.robots[i]}/odom"
-        fault = pose_fault(msg.pose.pose)
-        t = msg.twist.twist.linear
-        if fault is None and not (np.isfinite(t.x) and np.isfinite(t.y)):
-            fault = "non-finite velocity"
+        fault = odometry_fault(msg)
         if fault is not None:
             self.node.faults.drop(topic, fault)
             return
-        p = msg.pose.pose.position
+        p, t = msg.pose.pose.position, msg.twist.twist.linear
         pose = (p.x, p.y, yaw_of_quaternion(msg.pose.pose.orientation))
         self._offer(i, topic, msg.header.stamp, (pose, (t.x, t.y), msg.header.stamp))
 
     def _offer(self, part, topic: str, stamp, value) -> None:
-        counts = self.pairing.counts
-        ahead, behind = counts[AHEAD], counts[BEHIND]
-        frames = self.pairing.offer(stamp_ns(stamp), part, value)
-        if counts[AHEAD] > ahead:
-            self.node.faults.drop(topic, "stamp far ahead of the current frame")
-        elif counts[BEHIND] > behind:
-            self.node.faults.drop(topic, "stamp far behind the current frame")
-        self._answer(frames)
+        self._answer(offer_counted(self.pairing, stamp_ns(stamp), part, value, self.node.faults.drop, topic))
 
     def _answer(self, frames) -> None:
         for frame in frames:
