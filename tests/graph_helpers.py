@@ -8,6 +8,7 @@
 - ``Injector``: a node with a reliable publisher on every input topic of every boat; it sends
   malformed messages and keeps the ledger of what each node must have counted.
 - ``FaultWatch``: subscribes to every node's ``~/input_faults`` and keeps the latest JSON counts.
+- ``KernelsAtFrameZero``: the numba kernels typed anew while an in-process graph's frames run.
 
 The stamps decide what a kind costs. Scans and wind carry the current frame's stamp: validation
 must reject them before they reach perception's pairing. The agent's inputs carry frame 0's stamp,
@@ -34,6 +35,7 @@ from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP
 from sail_common.records import REWARD, RecordLayout
+from sail_common.testing import compiled_kernels
 from sail_common.wire import UNREADABLE
 from sail_perception.core import NAN_RANGE, NEGATIVE_RANGE, WRONG_RAY_COUNT, NearnessFourier
 from sensor_msgs.msg import LaserScan, PointCloud2, PointField
@@ -311,3 +313,24 @@ class FaultWatch:
 
     def counts(self, name: str) -> dict[str, int]:
         return dict(self.latest.get(name, {}))
+
+
+class KernelsAtFrameZero:
+    """Wraps the sim node's ``_publish`` to keep ``compiled_kernels()`` as the sim publishes frame 0 (its start
+    gate waits for every node's subscriptions and publishers, which each makes after compiling its kernels)."""
+
+    def __init__(self, sim):
+        self.at_frame_zero = None
+        self._publish, self._sim = sim._publish, sim
+        sim._publish = self
+
+    def __call__(self, result) -> None:
+        if self.at_frame_zero is None:
+            self.at_frame_zero = compiled_kernels()
+        self._publish(result)
+
+    def typed_since(self) -> dict[str, set]:
+        """The kernels typed anew since frame 0 and their new types."""
+        now = compiled_kernels()
+        return {name: set(now[name]) - set(self.at_frame_zero.get(name, ())) for name in now
+                if set(now[name]) - set(self.at_frame_zero.get(name, ()))}

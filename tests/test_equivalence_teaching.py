@@ -5,7 +5,8 @@ The lockstep graph with autopilot_node watching both robots (``takeover_boats``)
 wire-exact headless trainer with ``takeover`` and the same world: for every frame the agent's inputs, the
 taught robots, its decisions and the commands the robots sailed are equal, and so are the network's weights
 at the end. The schedule is short, so that the teacher is anchored and takes robots over within the frames
-compared.
+compared. And every node compiled its kernels before frame 0: no kernel is typed anew while the graph's
+frames run (with an empty numba cache, each new type stalls its frame for seconds).
 """
 
 from dataclasses import replace
@@ -19,6 +20,8 @@ from sail_bringup.graph import InProcessGraph
 from sail_bringup.scenario import GraphConfig, graph_specs
 from sail_common.testing import spin_until
 from sail_sim.core import World, WorldConfig
+
+from tests.graph_helpers import KernelsAtFrameZero
 
 FRAMES = 6_000
 SEED = 5
@@ -58,7 +61,7 @@ def headless_log() -> tuple[StepLog, FrameLoop]:
     return log, loop
 
 
-def graph_log(context) -> tuple[StepLog, object]:
+def graph_log(context) -> tuple[StepLog, object, dict]:
     robots = ["robot1", "robot2"]
     cfg = replace(GraphConfig(), seed=SEED, lockstep_timeout_s=10.0, **SCHEDULE,
                   agent_parameters=(("missing_boat_timeout_s", 10.0), ("takeover_boats", robots),
@@ -68,17 +71,19 @@ def graph_log(context) -> tuple[StepLog, object]:
     graph = InProcessGraph(graph_specs(cfg), context)
     try:
         node = graph.nodes["agent_node"]
+        kernels = KernelsAtFrameZero(graph.nodes["sim_node"])
         spin_until(graph.executor, lambda: node.agent is not None, 30.0, "the agent's world")
         log = StepLog(node.agent, FRAMES)
         spin_until(graph.executor, lambda: len(log.rows) >= FRAMES, 300.0, f"{FRAMES} frames of the graph")
-        return log, graph.nodes["autopilot_node"]
+        return log, graph.nodes["autopilot_node"], kernels.typed_since()
     finally:
         graph.destroy()
 
 
 @pytest.mark.slow
 def test_takeover_and_restarts_agree_between_the_graph_and_the_wire_exact_trainer(ros_context):
-    graph, autopilot = graph_log(ros_context)
+    graph, autopilot, typed_while_running = graph_log(ros_context)
+    assert typed_while_running == {}, sorted(typed_while_running)
     headless, loop = headless_log()
     taught = np.array([row[3] for row in headless.rows])
     phases = [row[4].value for row in headless.rows]

@@ -3,7 +3,8 @@
 sim_node, a perception_node per boat, agent_node and autopilot_node as the teacher, for at
 least 5,000 frames: the teacher completes rounds, the robots are released after its first
 round, every frame reaches the agent whole (state, reward and odom of every boat), the robots'
-commands reach the sim (no lockstep timeout), the robots move and Q changes.
+commands reach the sim (no lockstep timeout), the robots move and Q changes; in one process, no numba
+kernel is typed anew once frame 0 is out (every node compiled its kernels before it listened).
 """
 
 from dataclasses import replace
@@ -21,6 +22,8 @@ from sail_common.clock import frame_of, frame_stamp, stamp_ns
 from sail_common.qos import COMMAND, LATCHED
 from sail_common.testing import MessageCollector, spin_until
 from std_msgs.msg import String
+
+from tests.graph_helpers import KernelsAtFrameZero
 
 FRAMES = 5_000
 BOATS = ["teacher", "robot1", "robot2"]
@@ -88,12 +91,14 @@ def test_full_graph_in_one_process(ros_context, tmp_path):
     watch = Watch(probe, monitor)
     try:
         agent = graph.nodes["agent_node"]
+        kernels = KernelsAtFrameZero(graph.nodes["sim_node"])
         spin_until(graph.executor, lambda: agent.agent is not None and agent.agent.step_count >= FRAMES, 300.0,
                    f"{FRAMES} frames")  # the agent is made once the world description came
         spin_until(graph.executor, lambda: monitor.frame >= FRAMES and watch.agent_faults.messages
                    and watch.sim_faults.messages, 10.0, "the monitor and the fault topics")
         watch.check()
         assert np.count_nonzero(agent.agent.q) > 0
+        assert kernels.typed_since() == {}  # every node compiled its kernels before frame 0
     finally:
         graph.executor.remove_node(monitor)
         graph.executor.remove_node(probe)

@@ -9,6 +9,7 @@
 - ``executor``: a SingleThreadedExecutor on that context.
 - ``launch``: starts node executables as subprocesses on the test's domain, each in
   its own process group, and kills every group on teardown.
+- ``compiled_kernels()``: the types each numba kernel of the workspace has been compiled for.
 - ``spin_until(...)``, ``wait_for_count(...)``, ``MessageCollector``: wait on graph
   counts and on messages with a timeout, never on fixed sleeps.
 """
@@ -206,3 +207,21 @@ def launch(tmp_path: Path) -> Iterator[Launcher]:
 
 __all__ = ["DOMAIN_ID", "Launcher", "MessageCollector", "executor", "launch", "ros_context", "ros_env",
            "spin_until", "wait_for_count", "wait_for_messages"]
+
+
+def compiled_kernels(package_prefix: str = "sail_") -> dict[str, frozenset]:
+    """Every numba kernel of the modules loaded under ``package_prefix`` and the argument types it has been
+    compiled (or loaded from the cache) for, by ``module.name``: a kernel typed anew while frames run waits
+    its frame for numba."""
+    import sys
+
+    from numba.core.registry import CPUDispatcher
+
+    kernels = {}
+    for module_name, module in list(sys.modules.items()):
+        if not module_name.startswith(package_prefix) or module is None:
+            continue
+        for name, value in vars(module).items():
+            if isinstance(value, CPUDispatcher) and value.__module__ == module_name:
+                kernels[f"{module_name}.{name}"] = frozenset(value.signatures)
+    return kernels

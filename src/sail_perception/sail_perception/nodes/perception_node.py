@@ -139,8 +139,9 @@ class PerceptionNode(Node):
                                 f"{exc}") from None
         self.n_rays = world.n_rays
         self.angle_increment_rad = 2.0 * math.pi / world.n_rays
-        # Compile (or load from the numba cache) for the wire's float32 views now, not on the first frame.
-        no_hits = np.frombuffer(array.array("f", [math.inf] * world.n_rays), dtype=np.float32)
+        # Compile (or load from the numba cache) for the wire's read-only float32 views (sail_common.wire) now,
+        # not on the first frame: numba types a read-only array apart from a writable one.
+        no_hits = np.frombuffer(array.array("f", [math.inf] * world.n_rays).tobytes(), dtype=np.float32)
         self.core.state(no_hits, no_hits, np.zeros(2), dtype=np.float32)
         self.record = RecordLayout(self.core.layout)
         qos = stream_qos(s.mode)

@@ -288,6 +288,8 @@ def compile_kernels(world: World) -> None:
     scratch.observe()
     scratch.step(np.zeros(len(world.boat_names)))
     scratch.observe()
+    scratch._istate[:, kernels.I_ROUNDS] = max(1, world.config.restart_every_rounds)  # every boat due
+    restart_due(scratch)  # a boat placed at a jittered start, as restarts and resets place them
 
 
 def world_state(world: World) -> tuple[dict, dict[str, np.ndarray]]:

@@ -218,3 +218,12 @@ class Takeover:
         self.last_xy[:] = [(math.nan, math.nan) if row is None else row for row in state["last_xy"]]
         for b, pilot in self.pilots.items():
             pilot.restore(state["pilots"][str(b)])
+
+
+def compile_kernels(course: Course, world_config: WorldConfig, config: AutopilotConfig | None = None) -> None:
+    """Compile (or load from numba's cache) the supervision's kernels and its pilot's on a scratch ``Takeover``
+    of one robot at the course's first start, astray so that the teacher takes it: no frame waits for numba."""
+    scratch = Takeover(course, world_config, [0], config)
+    scratch.since[:] = scratch.no_progress_frames
+    pose = np.array([course.starts[0]], dtype=np.float64)
+    scratch.propose(Sighting(pose, np.zeros((1, 2)), world_config.true_wind_map()))

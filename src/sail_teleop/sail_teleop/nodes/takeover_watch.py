@@ -23,7 +23,7 @@ from sail_common.wire import subscribe
 from sail_common.wire_out import RecordTemplate
 from sensor_msgs.msg import PointCloud2
 
-from sail_teleop.core.takeover import Sighting, Takeover
+from sail_teleop.core.takeover import Sighting, Takeover, compile_kernels
 
 
 class TakeoverWatch:
@@ -33,6 +33,7 @@ class TakeoverWatch:
         self.node, self.robots = node, list(robots)
         n = len(self.robots)
         self.takeover = Takeover(course, world_config, range(n), pilot_config)
+        compile_kernels(course, world_config, pilot_config)  # before it listens
         self.yaw_rates_radps = next(iter(self.takeover.pilots.values())).yaw_rates_radps
         self.pairing = FrameAssembler((*range(n), "wind"), time.monotonic, keep_incomplete=False,
                                       window_ns=FRAME_WINDOW_NS)
