@@ -22,6 +22,7 @@ setup(
             'keyboard_node = sail_teleop.nodes.keyboard_node:main',
             'teleop_node = sail_teleop.nodes.teleop_node:main',
             'autopilot_node = sail_teleop.nodes.autopilot_node:main',
+            'person_node = sail_teleop.nodes.person_node:main',
             'web_console_node = sail_teleop.nodes.web_console_node:main',
         ],
     },
