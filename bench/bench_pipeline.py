@@ -35,8 +35,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_perception import per_boat_loop_reference  # noqa: E402
 from bench_sim import NumpyReferenceWorld  # noqa: E402
 import numpy as np  # noqa: E402
-from sail_agent.core import AgentConfig, Phase, SharedAgent, action_of_yaw_rate, yaw_rate_of_action  # noqa: E402
-from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig, variant_settings  # noqa: E402
+from sail_agent.core import LEARNERS, AgentConfig, Phase, SharedAgent, action_of_yaw_rate, yaw_rate_of_action  # noqa: E402
+from sail_bringup.exp_config import ExperimentConfig, TrainerConfig, learner_world  # noqa: E402
 from sail_bringup.exp_loop import FrameLoop, _tally, make_autopilot  # noqa: E402
 from sail_perception.core import NearnessFourier  # noqa: E402
 from sail_sim.core import World, WorldConfig  # noqa: E402
@@ -51,14 +51,13 @@ def pipeline(m: int, wire_exact: bool = False, learner: str = "paper", seed: int
     """A FrameLoop past its recording round, in TEACH for as long as the benchmark runs (a variant whose teacher
     takes robots over: in ANCHOR, where it does, after one teaching round); ``seed`` the agent's and the
     world's, whose wind shifts and gusts (``wind_varies``) it draws."""
-    takes_over = variant_settings(learner, "trainer").get("takeover", False)
-    world = WorldConfig(**variant_settings(learner, "world"), seed=seed,
+    takes_over = AgentConfig.preset(learner).takeover
+    world = WorldConfig(**learner_world(learner), seed=seed,
                         wind_shift_std_deg=10.0 if wind_varies else 0.0,
                         wind_gust_std_fraction=0.2 if wind_varies else 0.0)
     schedule = {"teach_rounds": 1, "anchor_steps": 10**12} if takes_over else {"teach_rounds": 10**9}
-    config = ExperimentConfig(agent=AgentConfig(m=m, seed=seed, total_steps=10**12, **schedule,
-                                                **LEARNER_VARIANTS[learner]), world=world,
-                              trainer=TrainerConfig(**variant_settings(learner, "trainer")))
+    config = ExperimentConfig(agent=AgentConfig.preset(learner, m=m, seed=seed, total_steps=10**12, **schedule),
+                              world=world, trainer=TrainerConfig())
     if wire_exact:
         from dataclasses import replace
 
@@ -186,7 +185,7 @@ def main(argv=None) -> int:
     parser.add_argument("--frames", type=int, default=20_000)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--reference-frames", type=int, default=1_000)
-    parser.add_argument("--learner", choices=tuple(LEARNER_VARIANTS), default="paper",
+    parser.add_argument("--learner", choices=LEARNERS, default="paper",
                         help="time this learner variant's loop beside the paper learner's, in the same run")
     args = parser.parse_args(argv)
     if args.learner != "paper":

@@ -10,8 +10,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from sail_agent.core import AgentConfig, SharedAgent
-from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
+from sail_agent.core import AgentConfig, SharedAgent, preset_values
+from sail_bringup.exp_config import ExperimentConfig, TrainerConfig
 from sail_bringup.exp_loop import FrameLoop, make_autopilot
 from sail_bringup.graph import InProcessGraph
 from sail_bringup.scenario import GraphConfig, graph_specs
@@ -51,7 +51,7 @@ def agent_config(learner: str) -> AgentConfig:
     g = GraphConfig()
     return replace(AgentConfig(), m=M, seed=SEED, discretiser=g.discretiser, teach_rounds=g.teach_rounds,
                    anchor_steps=g.anchor_steps, total_steps=g.total_steps, measure_every_steps=g.measure_every_steps,
-                   **LEARNER_VARIANTS[learner])
+                   **preset_values(learner))
 
 
 def headless_log(learner: str) -> tuple[StepLog, SharedAgent]:
@@ -68,7 +68,7 @@ def headless_log(learner: str) -> tuple[StepLog, SharedAgent]:
 def graph_log(context, learner: str) -> tuple[StepLog, SharedAgent]:
     # Timeouts above any process stall: a frame stepped without a boat would change the trajectory.
     cfg = replace(GraphConfig(), m=M, seed=SEED, lockstep_timeout_s=10.0,
-                  agent_parameters=(("missing_boat_timeout_s", 10.0), *LEARNER_VARIANTS[learner].items()))
+                  agent_parameters=(("missing_boat_timeout_s", 10.0), *preset_values(learner).items()))
     graph = InProcessGraph(graph_specs(cfg), context)
     try:
         node = graph.nodes["agent_node"]
@@ -95,7 +95,7 @@ def test_graph_in_lockstep_and_the_wire_exact_trainer_agree(ros_context, learner
             same = a == b if name == "phase" else np.array_equal(a, b)
             assert same, f"frame {k}: {name} differ:\ngraph    {a}\nheadless {b}"
     if learner != "paper":
-        assert graph_agent.config.learner == headless_agent.config.learner == "dqfd"
+        assert graph_agent.config == headless_agent.config and graph_agent.config.learner == learner
         for name, value in headless.network_at_end.items():
             np.testing.assert_array_equal(graph.network_at_end[name], value, err_msg=name)
         assert headless_agent.network.updates > headless_agent.config.pretrain_updates

@@ -1,8 +1,8 @@
 """The teacher's takeover of robots and the world's restarts are the same in the graph and the headless trainer.
 
 The lockstep graph with autopilot_node watching both robots (``takeover_boats``), agent_node taking its offers
-(``takeover_boats``) and sim_node restarting every boat after each round (``restart_every_rounds``), and the
-wire-exact headless trainer with ``takeover`` and the same world: for every frame the agent's inputs, the
+(the learner ``bc_takeover``) and sim_node restarting every boat after each round (``restart_every_rounds``), and the
+wire-exact headless trainer with the same learner and world: for every frame the agent's inputs, the
 taught robots, its decisions and the commands the robots sailed are equal, and so are the network's weights
 at the end. The schedule is short, so that the teacher is anchored and takes robots over within the frames
 compared. And every node compiled its kernels before frame 0: no kernel is typed anew while the graph's
@@ -13,8 +13,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from sail_agent.core import AgentConfig, SharedAgent
-from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
+from sail_agent.core import AgentConfig, SharedAgent, preset_values
+from sail_bringup.exp_config import ExperimentConfig, TrainerConfig
 from sail_bringup.exp_loop import FrameLoop, make_autopilot
 from sail_bringup.graph import InProcessGraph
 from sail_bringup.scenario import GraphConfig, graph_specs
@@ -49,10 +49,10 @@ class StepLog:
 
 
 def headless_log() -> tuple[StepLog, FrameLoop]:
-    agent = replace(AgentConfig(), seed=SEED, **SCHEDULE, **LEARNER_VARIANTS["bc"])
+    agent = replace(AgentConfig(), seed=SEED, **SCHEDULE, **preset_values("bc_takeover"))
     config = replace(ExperimentConfig(), agent=agent,
                      world=replace(WorldConfig(), seed=SEED, restart_every_rounds=RESTART_EVERY_ROUNDS),
-                     trainer=replace(TrainerConfig(), wire_exact=True, takeover=True))
+                     trainer=replace(TrainerConfig(), wire_exact=True))
     course, t = config.make_course(), config.trainer
     shared = SharedAgent(config.agent, t.boats, t.teacher_boats, 72)
     log = StepLog(shared, FRAMES)
@@ -64,8 +64,7 @@ def headless_log() -> tuple[StepLog, FrameLoop]:
 def graph_log(context) -> tuple[StepLog, object, dict]:
     robots = ["robot1", "robot2"]
     cfg = replace(GraphConfig(), seed=SEED, lockstep_timeout_s=10.0, **SCHEDULE,
-                  agent_parameters=(("missing_boat_timeout_s", 10.0), ("takeover_boats", robots),
-                                    *LEARNER_VARIANTS["bc"].items()),
+                  agent_parameters=(("missing_boat_timeout_s", 10.0), ("learner", "bc_takeover")),
                   sim_parameters=(("restart_every_rounds", RESTART_EVERY_ROUNDS),),
                   autopilot_parameters=(("takeover_boats", robots),))
     graph = InProcessGraph(graph_specs(cfg), context)

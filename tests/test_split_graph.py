@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from sail_bringup.exp_config import LEARNER_VARIANTS
+from sail_agent.core import preset_values
 from sail_bringup.graph import InProcessGraph
 from sail_bringup.launch_file import package_share
 from sail_bringup.scenario import GraphConfig, graph_specs
@@ -51,7 +51,7 @@ def run_graph(context, sim_sensors: bool) -> dict:
     """FRAMES frames of the lockstep graph with the sim's sensors or without; what each kept."""
     # Timeouts above any process stall: a frame stepped without a boat would change the trajectory.
     cfg = replace(GraphConfig(), m=M, seed=SEED, lockstep_timeout_s=10.0, sim_sensors=sim_sensors,
-                  agent_parameters=(("missing_boat_timeout_s", 10.0), *LEARNER_VARIANTS["paper"].items()))
+                  agent_parameters=(("missing_boat_timeout_s", 10.0), *preset_values("paper").items()))
     graph = InProcessGraph(graph_specs(cfg), context)
     try:
         events = {b: [] for b in BOATS}

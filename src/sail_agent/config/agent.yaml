@@ -1,7 +1,10 @@
 # agent_node parameters (the defaults); use with --ros-args --params-file agent.yaml
-# The turn rate, target reward and targets per round come from /world_description.
+# The turn rate, target reward and targets per round come from /world_description. The learner's preset
+# (sail_agent PRESETS) gives demo_loss, learning_rate, takeover, td_weight and train_every_steps: a value of
+# one here would override every preset's, so they are not listed; set one beside the learner to change it.
 sail_agent:
   ros__parameters:
+    learner: "paper"  # the learner: one of sail_agent's presets (paper, dqfd, margin, bc, bc_td, bc_takeover)
     boats: [teacher, robot1, robot2]  # every boat the agent serves, in update order
     teacher_boats: [teacher]  # boats driven by the teacher (their applied actions teach Q)
     mode: "realtime"  # stepping mode of the sim (QoS of the per-frame streams)
@@ -20,18 +23,13 @@ sail_agent:
     measure_every_steps: 10000  # window of the summed-reward measurement
     seed: 0  # seed of the agent's random generator
     evaluate: false  # greedy acting without updates or schedule (needs resume from a checkpoint)
-    learner: "paper"  # 'paper': tabular Q on a Voronoi partition; 'dqfd': a Q-network from the teacher's demonstrations (sail_agent README)
     hidden_units: 64  # dqfd: ReLU units of the hidden layer
-    learning_rate: 0.003  # dqfd: Adam step size
     batch_size: 64  # dqfd: demonstrations (and robot transitions) per update
-    train_every_steps: 8  # dqfd: frames between updates
     pretrain_updates: 4000  # dqfd: updates on the demonstrations when recording ends
     target_update_updates: 1000  # dqfd: updates between target-network copies
     replay_capacity: 200000  # dqfd: robot transitions kept
-    td_weight: 1.0  # dqfd: weight of the one-step TD loss
     margin_weight: 1.0  # dqfd: weight of the demonstrations' loss
     margin: 0.8  # dqfd: large margin of the teacher's action (scaled reward units)
-    demo_loss: "margin"  # dqfd: the demonstrations' loss
     reward_scale: 0.001  # dqfd: factor of the rewards in the TD targets
     checkpoint_path: ""  # checkpoint file ('' = no checkpoints)
     checkpoint_interval_steps: 100000  # frames between periodic checkpoints (0 = only on shutdown and on request)
@@ -40,4 +38,3 @@ sail_agent:
     service_timeout_s: 1.0  # steady-clock time a set_anchored call waits for its reply before it is sent again
     anchoring: true  # whether the boats' world anchors them (a sim's <boat>/set_anchored and <boat>/anchored); false on a real boat, whose boats always sail
     service_retries: 2  # times a set_anchored call without a reply is sent again before its frame goes on without it (the next frame asks again)
-    takeover_boats: []  # robots whose teacher's takeover record (<robot>/takeover) the agent pairs with their frames; [] = none

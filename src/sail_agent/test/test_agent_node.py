@@ -333,15 +333,61 @@ def test_mismatched_checkpoints_and_worlds_refuse_to_start(ros_context, executor
     del publisher
 
 
-def test_config_file_lists_every_parameter_with_its_default():
+def test_config_file_lists_every_parameter_no_preset_sets_with_its_default():
     from pathlib import Path
 
-    from sail_agent.nodes.agent_params import SPECS
+    from sail_agent.nodes.agent_params import PRESET_FIELDS, SPECS
     import yaml
 
     path = Path(__file__).resolve().parents[1] / "config" / "agent.yaml"
     values = yaml.safe_load(path.read_text())["sail_agent"]["ros__parameters"]
-    assert list(values) == [s.name for s in SPECS]
+    # The fields a preset sets are left to the learner's preset: listed, they would override it.
+    assert list(values) == [s.name for s in SPECS if s.name not in PRESET_FIELDS]
     for spec in SPECS:
-        assert values[spec.name] == spec.default, spec.name
+        if spec.name not in PRESET_FIELDS:
+            assert values[spec.name] == spec.default, spec.name
     assert not {"turn_rate_radps", "target_reward", "pairing_window_s"} & set(values)
+
+
+def test_progress_topic_follows_the_schedule(graph, executor):
+    """~/progress: the phase, the teacher's rounds done and left, the frames left of ANCHOR, the release."""
+    agent, harness, node = graph
+    progress = MessageCollector(node, String, "/sail_agent/progress", LATCHED)
+    progress.wait(executor, 1)
+    assert json.loads(progress.messages[-1].data) == {"phase": "record", "step": 0, "teacher_rounds": 0,
+                                                      "teacher_rounds_left": 2, "anchor_steps_left": 0,
+                                                      "released": False}
+    for k in range(25):  # a round recorded (targets at frames 4, 9), a round taught (14, 19), anchored from 19
+        harness.frame_answered(rewards=(1000.0 if k in (4, 9, 14, 19) else -1.0, -1.0, -1.0))
+    spin_until(executor, lambda: len(progress.messages) >= 3, 5.0, "progress messages")
+    seen = [json.loads(m.data) for m in progress.messages]
+    assert [(p["phase"], p["step"], p["teacher_rounds"], p["teacher_rounds_left"], p["released"])
+            for p in seen] == [("record", 0, 0, 2, False), ("teach", 10, 1, 1, False), ("anchor", 20, 2, 0, True)]
+    assert seen[-1]["anchor_steps_left"] == 6
+
+
+@pytest.mark.parametrize(("learner", "given", "expected"), [
+    ("paper", {}, {"learner": "paper", "td_weight": 1.0, "takeover": False}),
+    ("bc", {}, {"learner": "bc", "td_weight": 0.0, "demo_loss": "cross_entropy", "learning_rate": 0.001,
+                "train_every_steps": 16, "takeover": False}),
+    ("bc", {"td_weight": 0.5}, {"learner": "bc", "td_weight": 0.5, "demo_loss": "cross_entropy"}),
+    ("bc_takeover", {}, {"learner": "bc_takeover", "td_weight": 0.0, "takeover": True}),
+])
+def test_the_learner_parameter_takes_a_preset_whose_values_are_the_defaults(ros_context, learner, given, expected):
+    params = [Parameter("learner", value=learner), *(Parameter(k, value=v) for k, v in given.items())]
+    node = AgentNode(context=ros_context, parameter_overrides=params)
+    config = node.params.agent_config()
+    assert {name: getattr(config, name) for name in expected} == expected
+    assert config == AgentConfig.preset(learner, **given)
+    with pytest.raises(InvalidParameterValueException, match="learner"):
+        AgentNode(context=ros_context, parameter_overrides=[Parameter("learner", value="dagger")])
+
+
+def test_a_learner_that_takes_over_pairs_every_robots_takeover_record(ros_context, executor):
+    agent, harness, node = start(ros_context, executor, [*NODE_PARAMS, Parameter("learner", value="bc_takeover"),
+                                                         Parameter("pretrain_updates", value=1)])
+    assert agent.inputs.takeover_boats == (1, 2)
+    for robot in BOATS[1:]:
+        wait_for_count(executor, lambda r=robot: node.count_subscribers(f"/{r}/takeover"), 1, what=f"{robot}/takeover")
+    plain, _, _ = start(ros_context, executor, [*NODE_PARAMS, Parameter("learner", value="bc")])
+    assert plain.inputs.takeover_boats == ()

@@ -17,6 +17,8 @@
   <arg name="replay_rate" default="1.0" description="recorded_pace's speed: 2 is twice as fast (source:=file)"/>
   <arg name="log_clock" default="false" description="stamp the log's readings with its own time, on /clock (source:=file)"/>
   <arg name="mount_offset_deg" default="0.0" description="the wind instrument's zero mark, CCW from the bow"/>
+  <arg name="learner" default="paper"
+       description="the learner: a sail_agent preset (paper, dqfd, margin, bc, bc_td, bc_takeover); the checkpoint's"/>
   <arg name="checkpoint" default="''" description="agent checkpoint file, trained for this boat ('' = none)"/>
   <arg name="resume" default="true" description="load the checkpoint at start"/>
   <arg name="evaluate" default="true" description="greedy, no learning (needs the checkpoint)"/>
@@ -52,6 +54,7 @@
     <param from="$(find-pkg-share sail_agent)/config/agent.yaml"/>
     <param name="boats" value="[$(var boat)]"/>
     <param name="teacher_boats" value="[]"/>
+    <param name="learner" value="$(var learner)"/>
     <param name="checkpoint_path" value="$(var checkpoint)"/>
     <param name="resume" value="$(var resume)"/>
     <param name="evaluate" value="$(var evaluate)"/>

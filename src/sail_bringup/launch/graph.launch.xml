@@ -8,6 +8,8 @@
   <arg name="teacher_boat" default="teacher" description="the boat the teacher drives"/>
   <arg name="robot1" default="robot1" description="the first robot boat"/>
   <arg name="robot2" default="robot2" description="the second robot boat"/>
+  <arg name="learner" default="paper"
+       description="the learner: a sail_agent preset (paper, dqfd, margin, bc, bc_td, bc_takeover); its values are the agent's defaults"/>
   <arg name="m" default="100" description="Voronoi generators (the paper learner's discrete states)"/>
   <arg name="seed" default="0" description="seed of the world and the agent"/>
   <arg name="discretiser" default="random" description="random (the paper's) or kmeans"/>
@@ -22,6 +24,8 @@
   <arg name="course_file" default="''" description="course YAML ('' = the sim's default course)"/>
   <arg name="lockstep_timeout" default="2.0" description="seconds lockstep waits for an answer"/>
   <arg name="contact_resets_to_start" default="false" description="a boat touching the boundary restarts"/>
+  <arg name="restart_every_rounds" default="0"
+       description="every boat restarts at a varied start after this many rounds (0 = never; the headless trainer gives bc_takeover 2)"/>
   <arg name="boats" default="[$(var teacher_boat), $(var robot1), $(var robot2)]" description="every boat"/>
   <arg name="shared_perception" default="false"
        description="false: a perception_node per boat, each its own process; true: one perception_node serving every boat"/>
@@ -36,6 +40,7 @@
     <param name="seed" value="$(var seed)"/>
     <param name="lockstep_timeout" value="$(var lockstep_timeout)"/>
     <param name="contact_resets_to_start" value="$(var contact_resets_to_start)"/>
+    <param name="restart_every_rounds" value="$(var restart_every_rounds)"/>
     <param name="publish_scans" value="$(var sim_sensors)"/>
     <param name="publish_referee" value="$(var sim_sensors)"/>
   </node>
@@ -75,6 +80,7 @@
     <param name="boats" value="$(var boats)"/>
     <param name="teacher_boats" value="[$(var teacher_boat)]"/>
     <param name="mode" value="$(var mode)"/>
+    <param name="learner" value="$(var learner)"/>
     <param name="m" value="$(var m)"/>
     <param name="seed" value="$(var seed)"/>
     <param name="discretiser" value="$(var discretiser)"/>

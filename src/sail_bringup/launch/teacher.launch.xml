@@ -1,8 +1,14 @@
 <!-- A human teacher: realtime, teleop_node turns the teacher boat from key names on /keyboard/key
-     (ros2 run sail_teleop keyboard_node in a terminal, or the browser console).
-     ros2 launch sail_bringup teacher.launch.xml -->
+     (ros2 run sail_teleop keyboard_node in a terminal, or the browser console); keys 1 and 2 select a
+     robot to take over and steer (its <robot>/takeover records), 0 the teacher's own boat again.
+     ros2 launch sail_bringup teacher.launch.xml
+     ros2 launch sail_bringup teacher.launch.xml learner:=bc -->
 <launch>
   <arg name="teacher_boat" default="teacher" description="the boat the human drives"/>
+  <arg name="robot1" default="robot1" description="the first robot boat"/>
+  <arg name="robot2" default="robot2" description="the second robot boat"/>
+  <arg name="learner" default="bc_takeover"
+       description="the learner: a sail_agent preset (paper, dqfd, margin, bc, bc_td, bc_takeover); its values are the agent's defaults"/>
   <arg name="console_port" default="0"
        description="the port of the teacher's web console (0 = any free port; its URL is on /sail_web_console/url)"/>
   <include file="$(find-pkg-share sail_bringup)/launch/graph.launch.xml">
@@ -14,5 +20,6 @@
   </node>
   <node pkg="sail_teleop" exec="teleop_node" name="sail_teleop">
     <param name="cmd_vel_topic" value="/$(var teacher_boat)/cmd_vel"/>
+    <param name="takeover_boats" value="[$(var robot1), $(var robot2)]"/>
   </node>
 </launch>

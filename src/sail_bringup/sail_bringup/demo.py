@@ -48,12 +48,12 @@ import rclpy
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
-from sail_agent.core import WORLD_FIELDS, AgentConfig, CheckpointError, SharedAgent
+from sail_agent.core import LEARNERS, WORLD_FIELDS, AgentConfig, CheckpointError, SharedAgent
 from sail_common.domain import claim_domain
 from sail_common.qos import LATCHED
 from std_msgs.msg import String
 
-from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig, variant_settings
+from sail_bringup.exp_config import ExperimentConfig, TrainerConfig, learner_world
 from sail_bringup.graph import InProcessGraph, NodeSpec, ProcessGraph, parameter_list, venv_prefix
 from sail_bringup.monitor import Monitor, ReplayMonitor
 from sail_bringup.scenario import BOAT_LAUNCH_FILE, TEACHERS, GraphConfig, ReplayConfig, boat_specs, graph_specs
@@ -79,7 +79,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--measure-every", type=int, default=None,
                    help=f"frames per summed-reward row (the paper: 10,000; default {DEFAULT_MEASURE_EVERY:,} for a "
                         f"short demo, {REPLAY_MEASURE_EVERY} frames judged in a hardware replay)")
-    p.add_argument("--learner", choices=tuple(LEARNER_VARIANTS), default=DEFAULT_LEARNER,
+    p.add_argument("--learner", choices=LEARNERS, default=DEFAULT_LEARNER,
                    help="the learner; other than 'paper' it learns headless first (default %(default)s)")
     p.add_argument("--train-steps", type=int, default=DEFAULT_TRAIN_STEPS,
                    help="frames of headless training before the graph (default %(default)s)")
@@ -157,7 +157,7 @@ def checkpoint_settings(checkpoint: Path, run_dir: Path):
     shutil.copyfile(checkpoint, run_dir / "agent_checkpoint.npz")
     settings = {f.name: getattr(saved, f.name) for f in fields(saved)
                 if f.name != "evaluate" and f.name not in WORLD_FIELDS}
-    method = f"m = {saved.m}, {saved.discretiser} partition" if saved.learner == "paper" else f"learner {saved.learner}"
+    method = f"m = {saved.m}, {saved.discretiser} partition" if not saved.network else f"learner {saved.learner}"
     print(f"[demo] agent settings from {checkpoint}: {method}, seed {saved.seed}, step {shown.step_count:,}")
     return saved, tuple(settings.items())
 
@@ -206,10 +206,9 @@ def train_headless(args: argparse.Namespace, run_dir: Path) -> Path:
     from sail_bringup.experiment import run_one
 
     course = (Course.from_yaml(args.course) if args.course else default_course()).to_dict()
-    agent = AgentConfig(m=args.m, seed=args.seed, total_steps=args.train_steps, **LEARNER_VARIANTS[args.learner])
-    world = WorldConfig(**variant_settings(args.learner, "world"), contact_resets_to_start=args.contact_resets,
-                        seed=args.seed)
-    trainer = TrainerConfig(**variant_settings(args.learner, "trainer"), label=args.learner, lake_seed=args.lake)
+    agent = AgentConfig.preset(args.learner, m=args.m, seed=args.seed, total_steps=args.train_steps)
+    world = WorldConfig(**learner_world(args.learner), contact_resets_to_start=args.contact_resets, seed=args.seed)
+    trainer = TrainerConfig(label=args.learner, lake_seed=args.lake)
     config = ExperimentConfig(agent=agent, world=world, course=course, trainer=trainer)
     print(f"[demo] the robots learn headless first: learner {args.learner}, {args.train_steps:,} frames")
     with tqdm(total=args.train_steps, unit="frame", desc="[demo] training", unit_scale=True) as bar:

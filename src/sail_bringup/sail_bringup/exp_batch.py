@@ -116,7 +116,7 @@ def batch_key(config: ExperimentConfig) -> str | None:
     """What runs sharing a batch must have in common (None: the run trains alone): everything but the agent,
     the seeds and the label."""
     t = config.trainer
-    if t.teacher_bag or t.takeover or t.train_lakes or config.world.restart_every_rounds:
+    if t.teacher_bag or config.agent.takeover or t.train_lakes or config.world.restart_every_rounds:
         return None
     d = config.as_dict()
     del d["agent"]
@@ -209,7 +209,7 @@ class AgentStacks:
     def __init__(self, loops: list[FrameLoop]):
         self.agents = [loop.agent for loop in loops]
         k, b = len(loops), loops[0].n_boats
-        self.tabular = [a.config.learner == "paper" and not a.config.evaluate for a in self.agents]
+        self.tabular = [not a.config.network and not a.config.evaluate for a in self.agents]
         sizes = np.array([a.config.m if tab else 0 for a, tab in zip(self.agents, self.tabular, strict=True)])
         self.q_offsets = np.concatenate([[0], np.cumsum(3 * sizes)]).astype(np.int64)
         self.dot_offsets = np.concatenate([[0], np.cumsum(b * sizes)]).astype(np.int64)

@@ -27,7 +27,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from sail_agent.core import DISCRETISERS, AgentConfig
+from sail_agent.core import DISCRETISERS, LEARNERS, AgentConfig
 from sail_common.world import WorldDescription
 from sail_perception.core import PerceptionConfig
 from sail_sim.core import Course, WorldConfig, default_course, describe
@@ -36,26 +36,17 @@ PAPER_GRID_M = (10, 20, 50, 100, 200, 500)
 PAPER_GRID_SEEDS = (0, 1)
 PAPER_STEPS = 3_000_000
 LEARNER_SEEDS = (0, 1, 2)
-# The learners by name (--learner NAME, --grid learners): each variant's AgentConfig values, under the
-# agent flags given.
-LEARNER_VARIANTS = {
-    "paper": {"learner": "paper"},  # the paper's tabular Q-learning on a random Voronoi partition
-    "dqfd": {"learner": "dqfd"},  # DQfD: one-step TD on every transition + large margin on the teacher's
-    "margin": {"learner": "dqfd", "td_weight": 0.0},  # the teacher's large margin alone
-    "bc": {"learner": "dqfd", "td_weight": 0.0, "demo_loss": "cross_entropy", "learning_rate": 0.001,
-           "train_every_steps": 16},
-    "bc_td": {"learner": "dqfd", "td_weight": 0.1, "demo_loss": "cross_entropy", "learning_rate": 0.001},
-}
-# bc taught also from the robots' own states: the teacher takes over a robot in trouble while its own boat is
-# anchored (sail_teleop.core.takeover, HG-DAgger), and every boat restarts at a varied start every two rounds.
-LEARNER_VARIANTS["bc_takeover"] = LEARNER_VARIANTS["bc"]
-# What a variant sets beside its agent values, by section (flags given override them).
-VARIANT_SETTINGS = {"bc_takeover": {"trainer": {"takeover": True}, "world": {"restart_every_rounds": 2}}}
+# The world the headless trainer gives a learner unless flags say otherwise: a learner that takes the teacher's
+# takeovers also restarts every boat at a varied start every two rounds (WorldConfig.restart_every_rounds), so that
+# the teacher sees the robots from many starts. A world's matter, not the agent's: in the graph it is the sim's.
+LEARNER_WORLD = {"bc_takeover": {"restart_every_rounds": 2}}
 
 
-def variant_settings(name: str | None, section: str) -> dict:
-    """The values variant ``name`` sets in ``section`` ('world', 'trainer') beside its agent values."""
-    return dict(VARIANT_SETTINGS.get(name or "paper", {}).get(section, {}))
+def learner_world(learner: str | None) -> dict:
+    """The WorldConfig values the trainer sets for ``learner`` (LEARNER_WORLD), under the world flags given."""
+    return dict(LEARNER_WORLD.get(learner or "paper", {}))
+
+
 # Agent fields that get their own flags (or none): m, seed, total_steps and evaluate are set per run,
 # learner names a variant; turn_rate_radps, target_reward and targets_per_round are the world's.
 _AGENT_OWN_FLAGS = ("m", "seed", "total_steps", "evaluate", "discretiser", "learner", "turn_rate_radps",
@@ -108,10 +99,6 @@ class TrainerConfig:
     lake_every_steps: int = 20_000
     # Evaluate also on the generated lakes of these seeds, each K rounds, pooled (lakes never trained on).
     evaluate_lakes: tuple[int, ...] = ()
-    # While its own boat is anchored the teacher takes over a robot heading for the shore and sails it clear
-    # (sail_teleop.core.takeover; its limits are the teacher's takeover_* values): demonstrations from the
-    # robots' own states, as a person at the console gives them.
-    takeover: bool = False
 
     def __post_init__(self):
         problems = []
@@ -176,7 +163,7 @@ class ExperimentConfig:
         a = self.agent
         if self.trainer.label:
             return f"{self.trainer.label}_seed{a.seed}"
-        method = a.discretiser if a.learner == "paper" else a.learner
+        method = a.discretiser if not a.network else a.learner
         return f"{method}_m{a.m:03d}_seed{a.seed}"
 
     def make_course(self) -> Course:
@@ -281,9 +268,9 @@ def add_flags(parser: argparse.ArgumentParser) -> None:
                              "(seeds and ranges: 0-99,120)")
     run.add_argument("--evaluate-lakes", default=None, metavar="SEEDS",
                      help="with --evaluate K: also K rounds on each of these generated lakes, pooled")
-    run.add_argument("--learner", choices=tuple(LEARNER_VARIANTS), default=None,
-                     help="the learner variant (its AgentConfig values, under the agent flags given; a run other "
-                          "than the paper's is labelled with it); default: paper")
+    run.add_argument("--learner", choices=LEARNERS, default=None,
+                     help="the learner (sail_agent's preset of that name: its AgentConfig values, under the agent "
+                          "flags given; a run other than the paper's is labelled with it); default: paper")
     _add_dataclass_flags(parser.add_argument_group("agent (sail_agent AgentConfig)"), AgentConfig, "agent.", "",
                          skip=_AGENT_OWN_FLAGS)
     _add_dataclass_flags(parser.add_argument_group("world (sail_sim WorldConfig)"), WorldConfig, "world.",
@@ -319,18 +306,17 @@ def _section_values(args: argparse.Namespace, prefix: str) -> dict:
 
 def config_from_args(args: argparse.Namespace, m: int, seed: int, discretiser: str) -> ExperimentConfig:
     """The run configuration from parsed flags, for one (m, seed, discretiser)."""
-    world = WorldConfig(**{**variant_settings(args.learner, "world"), **_section_values(args, "world."), "seed": seed})
+    world = WorldConfig(**{**learner_world(args.learner), **_section_values(args, "world."), "seed": seed})
     course = run_course(args, world)
-    variant = LEARNER_VARIANTS[args.learner or "paper"]
-    agent = AgentConfig(**{**variant, **_section_values(args, "agent."), "m": m, "seed": seed,
-                           "total_steps": args.steps, "discretiser": discretiser})
+    agent = AgentConfig.preset(args.learner or "paper", **{**_section_values(args, "agent."), "m": m, "seed": seed,
+                                                          "total_steps": args.steps, "discretiser": discretiser})
     perception = PerceptionConfig(**{**_section_values(args, "perception."), "n_rays": world.n_rays})
     teacher_cls = autopilot_config_class()
     teacher_values = _section_values(args, "teacher.")
     if "seed" in {f.name for f in fields(teacher_cls)}:
         teacher_values["seed"] = seed
     teacher = teacher_cls(**teacher_values)
-    trainer_values = {**variant_settings(args.learner, "trainer"), **_section_values(args, "trainer.")}
+    trainer_values = _section_values(args, "trainer.")
     if trainer_values.get("teacher_bag"):
         trainer_values["teacher_bag"] = str(Path(trainer_values["teacher_bag"]).resolve())
     if args.learner not in (None, "paper"):

@@ -106,7 +106,7 @@ def _evaluation_loop(config: ExperimentConfig, checkpoint: Path, course, world_c
     state_size = NearnessFourier(config.perception).state_size
     agent = SharedAgent.load(checkpoint, replace(config.agent, evaluate=True), t.boats, t.teacher_boats,
                              state_size)
-    alone = replace(config, trainer=replace(t, takeover=False))
+    alone = replace(config, agent=replace(config.agent, takeover=False))  # the robots sail alone
     return FrameLoop(alone, World(world_config, course, t.boats), agent, make_autopilot(config, course))
 
 

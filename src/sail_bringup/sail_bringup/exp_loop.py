@@ -93,7 +93,7 @@ class FrameLoop:
         self.teacher_bag = None
         # The teacher's supervision of the robots (sail_teleop Takeover, ``takeover``), or None; ``taught``: the
         # robots it sailed in the last frame, which the agent learns from as the teacher's with this frame.
-        self.takeover = make_takeover(config, world.course) if config.trainer.takeover else None
+        self.takeover = make_takeover(config, world.course) if config.agent.takeover else None
         self.taught = np.zeros(self.n_boats, dtype=np.bool_)
 
     def _applied(self, yaw_rates: np.ndarray) -> np.ndarray:

@@ -28,9 +28,10 @@ import signal
 import sys
 import time
 
+from sail_agent.core import LEARNERS
+
 from sail_bringup.exp_config import (
     LEARNER_SEEDS,
-    LEARNER_VARIANTS,
     PAPER_GRID_M,
     PAPER_GRID_SEEDS,
     ExperimentConfig,
@@ -437,14 +438,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, help="output folder; each run gets a subfolder")
     parser.add_argument("--grid", choices=("paper", "learners", "lakes"), default=None,
                         help="the paper's grid (m in {10, 20, 50, 100, 200, 500} x seeds {0, 1}), the "
-                             f"learner comparison ({', '.join(LEARNER_VARIANTS)} x seeds {{0, 1, 2}}, "
+                             f"learner comparison ({', '.join(LEARNERS)} x seeds {{0, 1, 2}}, "
                              "evaluated with the held-out conditions), or learners x generated lakes "
                              f"(--grid-learners, default {LAKES_LEARNER}, x --grid-lakes, default "
                              f"{LAKES_DEFAULT}, x --grid-seeds, default 0)")
     parser.add_argument("--grid-lakes", default=None,
                         help="lake seeds of the lakes grid: comma-separated seeds and ranges (1000-1019)")
     parser.add_argument("--grid-learners", default=None,
-                        help=f"comma-separated variants of the learners grid (of {', '.join(LEARNER_VARIANTS)})")
+                        help=f"comma-separated variants of the learners grid (of {', '.join(LEARNERS)})")
     parser.add_argument("--grid-m", default=None, help="comma-separated m values of the grid (overrides paper's)")
     parser.add_argument("--grid-seeds", default=None, help="comma-separated seeds of the grid (overrides paper's)")
     parser.add_argument("--jobs", type=int, default=1, help="runs at a time, each in its own process (grid)")
@@ -463,11 +464,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def learner_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
-    """The learner comparison: each variant of LEARNER_VARIANTS x seeds, on the flags' other values."""
-    names = args.grid_learners.split(",") if args.grid_learners else list(LEARNER_VARIANTS)
-    unknown = [n for n in names if n not in LEARNER_VARIANTS]
+    """The learner comparison: each learner of sail_agent's LEARNERS x seeds, on the flags' other values."""
+    names = args.grid_learners.split(",") if args.grid_learners else list(LEARNERS)
+    unknown = [n for n in names if n not in LEARNERS]
     if unknown:
-        raise ValueError(f"--grid-learners: {unknown} not among {list(LEARNER_VARIANTS)}")
+        raise ValueError(f"--grid-learners: {unknown} not among {list(LEARNERS)}")
     seeds = [int(v) for v in args.grid_seeds.split(",")] if args.grid_seeds else list(LEARNER_SEEDS)
     configs = []
     for name in names:
@@ -483,9 +484,9 @@ def learner_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
 def lake_configs(args: argparse.Namespace) -> list[ExperimentConfig]:
     """Learners x generated lakes x seeds: each run trained and evaluated on its own lake."""
     names = args.grid_learners.split(",") if args.grid_learners else [LAKES_LEARNER]
-    unknown = [n for n in names if n not in LEARNER_VARIANTS]
+    unknown = [n for n in names if n not in LEARNERS]
     if unknown:
-        raise ValueError(f"--grid-learners: {unknown} not among {list(LEARNER_VARIANTS)}")
+        raise ValueError(f"--grid-learners: {unknown} not among {list(LEARNERS)}")
     seeds = [int(v) for v in args.grid_seeds.split(",")] if args.grid_seeds else [0]
     configs = []
     for name in names:

@@ -35,11 +35,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from sail_agent.core import LEARNERS as LEARNER_ORDER  # noqa: E402
 from sail_agent.core import SharedAgent, s_star_construction  # noqa: E402
 from sail_perception.core import NearnessFourier, PerceptionConfig  # noqa: E402
 from sail_sim.core import Course  # noqa: E402
 
-from sail_bringup.exp_config import LEARNER_VARIANTS as LEARNER_ORDER  # noqa: E402
 from sail_bringup.exp_files import CHECKPOINT_NAME, CSV_NAME, SUMMARY_NAME, TRACKS_NAME  # noqa: E402
 from sail_bringup.report_lakes import lake_seed, trained_on_lakes, write_lakes_report
 

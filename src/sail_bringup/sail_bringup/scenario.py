@@ -30,6 +30,7 @@ class GraphConfig:
     boats: tuple[str, ...] = ("teacher", "robot1", "robot2")
     teacher_boat: str = "teacher"
     teacher: str = "autopilot"
+    learner: str = ""  # a sail_agent preset; '' = the launch file's (paper; bc_takeover for a human teacher)
     m: int = 100
     seed: int = 0
     discretiser: str = "random"
@@ -44,6 +45,7 @@ class GraphConfig:
     course_file: str = ""
     lockstep_timeout_s: float = 2.0
     contact_resets_to_start: bool = False  # the sim's default: a boat that touches keeps its place
+    restart_every_rounds: int = 0  # every boat restarts at a varied start after this many rounds (0 = never)
     sim_sensors: bool = True  # False: the sim's physics only, the scans and rewards from the chart rangers and referee
     agent_parameters: tuple[tuple[str, object], ...] = ()  # more agent_node parameters (name, value)
     sim_parameters: tuple[tuple[str, object], ...] = ()  # more sim_node parameters (name, value)
@@ -69,7 +71,8 @@ def launch_arguments(cfg: GraphConfig) -> dict[str, object]:
         "checkpoint": cfg.checkpoint_path, "checkpoint_interval_steps": cfg.checkpoint_interval_steps,
         "resume": cfg.resume, "evaluate": cfg.evaluate, "course_file": cfg.course_file,
         "lockstep_timeout": float(cfg.lockstep_timeout_s), "contact_resets_to_start": cfg.contact_resets_to_start,
-        "sim_sensors": cfg.sim_sensors,
+        "sim_sensors": cfg.sim_sensors, "restart_every_rounds": cfg.restart_every_rounds,
+        **({"learner": cfg.learner} if cfg.learner else {}),
     }
 
 

@@ -11,9 +11,9 @@ import shutil
 
 import numpy as np
 import pytest
-from sail_agent.core import AgentConfig
+from sail_agent.core import AgentConfig, preset_values
 from sail_bringup.exp_batch import BatchTrainer, batch_key, dots_kernel
-from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
+from sail_bringup.exp_config import ExperimentConfig, TrainerConfig
 from sail_bringup.exp_files import CHECKPOINT_NAME, CSV_NAME, RUN_STATE_NAME, SUMMARY_NAME, TRACKS_NAME
 from sail_bringup.exp_trainer import Trainer
 from sail_bringup.experiment import batches, default_runs_per_process, run_batch
@@ -22,7 +22,7 @@ from sail_sim.core import WorldConfig
 STEPS = 9_000
 STOP_AT = 3_000  # the batch is interrupted at its first resume file
 TIMING = ("wall_time_s", "boat_steps_per_s")  # the only values a run's files may differ in
-BC = {**LEARNER_VARIANTS["bc"], "pretrain_updates": 50, "hidden_units": 8, "batch_size": 8, "replay_capacity": 2_000}
+BC = {**preset_values("bc"), "pretrain_updates": 50, "hidden_units": 8, "batch_size": 8, "replay_capacity": 2_000}
 
 
 def config(m: int, seed: int, agent: dict, label: str = "") -> ExperimentConfig:

@@ -128,7 +128,7 @@ def test_the_graph_runner_reads_the_shipped_launch_files():
                                                              "teacher.launch.xml", "sim.launch.xml",
                                                              "split.launch.xml", "boat.launch.xml"}
     cfg = GraphConfig(m=30, seed=4, contact_resets_to_start=True, checkpoint_path="/tmp/a.npz",
-                      agent_parameters=(("learner", "dqfd"),))
+                      learner="dqfd")
     specs = graph_specs(cfg)
     assert [(s.executable, s.namespace) for s in specs] == [
         ("sim_node", ""), ("perception_node", "/teacher"), ("perception_node", "/robot1"),
@@ -138,10 +138,11 @@ def test_the_graph_runner_reads_the_shipped_launch_files():
         ("lockstep", 4, True, ["teacher", "robot1", "robot2"])
     assert (agent["m"], agent["checkpoint_path"], agent["learner"], agent["teacher_boats"]) == \
         (30, "/tmp/a.npz", "dqfd", ["teacher"])
-    assert autopilot == {"boat": "teacher", "mode": "lockstep"}
+    assert autopilot == {"boat": "teacher", "mode": "lockstep", "takeover_boats": ["robot1", "robot2"]}
     keyboard = graph_specs(GraphConfig(teacher="keyboard", boats=("a", "b", "c"), teacher_boat="b"))
     assert keyboard[0].parameters["mode"] == "realtime" and keyboard[0].parameters["boats"] == ["a", "b", "c"]
-    assert keyboard[-1].executable == "teleop_node" and keyboard[-1].parameters == {"cmd_vel_topic": "/b/cmd_vel"}
+    assert keyboard[-1].executable == "teleop_node"
+    assert keyboard[-1].parameters == {"cmd_vel_topic": "/b/cmd_vel", "takeover_boats": ["a", "c"]}
     sim_alone = LaunchReader(package_share).specs(launch / "sim.launch.xml", {"mode": "lockstep"})
     assert [s.executable for s in sim_alone] == ["sim_node"] and sim_alone[0].parameters["mode"] == "lockstep"
     boat = LaunchReader(package_share).specs(launch / "boat.launch.xml", {"boat": "b", "file": "/tmp/a.nmea"})
@@ -165,3 +166,19 @@ def test_shared_perception_is_one_perception_node_for_every_boat():
     assert [(s.namespace, s.parameters) for s in perception] == [
         ("", {"mode": "lockstep", "boats": ["teacher", "robot1", "robot2"]})]
     assert [s.executable for s in specs] == ["sim_node", "perception_node", "agent_node", "autopilot_node"]
+
+
+@pytest.mark.parametrize("name", ["graph", "lockstep", "teacher", "split", "boat"])
+def test_every_launch_files_learner_argument_reaches_agent_node(name):
+    """``learner:=NAME`` of each launch file that starts agent_node is agent_node's ``learner``, each preset's
+    name as it is; without it the file's default (the paper's; a human teacher teaches bc_takeover)."""
+    from sail_agent.core import LEARNERS
+
+    path = package_share("sail_bringup") / "launch" / f"{name}.launch.xml"
+    extra = {"file": "/tmp/a.nmea"} if name == "boat" else {}
+    for learner in LEARNERS:
+        specs = LaunchReader(package_share).specs(path, {**extra, "learner": learner})
+        (agent,) = [s for s in specs if s.executable == "agent_node"]
+        assert agent.parameters["learner"] == learner
+    (agent,) = [s for s in LaunchReader(package_share).specs(path, extra) if s.executable == "agent_node"]
+    assert agent.parameters["learner"] == ("bc_takeover" if name == "teacher" else "paper")

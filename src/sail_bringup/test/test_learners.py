@@ -6,8 +6,8 @@ from __future__ import annotations
 import json
 
 import pytest
-from sail_agent.core import AgentConfig, SharedAgent
-from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig, config_from_args
+from sail_agent.core import AgentConfig, SharedAgent, preset_values
+from sail_bringup.exp_config import ExperimentConfig, TrainerConfig, config_from_args
 from sail_bringup.exp_evaluate import wilson_interval
 from sail_bringup.exp_files import CHECKPOINT_NAME, SUMMARY_NAME
 from sail_bringup.experiment import build_parser, grid_configs, run_one
@@ -29,7 +29,7 @@ def test_wilson_interval_by_hand():
 
 def test_learner_names_a_variant_under_the_agent_flags_given():
     bc = parse("--learner", "bc")
-    for name, value in LEARNER_VARIANTS["bc"].items():
+    for name, value in preset_values("bc").items():
         assert getattr(bc.agent, name) == value, name
     assert bc.run_name == "bc_seed0"
     assert parse("--learner", "bc", "--learning-rate", "0.01", "--seed", "2").agent.learning_rate == 0.01
@@ -44,7 +44,7 @@ def test_the_learners_grid_runs_every_variant_on_every_seed_with_the_flags_under
                                       "--grid-seeds", "0,2", "--train-every-steps", "3"])
     configs = grid_configs(args)
     assert [c.run_name for c in configs] == ["paper_seed0", "paper_seed2", "bc_seed0", "bc_seed2"]
-    assert [c.agent.learner for c in configs] == ["paper", "paper", "dqfd", "dqfd"]
+    assert [c.agent.learner for c in configs] == ["paper", "paper", "bc", "bc"]
     assert all(c.agent.train_every_steps == 3 and c.trainer.evaluate_held_out for c in configs)
     assert configs[3].agent.seed == configs[3].world.seed == 2
 
@@ -53,7 +53,7 @@ def test_the_learners_grid_runs_every_variant_on_every_seed_with_the_flags_under
 def bc_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("bc")
     agent = AgentConfig(total_steps=12_000, teach_rounds=2, anchor_steps=3_000, pretrain_updates=200,
-                        **LEARNER_VARIANTS["bc"])
+                        **preset_values("bc"))
     trainer = TrainerConfig(label="bc", evaluate_rounds=1, evaluate_max_steps=2_000, evaluate_held_out=True,
                             curve_every_steps=5_000, curve_rounds=1)
     config = ExperimentConfig(agent=agent, trainer=trainer)
@@ -71,7 +71,7 @@ def test_a_network_run_records_its_learner_and_a_learning_curve(bc_run):
         low, high = point["success_interval"]
         assert low <= point["success_rate"] <= high
     saved = SharedAgent.load(folder / CHECKPOINT_NAME)
-    assert (saved.config.learner, saved.config.demo_loss, saved.config.td_weight) == ("dqfd", "cross_entropy", 0.0)
+    assert (saved.config.learner, saved.config.demo_loss, saved.config.td_weight) == ("bc", "cross_entropy", 0.0)
 
 
 def test_held_out_conditions_are_evaluated_beside_the_training_course(bc_run):

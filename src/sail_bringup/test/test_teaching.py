@@ -14,9 +14,9 @@ import shutil
 
 import numpy as np
 import pytest
-from sail_agent.core import NO_TEACHER, STRAIGHT, AgentConfig, Phase, SharedAgent
+from sail_agent.core import NO_TEACHER, STRAIGHT, AgentConfig, Phase, SharedAgent, preset_values
 from sail_agent.core.checkpoint import encode_checkpoint, read_checkpoint
-from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig
+from sail_bringup.exp_config import ExperimentConfig, TrainerConfig
 from sail_bringup.exp_evaluate import _evaluation_loop, evaluate_condition
 from sail_bringup.exp_files import CHECKPOINT_NAME, CSV_NAME, RUN_STATE_NAME, SUMMARY_NAME, RunStateError
 from sail_bringup.exp_loop import C_ROUNDS, FrameLoop, make_autopilot
@@ -29,13 +29,13 @@ from sail_sim.core.world import RESTART_SEED_WORD, world_state
 from sail_teleop.core.takeover import Takeover
 
 STEPS = 9_000  # RECORD, TEACH, ANCHOR, TEACH, ANCHOR, TEACH, DONE
-BC = {**LEARNER_VARIANTS["bc"], "pretrain_updates": 20, "hidden_units": 8, "batch_size": 8, "replay_capacity": 500}
+BC = {**preset_values("bc"), "pretrain_updates": 20, "hidden_units": 8, "batch_size": 8, "replay_capacity": 500}
 WORLD = WorldConfig(restart_every_rounds=1, restart_start_jitter_m=5.0, restart_heading_jitter_deg=45.0)
 
 
-def teaching_config(world: WorldConfig = WORLD, **trainer) -> ExperimentConfig:
-    agent = AgentConfig(m=10, seed=0, total_steps=STEPS, teach_rounds=1, anchor_steps=2_500, **BC)
-    values = {"takeover": True, "checkpoint_every_steps": 500, "track_last_steps": 0, **trainer}
+def teaching_config(world: WorldConfig = WORLD, takeover: bool = True, **trainer) -> ExperimentConfig:
+    agent = AgentConfig(m=10, seed=0, total_steps=STEPS, teach_rounds=1, anchor_steps=2_500, **BC, takeover=takeover)
+    values = {"checkpoint_every_steps": 500, "track_last_steps": 0, **trainer}
     return ExperimentConfig(agent=agent, world=world, trainer=TrainerConfig(**values))
 
 

@@ -6,8 +6,8 @@ evaluation on lakes the run never sailed is pooled."""
 from dataclasses import replace
 
 import numpy as np
-from sail_agent.core import AgentConfig, Phase
-from sail_bringup.exp_config import LEARNER_VARIANTS, ExperimentConfig, TrainerConfig, lake_course
+from sail_agent.core import AgentConfig, Phase, preset_values
+from sail_bringup.exp_config import ExperimentConfig, TrainerConfig, lake_course
 from sail_bringup.exp_evaluate import evaluate_run
 from sail_bringup.exp_files import CHECKPOINT_NAME, CSV_NAME
 from sail_bringup.exp_teaching import sail_to
@@ -17,13 +17,13 @@ from sail_sim.core import WorldConfig
 LAKES = (0, 1, 2)
 EVERY = 3_000
 STEPS = 9_000
-BC = {**LEARNER_VARIANTS["bc"], "pretrain_updates": 20, "hidden_units": 8, "batch_size": 8, "replay_capacity": 500}
+BC = {**preset_values("bc"), "pretrain_updates": 20, "hidden_units": 8, "batch_size": 8, "replay_capacity": 500}
 
 
 def config(**trainer) -> ExperimentConfig:
     world = WorldConfig(contact_resets_to_start=True, wind_shift_std_deg=5.0, wind_gust_std_fraction=0.1)
-    agent = AgentConfig(m=10, seed=0, total_steps=STEPS, teach_rounds=1, anchor_steps=2_500, **BC)
-    values = {"takeover": True, "train_lakes": LAKES, "lake_every_steps": EVERY, "checkpoint_every_steps": EVERY,
+    agent = AgentConfig(m=10, seed=0, total_steps=STEPS, teach_rounds=1, anchor_steps=2_500, **BC, takeover=True)
+    values = {"train_lakes": LAKES, "lake_every_steps": EVERY, "checkpoint_every_steps": EVERY,
               "track_last_steps": 0, **trainer}
     c = ExperimentConfig(agent=agent, world=world, trainer=TrainerConfig(**values))
     return replace(c, course=lake_course(LAKES[0], world).to_dict())

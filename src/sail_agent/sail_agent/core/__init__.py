@@ -17,7 +17,7 @@ from sail_agent.core.checkpoint import (
     CheckpointMismatch,
 )
 from sail_agent.core.checkpointing import Checkpoints
-from sail_agent.core.config import DISCRETISERS, WORLD_FIELDS, AgentConfig, Phase
+from sail_agent.core.config import DISCRETISERS, LEARNERS, PRESETS, WORLD_FIELDS, AgentConfig, Phase, preset_values
 from sail_agent.core.discretiser import Discretiser, PartitionError
 from sail_agent.core.frame_inputs import FrameInput, FrameInputs
 from sail_agent.core.measurements import Measurements, SStar, s_star_construction
@@ -35,7 +35,8 @@ from sail_agent.core.takeover import NO_TEACHER, take_teacher_actions
 __all__ = [
     "N_ACTIONS", "STRAIGHT", "TURN_LEFT", "TURN_RIGHT", "action_of_yaw_rate", "yaw_rate_of_action", "Decision",
     "InvalidInput", "SharedAgent", "Checkpoints", "FrameInput", "FrameInputs", "CheckpointCorrupt",
-    "CheckpointError", "CheckpointForeign", "CheckpointInvalid", "CheckpointMismatch", "DISCRETISERS",
+    "CheckpointError", "CheckpointForeign", "CheckpointInvalid", "CheckpointMismatch", "DISCRETISERS", "LEARNERS",
+    "PRESETS", "preset_values",
     "WORLD_FIELDS", "AgentConfig",
     "Phase", "Discretiser", "PartitionError", "Measurements", "SStar", "s_star_construction", "MAX_ENTROPY_BITS",
     "QLearner", "entropy_bits", "select_action", "softmax", "update_q", "PhaseChange", "Schedule", "NO_TEACHER",

@@ -53,7 +53,7 @@ def _check_setup(config: AgentConfig, boat_names: tuple, teacher_boats: tuple, s
     if discretiser is not None and (discretiser.m != config.m or discretiser.state_size != state_size):
         raise ValueError(f"partition is {discretiser.m} x {discretiser.state_size}, "
                          f"expected m = {config.m} x state_size = {state_size}")
-    if config.evaluate and discretiser is None and config.learner == "paper":
+    if config.evaluate and discretiser is None and not config.network:
         raise ValueError("evaluate=True needs a partition: load a checkpoint that has one")
 
 
@@ -85,7 +85,7 @@ class SharedAgent:
         self._teacher_index = np.flatnonzero(self.is_teacher)
         self.rng = np.random.Generator(np.random.PCG64(config.seed))
         self.schedule = Schedule(config)
-        if config.learner == "dqfd":
+        if config.network:
             self.learner_step = NetworkStep(config, self.is_teacher, self.state_size)
         else:
             self.learner_step = LearnerStep(config, self.is_teacher, self.state_size, q)
@@ -190,6 +190,20 @@ class SharedAgent:
         actions = self.learner_step.step(states, rewards, applied, present, (old_phase, new_phase), self.rng, taught)
         return Decision(step, new_phase, actions.copy(), self.learner_step.anchored(new_phase), change, row)
 
+    @property
+    def teacher_rounds(self) -> int:
+        """Rounds the slowest teacher has completed since the start."""
+        teacher_targets = int(self.targets[self.is_teacher].min()) if self.is_teacher.any() else 0
+        return teacher_targets // self.config.targets_per_round
+
+    def progress(self) -> dict:
+        """Where the schedule stands (``Schedule.progress``; the phase is EVALUATE's when evaluating)."""
+        teacher_targets = int(self.targets[self.is_teacher].min()) if self.is_teacher.any() else 0
+        progress = self.schedule.progress(self.step_count, teacher_targets)
+        if self.config.evaluate:
+            progress.update(phase=Phase.EVALUATE.value, teacher_rounds_left=0, anchor_steps_left=0, released=True)
+        return progress
+
     def forget_pending(self) -> None:
         """The frames broke off (the stamps jumped: a restarted world): no transition spans the break, so
         the pending ones are dropped and every boat starts anew at the next frame."""
@@ -201,7 +215,7 @@ class SharedAgent:
         change = self.schedule.advance(step, teacher_targets, len(self.recording))
         if change is not None and change.previous is Phase.RECORD and len(self.recording):
             c = self.config
-            if c.learner == "dqfd":
+            if c.network:
                 self.learner_step.start(self.recording.states)
             else:
                 self.learner_step.set_partition(Discretiser.from_recorded(

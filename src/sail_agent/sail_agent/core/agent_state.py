@@ -80,7 +80,7 @@ def agent_from_contents(cls, label, header: dict, arrays: dict[str, np.ndarray],
     n_boats, size = len(header["boat_names"]), header["state_size"]
     fields = Fields(label, arrays)
     check_common(fields, n_boats, size, header["step"])
-    if saved.learner == "dqfd":
+    if saved.network:
         check_dqfd(fields, saved, n_boats, size, DEMO_CAPACITY)
     else:
         check_paper(fields, saved, n_boats, size)
@@ -88,7 +88,7 @@ def agent_from_contents(cls, label, header: dict, arrays: dict[str, np.ndarray],
     agent = _build(cls, label, saved, header, arrays, (names, teachers))
     if other_boats:
         arrays = {**arrays, **_fresh_boat_memory(agent)}
-    if saved.learner == "dqfd":
+    if saved.network:
         agent.learner_step.restore(arrays, header["learner_rng"])
     else:
         agent.learner_step.restore(arrays)
@@ -118,15 +118,15 @@ def _build(cls, label, saved: AgentConfig, header: dict, arrays: dict[str, np.nd
     """The agent of checked fields serving ``boats`` (names, teacher boats); the learner's state not yet restored."""
     (names, teachers), size = boats, header["state_size"]
     discretiser = None
-    if saved.learner == "dqfd" and saved.evaluate and not arrays["net_started_frames"][0]:
+    if saved.network and saved.evaluate and not arrays["net_started_frames"][0]:
         raise CheckpointMismatch(f"{label}: evaluate needs a trained network, but the checkpoint is still recording")
-    if saved.learner == "paper":
+    if not saved.network:
         generators = arrays["generators"]
         discretiser = Discretiser(generators) if generators.shape[0] else None
         if saved.evaluate and discretiser is None:
             raise CheckpointMismatch(f"{label}: evaluate needs a partition, but the checkpoint is still recording")
     try:
-        if saved.learner == "dqfd":
+        if saved.network:
             agent = cls(saved, names, teachers, size)
         else:
             agent = cls(saved, names, teachers, size, discretiser=discretiser, q=arrays["q"])

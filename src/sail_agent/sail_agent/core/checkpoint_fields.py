@@ -54,12 +54,18 @@ def check_pcg64_state(label, name: str, state) -> dict:
     return state
 
 
+# AgentConfig fields a checkpoint written before they existed lacks: it holds their defaults.
+LATER_FIELDS = ("takeover",)
+
+
 def _config(label, values) -> AgentConfig:
-    """The AgentConfig of the header's ``config``: exactly its fields, each of its type, valid together."""
+    """The AgentConfig of the header's ``config``: exactly its fields (LATER_FIELDS may be missing), each of its
+    type, valid together."""
     if not isinstance(values, dict):
         raise CheckpointInvalid(f"{label}: field 'config' is not a mapping")
     defaults = AgentConfig()
     names = [f.name for f in dataclass_fields(AgentConfig)]
+    values = {**{name: getattr(defaults, name) for name in LATER_FIELDS if name not in values}, **values}
     missing, unknown = sorted(set(names) - set(values)), sorted(set(values) - set(names))
     if missing or unknown:
         raise CheckpointInvalid(f"{label}: field 'config' lacks {missing} or has unknown {unknown}")
@@ -112,7 +118,7 @@ def check_header(label, header: dict) -> AgentConfig:
     step = check_count(label, "step", header["step"])
     _schedule(label, header["schedule"], step)
     check_pcg64_state(label, "rng", header["rng"])
-    if config.learner == "dqfd":
+    if config.network:
         check_pcg64_state(label, "learner_rng", header["learner_rng"])
     elif header["learner_rng"] is not None:
         raise CheckpointInvalid(f"{label}: field 'learner_rng' is set, but the {config.learner} learner has none")

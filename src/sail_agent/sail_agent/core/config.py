@@ -9,9 +9,29 @@ import math
 from sail_common.world import WorldDescription, WorldMismatch
 
 DISCRETISERS = ("random", "kmeans")
-# "paper": tabular Q-learning on a Voronoi partition (the paper's method); "dqfd": a Q-network trained
-# from the teacher's demonstrations and the robots' own transitions (network_step.py).
-LEARNERS = ("paper", "dqfd")
+_BC = {"td_weight": 0.0, "demo_loss": "cross_entropy", "learning_rate": 0.001, "train_every_steps": 16}
+# The learners by name (``AgentConfig.learner``): each preset's AgentConfig values, the defaults of those fields
+# (a field set beside the preset overrides it; ``AgentConfig.preset``). The same names everywhere: agent_node's
+# ``learner``, the launch files' ``learner:=``, ``sail-experiment --learner``, ``sail-demo --learner``.
+PRESETS = {
+    "paper": {},  # the paper's tabular Q-learning on a Voronoi partition
+    "dqfd": {},  # DQfD: a Q-network, one-step TD on every transition + large margin on the teacher's (network_step)
+    "margin": {"td_weight": 0.0},  # the teacher's large margin alone
+    "bc": _BC,  # behaviour cloning of the teacher's demonstrations, the robots' own frames unused
+    "bc_td": {**_BC, "td_weight": 0.1, "train_every_steps": 8},  # bc plus a little one-step TD
+    # bc taught also from the robots' own states: the teacher takes over a robot in trouble while its own boat is
+    # anchored (HG-DAgger; sail_agent.core.takeover), and those frames are learnt as the teacher's.
+    "bc_takeover": {**_BC, "takeover": True},
+}
+LEARNERS = tuple(PRESETS)
+
+
+def preset_values(learner: str) -> dict:
+    """Preset ``learner``'s AgentConfig values, its name included (``AgentConfig(**preset_values(name))``)."""
+    if learner not in PRESETS:
+        raise ValueError(f"learner {learner!r} is not one of {LEARNERS}")
+    return {**PRESETS[learner], "learner": learner}
+TABULAR_LEARNERS = ("paper",)  # the others learn a Q-network
 DEMO_LOSSES = ("margin", "cross_entropy")
 # AgentConfig fields that are the world's, and their names in the WorldDescription.
 WORLD_FIELDS = {"turn_rate_radps": "turn_rate_radps", "target_reward": "reward_target",
@@ -51,7 +71,8 @@ class AgentConfig:
     measure_every_steps: int = 10_000  # window of the summed-reward measurement, frames
     seed: int = 0                     # seed of the agent's one numpy Generator
     evaluate: bool = False            # greedy acting, no updates, no schedule
-    learner: str = "paper"            # one of LEARNERS
+    learner: str = "paper"            # one of LEARNERS: its preset gives the defaults (``preset``)
+    takeover: bool = False            # learn the teacher's takeovers of robots in ANCHOR (take_teacher_actions)
     # The dqfd learner (unused by "paper"): network size, optimiser, replay and the DQfD loss weights.
     hidden_units: int = 64            # ReLU units of the one hidden layer
     learning_rate: float = 0.003      # Adam step size
@@ -139,6 +160,16 @@ class AgentConfig:
         if problems:
             raise WorldMismatch("; ".join(problems))
         return replace(self, **{name: getattr(world, world_name) for name, world_name in WORLD_FIELDS.items()})
+
+    @classmethod
+    def preset(cls, learner: str, **values) -> AgentConfig:
+        """The config of preset ``learner``: its values (PRESETS) under ``values``."""
+        return cls(**{**preset_values(learner), **values, "learner": learner})
+
+    @property
+    def network(self) -> bool:
+        """Whether the learner is a Q-network (dqfd and its variants), not the paper's tabular Q."""
+        return self.learner not in TABULAR_LEARNERS
 
     def as_dict(self) -> dict:
         """Every field, for checkpoints and logs."""

@@ -56,6 +56,18 @@ class Schedule:
         """Teacher rounds completed since the current phase began."""
         return (teacher_targets - self.phase_start_targets) // self.config.targets_per_round
 
+    def progress(self, step: int, teacher_targets: int) -> dict:
+        """Where the schedule stands, for a teacher's display: the phase, the frame, the teacher's rounds in the
+        whole run and those it still has to sail before its boat is next anchored (0 unless RECORD or TEACH),
+        the frames left of an ANCHOR phase, and whether the robots sail on their own (ANCHOR, DONE)."""
+        c, phase = self.config, self.phase
+        in_phase = self.teacher_rounds_in_phase(teacher_targets)
+        left = {Phase.RECORD: c.record_rounds - in_phase + c.teach_rounds, Phase.TEACH: c.teach_rounds - in_phase}
+        anchor_left = c.anchor_steps - (step - self.phase_start_step) if phase is Phase.ANCHOR else 0
+        return {"phase": phase.value, "step": step, "teacher_rounds": teacher_targets // c.targets_per_round,
+                "teacher_rounds_left": max(0, left.get(phase, 0)), "anchor_steps_left": max(0, anchor_left),
+                "released": phase in (Phase.ANCHOR, Phase.DONE)}
+
     def advance(self, step: int, teacher_targets: int, recorded_states: int) -> PhaseChange | None:
         """Move to the next phase if this frame ends the current one; return the change or None.
 

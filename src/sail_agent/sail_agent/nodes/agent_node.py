@@ -8,7 +8,8 @@ description, pairs each boat's messages by stamp (``sail_agent.core.FrameInputs`
 from __future__ import annotations
 
 from collections import deque
-from functools import lru_cache
+from functools import lru_cache, partial
+import json
 import sys
 import time
 
@@ -40,7 +41,7 @@ from sail_agent.core import STRAIGHT, CheckpointError, Decision, take_teacher_ac
 from sail_agent.core.checkpointing import Checkpoints
 from sail_agent.core.frame_inputs import FrameInput, FrameInputs
 from sail_agent.core.warm import compile_kernels
-from sail_agent.nodes.agent_params import SPECS, AgentNodeParams
+from sail_agent.nodes.agent_params import LEARNER, AgentNodeParams, specs
 from sail_agent.nodes.anchoring import Anchoring
 
 
@@ -140,13 +141,11 @@ class AgentNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("sail_agent", **kwargs)
-        p = self.params = declare(self, SPECS, AgentNodeParams.of)
+        learner = declare(self, [LEARNER], lambda learner: learner)  # its preset: the other parameters' defaults
+        p = self.params = declare(self, specs(learner), partial(AgentNodeParams.of, learner=learner))
         unknown = [t for t in p.teacher_boats if t not in p.boats]
         if unknown:
             raise InvalidParameterValueException("teacher_boats", p.teacher_boats, f"{unknown} not among boats")
-        unknown = [t for t in p.takeover_boats if t not in p.boats or t in p.teacher_boats]
-        if unknown:
-            raise InvalidParameterValueException("takeover_boats", p.takeover_boats, f"{unknown} are not robots")
         self.checkpoints = Checkpoints(p.checkpoint_path, p.checkpoint_interval_steps, p.resume)
         if p.evaluate and not self.checkpoints.resumes:
             raise InvalidParameterValueException(
@@ -162,6 +161,8 @@ class AgentNode(Node):
         self.hops = hop_log(self.get_fully_qualified_name())
         self._phase_pub = self.create_publisher(String, "~/phase", LATCHED)
         self._reward_pub = self.create_publisher(Float64MultiArray, "~/summed_reward", LATCHED)
+        self._progress_pub = self.create_publisher(String, "~/progress", LATCHED)
+        self._teacher_rounds = -1  # the teacher rounds of the last progress published
         self.create_service(Trigger, "~/save_checkpoint", self._on_save_request)
         self.world = WorldListener(self, self._on_world, self.faults, on_restart=self._on_restart)
 
@@ -177,7 +178,8 @@ class AgentNode(Node):
         except (CheckpointError, OSError) as exc:
             raise InvalidParameterValueException("checkpoint_path", p.checkpoint_path, str(exc)) from exc
         compile_kernels(self.agent.config, self.boats, p.teacher_boats, p.state_size)  # before it listens
-        watched = [self.boats.index(b) for b in p.takeover_boats]
+        takeover_boats = p.robots if self.agent.config.takeover else []
+        watched = [self.boats.index(b) for b in takeover_boats]
         self.inputs = FrameInputs(self.boats, p.state_size, self.agent.config.turn_rate_radps, time.monotonic,
                                   p.missing_boat_timeout_s, self.faults.drop, watched)
         self.taught = np.zeros(len(self.boats), dtype=np.bool_)  # the robots the teacher sailed in the last frame
@@ -189,8 +191,9 @@ class AgentNode(Node):
         self.create_timer(min(0.05, p.missing_boat_timeout_s), lambda: self._take(self.inputs.poll()),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._phase_pub.publish(String(data=self.agent.phase.value))
+        self._publish_progress()
         resumed = f", resumed from {p.checkpoint_path}" if self.checkpoints.resumes else ""
-        resumed += f", the teacher's takeovers of {list(p.takeover_boats)}" if p.takeover_boats else ""
+        resumed += f", the teacher's takeovers of {takeover_boats}" if takeover_boats else ""
         self.get_logger().info(
             f"serving boats {self.boats} (teachers {list(p.teacher_boats)}), mode {p.mode}, "
             f"{self.agent.config.learner} learner, m = {self.agent.config.m}, "
@@ -240,8 +243,18 @@ class AgentNode(Node):
         if decision.phase_change is not None:
             self.get_logger().info(f"phase change at {decision.phase_change}")
             self._phase_pub.publish(String(data=decision.phase.value))
+            self._publish_progress()
+        elif self._teacher_rounds != self.agent.teacher_rounds:
+            self._publish_progress()
         if decision.summed_reward_row is not None:
             self._reward_pub.publish(Float64MultiArray(data=[float(v) for v in decision.summed_reward_row]))
+
+    def _publish_progress(self) -> None:
+        """``~/progress``: where the schedule stands (``SharedAgent.progress``), as JSON, on every phase change
+        and every teacher round."""
+        progress = self.agent.progress()
+        self._teacher_rounds = progress["teacher_rounds"]
+        self._progress_pub.publish(String(data=json.dumps(progress)))
 
     # --- checkpoints and shutdown -------------------------------------------------------------
 

@@ -1,4 +1,9 @@
-"""agent_node's parameters: the learner's and the schedule's (AgentConfig), the boats, checkpoints, timing."""
+"""agent_node's parameters: the learner's and the schedule's (AgentConfig), the boats, checkpoints, timing.
+
+``learner`` names one of sail_agent's presets (``PRESETS``); the preset's values are the defaults of the other
+learner parameters, so agent_node declares ``learner`` first and the rest with its preset's defaults
+(``specs``). A value given beside the preset (``-p``, a params file) overrides it.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +13,7 @@ from sail_common.params import ParamSpec
 from sail_common.qos import STEPPING_MODES
 
 from sail_agent.core import DISCRETISERS, WORLD_FIELDS, AgentConfig
-from sail_agent.core.config import DEMO_LOSSES, LEARNERS
-
-_DEFAULTS = AgentConfig()
+from sail_agent.core.config import DEMO_LOSSES, LEARNERS, PRESETS
 
 
 def _boats_check(value):
@@ -37,8 +40,9 @@ LEARNER_SPECS = {
     "measure_every_steps": ("window of the summed-reward measurement", {"low": 1, "high": 10**12}),
     "seed": ("seed of the agent's random generator", {"low": 0, "high": 2**62}),
     "evaluate": ("greedy acting without updates or schedule (needs resume from a checkpoint)", {}),
-    "learner": ("'paper': tabular Q on a Voronoi partition; 'dqfd': a Q-network from the teacher's "
-                "demonstrations (sail_agent README)", {"choices": LEARNERS}),
+    "takeover": ("learn the teacher's takeovers: pair every robot's <robot>/takeover record (one per frame) with its "
+                 "frames; in ANCHOR a robot the teacher sails gets the teacher's command and its frames are learnt "
+                 "as the teacher's", {}),
     "hidden_units": ("dqfd: ReLU units of the hidden layer", {"low": 1, "high": 100000}),
     "learning_rate": ("dqfd: Adam step size", {"low": 1e-9, "high": 10.0}),
     "batch_size": ("dqfd: demonstrations (and robot transitions) per update", {"low": 1, "high": 100000}),
@@ -74,14 +78,25 @@ NODE_SPECS = [
               "<boat>/anchored); false on a real boat, whose boats always sail", read_only=True),
     ParamSpec("service_retries", 2, "times a set_anchored call without a reply is sent again before its frame "
               "goes on without it (the next frame asks again)", low=0, high=100, read_only=True),
-    ParamSpec("takeover_boats", [], "robots whose teacher's takeover record (<robot>/takeover, one per frame) the "
-              "agent pairs with their frames: in ANCHOR a robot the teacher sails gets the teacher's command and its "
-              "frames are learnt as the teacher's; [] = none", read_only=True),
 ]
-if set(LEARNER_SPECS) != {f.name for f in fields(AgentConfig)} - set(WORLD_FIELDS):
-    raise ImportError("agent_params.LEARNER_SPECS must list every AgentConfig field but the world's")
-SPECS = NODE_SPECS[:4] + [ParamSpec(name, getattr(_DEFAULTS, name), text, read_only=True, **bounds)
-                          for name, (text, bounds) in LEARNER_SPECS.items()] + NODE_SPECS[4:]
+LEARNER = ParamSpec("learner", "paper", "the learner: one of sail_agent's presets (PRESETS: paper, the paper's "
+                    "tabular Q on a Voronoi partition; dqfd, margin, bc, bc_td, bc_takeover, Q-networks from the "
+                    "teacher's demonstrations; sail_agent README), whose values are the other learner parameters' "
+                    "defaults", choices=LEARNERS, read_only=True)
+# The learner fields some preset sets: a params file that lists one overrides every preset's value of it.
+PRESET_FIELDS = sorted({name for values in PRESETS.values() for name in values})
+if set(LEARNER_SPECS) | {"learner"} != {f.name for f in fields(AgentConfig)} - set(WORLD_FIELDS):
+    raise ImportError("agent_params.LEARNER_SPECS must list every AgentConfig field but the world's and learner")
+
+
+def specs(learner: str = "paper") -> list[ParamSpec]:
+    """Every parameter but ``learner``, the learner's with preset ``learner``'s defaults."""
+    defaults = AgentConfig.preset(learner)
+    return NODE_SPECS[:4] + [ParamSpec(name, getattr(defaults, name), text, read_only=True, **bounds)
+                             for name, (text, bounds) in LEARNER_SPECS.items()] + NODE_SPECS[4:]
+
+
+SPECS = [LEARNER, *specs()]  # every parameter, with the paper preset's defaults
 
 
 @dataclass(frozen=True)
@@ -97,18 +112,22 @@ class AgentNodeParams:
     service_timeout_s: float
     anchoring: bool
     service_retries: int
-    takeover_boats: list
-    learner: dict  # every LEARNER_SPECS value, by name
+    learner: dict  # every LEARNER_SPECS value and the learner's name, by name
 
     @classmethod
     def of(cls, **values) -> AgentNodeParams:
         """From every parameter's value (what ``sail_common.params.declare`` hands over)."""
         return cls(**{s.name: values[s.name] for s in NODE_SPECS},
-                   learner={name: values[name] for name in LEARNER_SPECS})
+                   learner={name: values[name] for name in (*LEARNER_SPECS, "learner")})
 
     @property
     def evaluate(self) -> bool:
         return self.learner["evaluate"]
+
+    @property
+    def robots(self) -> list:
+        """The boats the agent drives: every boat but the teachers'."""
+        return [b for b in self.boats if b not in self.teacher_boats]
 
     def agent_config(self) -> AgentConfig:
         """The AgentConfig of these parameters; its world values are unset (``in_world`` sets them)."""
