@@ -190,20 +190,6 @@ class SharedAgent:
         actions = self.learner_step.step(states, rewards, applied, present, (old_phase, new_phase), self.rng, taught)
         return Decision(step, new_phase, actions.copy(), self.learner_step.anchored(new_phase), change, row)
 
-    @property
-    def teacher_rounds(self) -> int:
-        """Rounds the slowest teacher has completed since the start."""
-        teacher_targets = int(self.targets[self.is_teacher].min()) if self.is_teacher.any() else 0
-        return teacher_targets // self.config.targets_per_round
-
-    def progress(self) -> dict:
-        """Where the schedule stands (``Schedule.progress``; the phase is EVALUATE's when evaluating)."""
-        teacher_targets = int(self.targets[self.is_teacher].min()) if self.is_teacher.any() else 0
-        progress = self.schedule.progress(self.step_count, teacher_targets)
-        if self.config.evaluate:
-            progress.update(phase=Phase.EVALUATE.value, teacher_rounds_left=0, anchor_steps_left=0, released=True)
-        return progress
-
     def forget_pending(self) -> None:
         """The frames broke off (the stamps jumped: a restarted world): no transition spans the break, so
         the pending ones are dropped and every boat starts anew at the next frame."""
@@ -242,3 +228,18 @@ class SharedAgent:
         (when set) must be the file's.
         """
         return load_agent(cls, path, config, boat_names, teacher_boats, state_size, label)
+
+
+def teacher_rounds(agent: SharedAgent) -> int:
+    """Rounds the slowest teacher of ``agent`` has completed since the start."""
+    teacher_targets = int(agent.targets[agent.is_teacher].min()) if agent.is_teacher.any() else 0
+    return teacher_targets // agent.config.targets_per_round
+
+
+def progress(agent: SharedAgent) -> dict:
+    """Where ``agent``'s schedule stands (``Schedule.progress``; the phase is EVALUATE's when evaluating)."""
+    c = agent.config
+    state = agent.schedule.progress(agent.step_count, teacher_rounds(agent) * c.targets_per_round)
+    if c.evaluate:
+        state.update(phase=Phase.EVALUATE.value, teacher_rounds_left=0, anchor_steps_left=0, released=True)
+    return state

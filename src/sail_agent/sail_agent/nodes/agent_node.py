@@ -38,6 +38,8 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from sail_agent.core import STRAIGHT, CheckpointError, Decision, take_teacher_actions, yaw_rate_of_action
+from sail_agent.core.agent import progress as agent_progress
+from sail_agent.core.agent import teacher_rounds
 from sail_agent.core.checkpointing import Checkpoints
 from sail_agent.core.frame_inputs import FrameInput, FrameInputs
 from sail_agent.core.warm import compile_kernels
@@ -244,15 +246,15 @@ class AgentNode(Node):
             self.get_logger().info(f"phase change at {decision.phase_change}")
             self._phase_pub.publish(String(data=decision.phase.value))
             self._publish_progress()
-        elif self._teacher_rounds != self.agent.teacher_rounds:
+        elif self._teacher_rounds != teacher_rounds(self.agent):
             self._publish_progress()
         if decision.summed_reward_row is not None:
             self._reward_pub.publish(Float64MultiArray(data=[float(v) for v in decision.summed_reward_row]))
 
     def _publish_progress(self) -> None:
-        """``~/progress``: where the schedule stands (``SharedAgent.progress``), as JSON, on every phase change
-        and every teacher round."""
-        progress = self.agent.progress()
+        """``~/progress``: where the schedule stands (``sail_agent.core.agent.progress``), as JSON, on every phase
+        change and every teacher round."""
+        progress = agent_progress(self.agent)
         self._teacher_rounds = progress["teacher_rounds"]
         self._progress_pub.publish(String(data=json.dumps(progress)))
 
