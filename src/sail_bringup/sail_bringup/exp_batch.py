@@ -116,7 +116,8 @@ def batch_key(config: ExperimentConfig) -> str | None:
     """What runs sharing a batch must have in common (None: the run trains alone): everything but the agent,
     the seeds and the label."""
     t = config.trainer
-    if t.teacher_bag or config.agent.takeover or t.train_lakes or config.world.restart_every_rounds:
+    if t.teacher_bag or config.agent.takeover or t.train_lakes or config.world.restart_every_rounds or \
+            t.teacher_model != "autopilot":
         return None
     d = config.as_dict()
     del d["agent"]

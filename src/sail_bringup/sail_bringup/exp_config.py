@@ -36,6 +36,7 @@ PAPER_GRID_M = (10, 20, 50, 100, 200, 500)
 PAPER_GRID_SEEDS = (0, 1)
 PAPER_STEPS = 3_000_000
 LEARNER_SEEDS = (0, 1, 2)
+TEACHER_MODELS = ("autopilot", "person-model")  # TrainerConfig.teacher_model
 # The world the headless trainer gives a learner unless flags say otherwise: a learner that takes the teacher's
 # takeovers also restarts every boat at a varied start every two rounds (WorldConfig.restart_every_rounds), so that
 # the teacher sees the robots from many starts. A world's matter, not the agent's: in the graph it is the sim's.
@@ -99,6 +100,10 @@ class TrainerConfig:
     lake_every_steps: int = 20_000
     # Evaluate also on the generated lakes of these seeds, each K rounds, pooled (lakes never trained on).
     evaluate_lakes: tuple[int, ...] = ()
+    # Who sails the teacher's boat: the scripted teacher ("autopilot"), or the scripted teacher's decisions typed by a
+    # person's hands ("person-model": sail_teleop's PersonTeacher, its reaction times and slips seeded by the run's
+    # seed), as person_node types them on the graph.
+    teacher_model: str = "autopilot"
 
     def __post_init__(self):
         problems = []
@@ -118,6 +123,8 @@ class TrainerConfig:
             if not (math.isfinite(value) and value >= 0):
                 problems.append(f"{name} = {value} must be finite and >= 0")
         problems += self._lake_problems()
+        if self.teacher_model not in TEACHER_MODELS:
+            problems.append(f"teacher_model = {self.teacher_model!r} must be one of {TEACHER_MODELS}")
         if problems:
             raise ValueError("invalid TrainerConfig: " + "; ".join(problems))
 
@@ -284,11 +291,16 @@ def add_flags(parser: argparse.ArgumentParser) -> None:
                          help="round ranges, state and reward to float32 as the ROS messages do")
     trainer.add_argument("--evaluate", type=int, default=None, metavar="K",
                          help="after training, K greedy rounds without updates from varied starts")
+    trainer.add_argument("--teacher", dest="trainer.teacher_model", choices=TEACHER_MODELS, default=None,
+                         help="who sails the teacher's boat: the scripted teacher, or its decisions typed by a "
+                              "person's hands (sail_teleop's PersonTeacher: reaction times, held keys, slips); "
+                              "default: autopilot")
     trainer.add_argument("--teacher-bag", dest="trainer.teacher_bag", default=None, metavar="BAG",
                          help="learn from the teacher recorded in this rosbag2 bag (its state, reward and applied "
                               "action per frame) instead of the scripted teacher; the robots are simulated")
     _add_dataclass_flags(trainer, TrainerConfig, "trainer.", "",
-                         skip=("wire_exact", "evaluate_rounds", "boats", "teacher_boats", "teacher_bag"))
+                         skip=("wire_exact", "evaluate_rounds", "boats", "teacher_boats", "teacher_bag",
+                               "teacher_model"))
 
 
 def parse_seeds(text: str) -> list[int]:

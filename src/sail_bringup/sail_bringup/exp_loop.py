@@ -61,11 +61,15 @@ def _tally(target_reached, round_complete, boundary_contact, stall, counts):
 
 
 def make_autopilot(config: ExperimentConfig, course, world_config=None):
-    """The scripted teacher (sail_teleop core), as autopilot_node builds it, in ``world_config`` (default: the
-    config's world)."""
-    from sail_teleop.core import Autopilot
+    """The teacher (sail_teleop core) in ``world_config`` (default: the config's world): the scripted teacher as
+    autopilot_node builds it, or with ``teacher_model`` person-model its decisions typed by a person's hands as
+    person_node types them (``PersonTeacher``, the person seeded by the run's seed)."""
+    from sail_teleop.core import Autopilot, PersonConfig, PersonTeacher
 
-    return Autopilot(course, config.world if world_config is None else world_config, config.teacher)
+    world_config = config.world if world_config is None else world_config
+    if config.trainer.teacher_model == "person-model":
+        return PersonTeacher(course, world_config, config.teacher, PersonConfig(seed=config.world.seed))
+    return Autopilot(course, world_config, config.teacher)
 
 
 class FrameLoop:

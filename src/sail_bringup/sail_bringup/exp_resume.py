@@ -138,9 +138,56 @@ def _world(path: Path, config: ExperimentConfig, header: dict, fields: Fields) -
 def _autopilot(path: Path, config: ExperimentConfig, world: World, state):
     """The run's teacher, rebuilt from the config, with the file's checked memory."""
     autopilot = make_autopilot(config, world.course)
-    _pilot_state(path, "autopilot", state, len(world.course.targets))
+    n_targets = len(world.course.targets)
+    if config.trainer.teacher_model == "person-model":
+        _person_teacher_state(path, state, n_targets)
+    else:
+        _pilot_state(path, "autopilot", state, n_targets)
     autopilot.restore(state)
     return autopilot
+
+
+def _person_teacher_state(path: Path, state, n_targets: int) -> None:
+    """A PersonTeacher's state: its Autopilot's, its frame, the action wanted, the key held (KeyState) and the
+    person's (``_person_state``)."""
+    if not isinstance(state, dict) or set(state) != {"autopilot", "person", "frame", "wanted", "keys"}:
+        _fail(path, "field 'autopilot' is not the person teacher's state")
+    _pilot_state(path, "autopilot.autopilot", state["autopilot"], n_targets)
+    check_count(path, "autopilot.frame", state["frame"])
+    check_count(path, "autopilot.wanted", state["wanted"], 0, 2)
+    keys = state["keys"]
+    if not isinstance(keys, list) or len(keys) != 3 or keys[0] not in (-1, 0, 1) or isinstance(keys[0], bool):
+        _fail(path, "field 'autopilot.keys' is not [direction, held since, held until]")
+    for v in keys[1:]:
+        if v is not None:
+            _number(path, "autopilot.keys", v, 1e12)
+    _person_state(path, state["person"])
+
+
+def _person_state(path: Path, person) -> None:
+    """A PersonModel's state: generator, counts, times, the key held, the decisions pending."""
+    names = {"rng", "counts", "now_s", "wanted", "held", "pressed_s", "next_repeat_s", "ready_s", "done_seq", "pending"}
+    if not isinstance(person, dict) or set(person) != names:
+        _fail(path, "field 'autopilot.person' is not the person's state")
+    check_pcg64_state(path, "autopilot.person.rng", person["rng"])
+    if not isinstance(person["counts"], list) or len(person["counts"]) != 3:
+        _fail(path, "field 'autopilot.person.counts' is not [decisions, wrong, late]")
+    for v in person["counts"]:
+        check_count(path, "autopilot.person.counts", v)
+    for name in ("wanted", "held"):
+        check_count(path, f"autopilot.person.{name}", person[name], 0, 2)
+    check_count(path, "autopilot.person.done_seq", person["done_seq"], -1)
+    for name in ("now_s", "pressed_s", "next_repeat_s", "ready_s"):
+        if person[name] is not None:
+            _number(path, f"autopilot.person.{name}", person[name], 1e12)
+    pending = person["pending"]
+    if not isinstance(pending, list) or any(not isinstance(p, list) or len(p) != 4 or not isinstance(p[3], bool)
+                                            for p in pending):
+        _fail(path, "field 'autopilot.person.pending' is not a list of [due s, decision, action, wrong]")
+    for due, seq, action, _wrong in pending:
+        _number(path, "autopilot.person.pending", due, 1e12)
+        check_count(path, "autopilot.person.pending", seq)
+        check_count(path, "autopilot.person.pending", action, 0, 2)
 
 
 def _loop(path: Path, config: ExperimentConfig, header: dict, fields: Fields, agent: SharedAgent) -> FrameLoop:
