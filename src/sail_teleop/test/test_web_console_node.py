@@ -1,5 +1,6 @@
-"""web_console_node through an executor: what it hears (world, odom, events, phase, summed reward) in its JSON,
-the page's keys on keyboard/key, its URL on ~/url, a taken port refused."""
+"""web_console_node through an executor: what it hears (world, odom, events, phase, progress, summed reward, what
+teleop_node's keys steer) in its JSON, the phase changes and the release logged once each, the page's keys on
+keyboard/key, its URL on ~/url, malformed input counted, a taken port refused."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import socket
 
 from nav_msgs.msg import Odometry
 import pytest
+from rcl_interfaces.msg import Log
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -120,3 +122,68 @@ def test_a_taken_port_is_refused_with_the_reason(ros_context):
                            parameter_overrides=[Parameter("port", value=holder.getsockname()[1])])
     finally:
         holder.close()
+
+
+def progress_text(phase: str, step: int, rounds: int, left: int, anchor: int = 0, released: bool = False) -> str:
+    return json.dumps({"phase": phase, "step": step, "teacher_rounds": rounds, "teacher_rounds_left": left,
+                       "anchor_steps_left": anchor, "released": released})
+
+
+def test_progress_and_steering_are_shown_and_the_phase_changes_and_release_logged_once(ros_context, executor):
+    probe = Node("web_console_probe", context=ros_context, namespace=NS)
+    executor.add_node(probe)
+    world_publisher = publish_world(probe, WORLD)  # noqa: F841 - kept alive: latched
+    logs = MessageCollector(probe, Log, "/rosout", COMMAND)  # what the node prints in the terminal
+    console = WebConsoleNode(context=ros_context, namespace=NS, parameter_overrides=ANY_PORT)
+    executor.add_node(console)
+    name = console.get_logger().name
+
+    def logged() -> list[str]:
+        return [m.msg for m in logs.messages if m.name == name]
+
+    spin_until(executor, lambda: any(line.startswith("teacher's console at") for line in logged()), 10.0,
+               "the console's first log line on /rosout")
+    spin_until(executor, lambda: console.world.description is not None, 10.0, "the world description")
+    assert get_state(console)["progress"]["lines"] == [
+        "teacher rounds: 0 done (rounds left unknown: no progress from the agent yet)", "waiting for the agent's phase"]
+    assert get_state(console)["steering"]["text"] == "press an arrow key to start (teleop_node not heard yet)"
+    progress_pub = probe.create_publisher(String, "sail_agent/progress", LATCHED)
+    phase_pub = probe.create_publisher(String, "sail_agent/phase", LATCHED)
+    steering_pub = probe.create_publisher(String, "sail_teleop/steering", LATCHED)
+    for publisher in (progress_pub, phase_pub, steering_pub):
+        wait_for_count(executor, publisher.get_subscription_count, 1, what=f"console on {publisher.topic_name}")
+    progress_pub.publish(String(data=progress_text("teach", 1600, 1, 10)))
+    spin_until(executor, lambda: get_state(console)["progress"]["teacher_rounds_left"] == 10, 10.0, "the progress")
+    phase_pub.publish(String(data="teach"))  # the phase the progress said: nothing new to log
+    spin_until(executor, lambda: get_state(console)["phase"] == "teach", 10.0, "the phase")
+    progress_pub.publish(String(data=progress_text("anchor", 17_600, 11, 0, anchor=4000, released=True)))
+    released = "robots released at step 17,600: they sail on their own"
+    spin_until(executor, lambda: released in logged(), 10.0, "the release logged")
+    assert [line for line in logged() if not line.startswith("teacher's console")] == [
+        "phase teach at step 1,600", "teaching round 1 done, 10 left before the robots are released",
+        "phase anchor at step 17,600", released]
+    view = get_state(console)["progress"]
+    assert (view["released"], view["released_at_step"], view["teacher_rounds"], view["anchor_s_left"]) == (
+        True, 17_600, 11, 100.0)
+    steering_pub.publish(String(data=json.dumps({"started": True, "selected": "robot1", "robots": ["robot1"]})))
+    spin_until(executor, lambda: get_state(console)["steering"]["status"] is not None, 10.0, "the steering")
+    assert get_state(console)["steering"]["text"] == ("the keys steer robot1 (taken over; 0 or t gives the keys back "
+                                                      "to teacher)")
+
+
+def test_malformed_progress_and_steering_are_counted_not_shown(ros_context, executor):
+    probe = Node("web_console_probe", context=ros_context, namespace=NS)
+    executor.add_node(probe)
+    console = WebConsoleNode(context=ros_context, namespace=NS, parameter_overrides=ANY_PORT)
+    executor.add_node(console)
+    progress_pub = probe.create_publisher(String, "sail_agent/progress", LATCHED)
+    steering_pub = probe.create_publisher(String, "sail_teleop/steering", LATCHED)
+    for publisher in (progress_pub, steering_pub):
+        wait_for_count(executor, publisher.get_subscription_count, 1, what=f"console on {publisher.topic_name}")
+    progress_pub.publish(String(data=progress_text("sailing", 1, 0, 0)))
+    steering_pub.publish(String(data="{"))
+    spin_until(executor, lambda: console.faults.total == 2, 10.0, "two counted faults")
+    assert console.faults.counts == {"sail_agent/progress:not the agent's progress JSON": 1,
+                                     "sail_teleop/steering:not teleop_node's steering JSON": 1}
+    state = get_state(console)
+    assert (state["progress"]["known"], state["steering"]["status"]) == (False, None)

@@ -1,7 +1,10 @@
 """What the teacher's web console shows and how its keys become key names, free of ROS.
 
 ``ConsoleState`` gathers the world (course and boats from the world description), each boat's
-pose, speed, track, current target, rounds and contacts, the agent's phase and summed-reward rows.
+pose, speed, track, current target, rounds, clean rounds (completed without a boundary contact since the
+last) and contacts, the agent's phase, progress (``sail_teleop.core.progress``) and summed-reward rows, and
+what teleop_node's keys steer (``sail_teleop.core.steering``). ``take_news()`` gives the lines the node logs:
+each phase change, release and round once.
 ``update(cursor)`` gives one page the JSON-ready message of what changed since its cursor: the
 first message holds everything (``reset``), later ones only the new track points and reward rows
 besides the current values, so several pages can follow at a few messages per second each.
@@ -20,6 +23,9 @@ import math
 import threading
 
 from sail_common.world import WorldDescription
+
+from sail_teleop.core.progress import TeachingProgress
+from sail_teleop.core.steering import steering_text
 
 # KeyboardEvent.key values with a name of keyboard_node's; any other single character is itself.
 BROWSER_KEYS = {
@@ -75,13 +81,34 @@ class BoatView:
     yaw_rate_radps: float = 0.0
     target: int = 0
     rounds: int = 0
+    clean_rounds: int = 0  # rounds completed without a boundary contact since the last round
     contacts: int = 0
+    touched: bool = False  # a boundary contact since the last round: the round under way is not clean
     last_point: tuple[float, float] | None = None
 
     def values(self) -> dict:
         x, y, yaw = self.pose if self.pose is not None else (None, None, None)
         return {"x": x, "y": y, "yaw": yaw, "speed": self.speed_mps, "yaw_rate": self.yaw_rate_radps,
-                "target": self.target, "rounds": self.rounds, "contacts": self.contacts}
+                "target": self.target, "rounds": self.rounds, "clean_rounds": self.clean_rounds,
+                "contacts": self.contacts}
+
+    def put_back(self) -> None:
+        """The boat was put back (a reset, a restarted world): its first target is current, its track breaks."""
+        self.target = 0
+        if self.last_point is not None:
+            self.track.append(None)
+            self.last_point = None
+
+    def count_round(self) -> None:
+        self.rounds += 1
+        self.clean_rounds += not self.touched
+        self.touched = False
+
+    def count_contact(self, resets_to_start: bool) -> None:
+        self.contacts += 1
+        self.touched = True
+        if resets_to_start:
+            self.target = 0
 
 
 @dataclass
@@ -108,6 +135,18 @@ def world_view(world: WorldDescription) -> dict:
     }
 
 
+def boats_message(boats: dict[str, BoatView], target_names: list[str], cursor: Cursor) -> dict:
+    """Each boat's current values and the track points after those the page at ``cursor`` has (moved on)."""
+    message = {}
+    for name, view in boats.items():
+        start, points = view.track.since(cursor.tracks.get(name, 0))
+        values = view.values()
+        values["target_name"] = target_names[view.target] if target_names else None
+        message[name] = {**values, "track_from": start, "track": points}
+        cursor.tracks[name] = view.track.total
+    return message
+
+
 class ConsoleState:
     """The console's model, fed by the node's callbacks and read by every page's stream."""
 
@@ -122,7 +161,9 @@ class ConsoleState:
         self.target_names: list[str] = []
         self.contact_resets = False
         self.frame = 0
-        self.phase: str | None = None
+        self.progress = TeachingProgress()
+        self.steering: dict | None = None  # teleop_node's ~/steering, None before it is heard
+        self._news: list[str] = []
         self.rewards = Tail(REWARD_ROWS)
         self.keys_sent = 0
         self.last_key: str | None = None
@@ -135,21 +176,22 @@ class ConsoleState:
             self.target_names = [t["name"] for t in self.world["targets"]]
             self.contact_resets = world.contact_resets_to_start
             self.boats = {b: BoatView(Tail(self.track_points)) for b in world.boats}
+            self.progress.set_frame_rate(world.frame_rate_hz)
             self.version += 1
 
     def restart(self) -> None:
-        """A sim (re)started the world: every boat is back on its first target, its track breaks."""
+        """A sim (re)started the world: every boat is back on its first target, its track breaks, its round
+        starts anew."""
         with self._lock:
             for boat in self.boats.values():
-                self._put_back(boat)
+                boat.put_back()
+                boat.touched = False
+            self.progress.restart()
             self.version += 1
 
-    @staticmethod
-    def _put_back(boat: BoatView) -> None:
-        boat.target = 0
-        if boat.last_point is not None:
-            boat.track.append(None)
-            boat.last_point = None
+    @property
+    def phase(self) -> str | None:
+        return self.progress.phase
 
     def on_odom(self, boat: str, pose: tuple[float, float, float], velocity_body: tuple[float, float],
                 yaw_rate_radps: float, frame: int) -> None:
@@ -159,7 +201,7 @@ class ConsoleState:
                 return
             x, y, _ = pose
             if view.pose is not None and math.hypot(x - view.pose[0], y - view.pose[1]) > RESET_JUMP_M:
-                self._put_back(view)
+                view.put_back()
             view.pose = pose
             view.speed_mps = math.hypot(*velocity_body)
             view.yaw_rate_radps = yaw_rate_radps
@@ -168,12 +210,14 @@ class ConsoleState:
                 view.last_point = (x, y)
                 view.track.append([round(x, 2), round(y, 2)])
             self.frame = frame
+            if boat == self.teacher_boat:
+                self.progress.on_teacher_frame(frame)
             self.version += 1
 
     def on_event(self, boat: str, event: str) -> None:
         """A sim event: ``target_reached:<name>`` makes the next target current, ``round_complete`` and
         ``boundary_contact`` count (a contact puts the boat back on its first target when the world resets
-        boats on contact)."""
+        boats on contact); a round is clean when no contact came since the last."""
         kind, _, detail = event.partition(":")
         with self._lock:
             view = self.boats.get(boat)
@@ -182,19 +226,39 @@ class ConsoleState:
             if kind == "target_reached" and detail in self.target_names:
                 view.target = (self.target_names.index(detail) + 1) % len(self.target_names)
             elif kind == "round_complete":
-                view.rounds += 1
+                view.count_round()
+                if boat == self.teacher_boat:
+                    self.progress.on_teacher_round(self.frame)
+                else:
+                    self._news.append(f"{boat}: round {view.rounds} done, {view.clean_rounds} clean")
             elif kind == "boundary_contact":
-                view.contacts += 1
-                if self.contact_resets:
-                    view.target = 0
+                view.count_contact(self.contact_resets)
             else:
                 return
             self.version += 1
 
     def on_phase(self, phase: str) -> None:
         with self._lock:
-            self.phase = phase
+            self.progress.on_phase(phase, self.frame)
             self.version += 1
+
+    def on_progress(self, progress: dict) -> None:
+        """The agent's progress, checked by ``sail_teleop.core.progress.parse_progress``."""
+        with self._lock:
+            self.progress.on_progress(progress, self.frame)
+            self.version += 1
+
+    def on_steering(self, status: dict) -> None:
+        """teleop_node's ``~/steering`` (``sail_teleop.core.steering.parse_steering``)."""
+        with self._lock:
+            self.steering = status
+            self.version += 1
+
+    def take_news(self) -> list[str]:
+        """The lines to log since the last call: phase changes, the release, teaching rounds, robots' rounds."""
+        with self._lock:
+            news, self._news = self.progress.news() + self._news, []
+            return news
 
     def on_summed_reward(self, step: float, total: float) -> None:
         """One row of the agent's summed reward; a row not after the newest (a repeat of the latched one) is
@@ -220,19 +284,16 @@ class ConsoleState:
             reset = cursor is None
             cursor = Cursor() if cursor is None else cursor
             message = {"reset": reset, "frame": self.frame, "phase": self.phase, "teacher": self.teacher_boat,
-                       "keys": {"sent": self.keys_sent, "last": self.last_key}, "boats": {}}
+                       "keys": {"sent": self.keys_sent, "last": self.last_key},
+                       "progress": self.progress.view(self.frame),
+                       "steering": {"status": self.steering, "text": steering_text(self.steering, self.teacher_boat)}}
             if reset:
                 message["keys"].update(named=BROWSER_KEYS, captured=CAPTURED_KEYS,
                                        repeat_interval_ms=round(self.repeat_interval_s * 1000))
                 message["track_points"] = self.track_points
             if self.world is not None and not cursor.world:
                 message["world"] = self.world
-            for name, view in self.boats.items():
-                start, points = view.track.since(cursor.tracks.get(name, 0))
-                values = view.values()
-                values["target_name"] = self.target_names[view.target] if self.target_names else None
-                message["boats"][name] = {**values, "track_from": start, "track": points}
-                cursor.tracks[name] = view.track.total
+            message["boats"] = boats_message(self.boats, self.target_names, cursor)
             start, rows = self.rewards.since(cursor.rewards)
             message["rewards"] = {"from": start, "rows": rows}
             cursor.rewards = self.rewards.total

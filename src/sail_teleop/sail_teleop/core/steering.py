@@ -10,6 +10,7 @@ stop, so that it does not sail off before the person at the keys is ready.
 from __future__ import annotations
 
 from collections.abc import Sequence
+import json
 
 TEACHER_KEYS = ("0", "t")  # give the keys back to the teacher's own boat
 MAX_ROBOTS = 9  # selected by the digits 1..9
@@ -71,6 +72,24 @@ class Steering:
         the robots in the order of their keys."""
         return {"started": self.started, "selected": self.selected, "robots": list(self.robots),
                 "teacher_keys": list(TEACHER_KEYS)}
+
+
+def parse_steering(text: str) -> dict:
+    """teleop_node's ``~/steering`` message checked (as ``Steering.status`` makes it); raises ValueError saying what
+    is wrong."""
+    try:
+        status = json.loads(text)
+    except ValueError as exc:
+        raise ValueError(f"not JSON: {exc}") from None
+    if not isinstance(status, dict) or type(status.get("started")) is not bool:
+        raise ValueError("not an object with started true or false")
+    robots = status.get("robots")
+    if not isinstance(robots, list) or not all(isinstance(r, str) for r in robots):
+        raise ValueError("robots is not a list of names")
+    if status.get("selected") is not None and status["selected"] not in robots:
+        raise ValueError(f"selected {status.get('selected')!r} is not among the robots {robots}")
+    return {"started": status["started"], "selected": status.get("selected"), "robots": robots,
+            "teacher_keys": list(TEACHER_KEYS)}
 
 
 def steering_text(status: dict | None, teacher_boat: str) -> str:

@@ -2,9 +2,10 @@
 
 It serves the page (``sail_teleop.core.console_server``) from a thread of its own, feeds what the
 page shows (``sail_teleop.core.ConsoleState``) from the world description, each boat's ``odom`` and
-``event``, ``sail_agent/phase`` and ``sail_agent/summed_reward``, and publishes the keys pressed in
-the page on ``/keyboard/key`` as ``keyboard_node`` does. Its URL is logged and published latched on
-``~/url``. Topics and parameters are described in the package README.
+``event``, ``sail_agent/phase``, ``sail_agent/progress``, ``sail_agent/summed_reward`` and teleop_node's
+``sail_teleop/steering``, and publishes the keys pressed in the page on ``/keyboard/key`` as
+``keyboard_node`` does. It logs each phase change, the robots' release and each round once. Its URL is
+logged and published latched on ``~/url``. Topics and parameters are described in the package README.
 """
 
 from __future__ import annotations
@@ -28,10 +29,14 @@ from std_msgs.msg import Float64MultiArray, String
 
 from sail_teleop.core.console import TRACK_POINTS, ConsoleState
 from sail_teleop.core.console_server import ConsoleServer
+from sail_teleop.core.progress import parse_progress
+from sail_teleop.core.steering import parse_steering
 
 KEY_TOPIC = "keyboard/key"  # relative: /keyboard/key unless a namespace applies, as keyboard_node's
 PHASE_TOPIC = "sail_agent/phase"
+PROGRESS_TOPIC = "sail_agent/progress"
 SUMMED_REWARD_TOPIC = "sail_agent/summed_reward"
+STEERING_TOPIC = "sail_teleop/steering"  # teleop_node's ~/steering
 
 SPECS = [
     ParamSpec("host", "127.0.0.1", "the address the page is served on (a loopback address keeps it on this "
@@ -67,7 +72,9 @@ class WebConsoleNode(Node):
         self.faults = FaultCounter(self)
         self.state = ConsoleState(s.teacher_boat, s.track_points, repeat_interval_s=s.repeat_interval_s)
         self.key_publisher = self.create_publisher(String, KEY_TOPIC, COMMAND)
-        self.create_subscription(String, PHASE_TOPIC, lambda m: self.state.on_phase(m.data), LATCHED)
+        self.create_subscription(String, PHASE_TOPIC, self._on_phase, LATCHED)
+        self.create_subscription(String, PROGRESS_TOPIC, self._on_progress, LATCHED)
+        self.create_subscription(String, STEERING_TOPIC, self._on_steering, LATCHED)
         self.create_subscription(Float64MultiArray, SUMMED_REWARD_TOPIC, self._on_summed_reward, LATCHED)
         self.world = WorldListener(self, self._on_world, self.faults, on_restart=self.state.restart)
         try:
@@ -86,8 +93,7 @@ class WebConsoleNode(Node):
         self.state.set_world(world)
         for boat in world.boats:  # best effort hears the sim in either stepping mode
             self.create_subscription(Odometry, f"{boat}/odom", lambda m, b=boat: self._on_odom(b, m), SENSOR)
-            self.create_subscription(String, f"{boat}/event", lambda m, b=boat: self.state.on_event(b, m.data),
-                                     SENSOR)
+            self.create_subscription(String, f"{boat}/event", lambda m, b=boat: self._on_event(b, m), SENSOR)
 
     def _on_odom(self, boat: str, msg: Odometry) -> None:
         fault = pose_fault(msg.pose.pose)
@@ -99,6 +105,37 @@ class WebConsoleNode(Node):
         frame = frame_of(stamp_ns(msg.header.stamp), self.frame_rate_hz)
         self.state.on_odom(boat, (p.x, p.y, yaw_of_quaternion(msg.pose.pose.orientation)), (v.x, v.y),
                            msg.twist.twist.angular.z, frame)
+
+    def _on_event(self, boat: str, msg: String) -> None:
+        self.state.on_event(boat, msg.data)
+        self._log_news()
+
+    def _on_phase(self, msg: String) -> None:
+        self.state.on_phase(msg.data)
+        self._log_news()
+
+    def _on_progress(self, msg: String) -> None:
+        try:
+            progress = parse_progress(msg.data)
+        except ValueError as exc:
+            self._drop(PROGRESS_TOPIC, "not the agent's progress JSON", exc)
+            return
+        self.state.on_progress(progress)
+        self._log_news()
+
+    def _on_steering(self, msg: String) -> None:
+        try:
+            self.state.on_steering(parse_steering(msg.data))
+        except ValueError as exc:
+            self._drop(STEERING_TOPIC, "not teleop_node's steering JSON", exc)
+
+    def _drop(self, topic: str, fault: str, reason: Exception) -> None:
+        self.get_logger().warning(f"{topic}: {reason}", throttle_duration_sec=2.0)
+        self.faults.drop(topic, fault)
+
+    def _log_news(self) -> None:
+        for line in self.state.take_news():
+            self.get_logger().info(line)
 
     def _on_summed_reward(self, msg: Float64MultiArray) -> None:
         if len(msg.data) != 2:

@@ -1,5 +1,6 @@
 // The teacher's console: draws what /events streams (the course, the boats with their headings and
-// tracks, the targets, the phase, the summed reward) and sends the keys pressed here to POST /key.
+// tracks, the targets, the phase, the teaching's progress, what the keys steer, the summed reward) and
+// sends the keys pressed here to POST /key; a click on a boat's name sends its selection key.
 // A held key is sent again every repeat interval until it is released, as a keyboard's auto-repeat:
 // teleop_node holds a turn only while its key keeps coming. window.sailConsole.status (also the JSON
 // in #status) tells what the page has received, drawn and sent.
@@ -13,11 +14,14 @@
 
   const model = {
     world: null, boats: {}, tracks: {}, trackPoints: 4000, rewards: [], phase: null, frame: 0, teacher: null,
+    progress: null, steering: { status: null, text: "" },
   };
   const keys = { named: {}, captured: [], intervalMs: 50, held: [], timer: null, queue: [], busy: false };
   const status = {
     connected: false, messages: 0, world: false, course_drawn: false, draws: 0, boats: {}, phase: null,
     rewards: 0, frame: 0, keys_sent: 0, keys_acked: 0, keys_published: 0, last_key: null,
+    steering: "", started: false, steered: null, progress: [], released: false, teacher_rounds: 0,
+    teacher_rounds_left: null,
   };
   const courseCanvas = document.getElementById("course");
   const rewardCanvas = document.getElementById("reward");
@@ -40,6 +44,8 @@
     model.frame = message.frame;
     model.teacher = message.teacher;
     model.boats = message.boats;
+    model.progress = message.progress;
+    model.steering = message.steering;
     for (const [name, boat] of Object.entries(message.boats)) {
       const track = model.tracks[name] || (model.tracks[name] = []);
       track.push(...boat.track);
@@ -118,6 +124,20 @@
     if (wasLast && keys.held.length) send(keys.held[keys.held.length - 1], false); // the key still held resumes
     repeatHeld();
     showHeld();
+  }
+
+  // The boat the keys steer: a robot teleop_node says is selected, else the teacher's own.
+  function steered() {
+    const status = model.steering.status;
+    return status && status.selected ? status.selected : model.teacher;
+  }
+
+  // The selection key of a boat (its place in teleop_node's takeover_boats), "t" for the teacher's own.
+  function selectionKey(name) {
+    if (name === model.teacher) return "t";
+    const status = model.steering.status;
+    const index = status ? status.robots.indexOf(name) : -1;
+    return index < 0 ? null : String(index + 1);
   }
 
   function releaseAll() {
@@ -235,7 +255,7 @@
     ctx.closePath();
     ctx.fillStyle = colorOf(name);
     ctx.fill();
-    ctx.lineWidth = name === model.teacher ? 3 : 1;
+    ctx.lineWidth = name === steered() ? 3 : 1;
     ctx.strokeStyle = "#212529";
     ctx.stroke();
     ctx.restore();
@@ -308,7 +328,68 @@
     return td;
   }
 
+  function showSteering() {
+    const element = document.getElementById("steering");
+    const status = model.steering.status;
+    element.textContent = model.steering.text;
+    element.className = !status || !status.started ? "waiting" : status.selected ? "takeover" : "";
+  }
+
+  function showProgress() {
+    const lines = model.progress ? model.progress.lines : [];
+    document.getElementById("progress-lines").replaceChildren(...lines.map((line) => {
+      const p = document.createElement("p");
+      p.textContent = line;
+      return p;
+    }));
+  }
+
+  // The boats' table: a row per boat, made when the boats change and updated in place (a click or a test's
+  // element stays valid across updates).
+  const table = { names: "", rows: {} };
+
+  function boatRow(name) {
+    const tr = document.createElement("tr");
+    const first = cell("");
+    const swatch = document.createElement("span");
+    swatch.className = "swatch";
+    swatch.style.background = colorOf(name);
+    first.append(swatch, document.createTextNode(name));
+    tr.append(first);
+    for (let i = 0; i < 7; i += 1) tr.append(cell(""));
+    return tr;
+  }
+
+  function setText(element, text) {
+    const value = String(text);
+    if (element.textContent !== value) element.textContent = value;
+  }
+
+  function showBoat(tr, name, boat) {
+    const key = selectionKey(name);
+    tr.classList.toggle("selectable", key !== null);
+    tr.classList.toggle("steered", name === steered());
+    if (key === null) delete tr.dataset.key; else tr.dataset.key = key;
+    tr.cells[0].title = key === null ? "" : `steer ${name} (key ${key})`;
+    const heading = boat.yaw === null ? "-" : `${((boat.yaw * 180) / Math.PI).toFixed(0)}\u00b0`;
+    const values = [key === null ? "-" : key, boat.target_name || "-", heading, boat.speed.toFixed(1), boat.rounds,
+      boat.clean_rounds, boat.contacts];
+    values.forEach((value, i) => setText(tr.cells[i + 1], value));
+  }
+
+  function showBoats() {
+    const names = Object.keys(model.boats);
+    if (names.join("\n") !== table.names) {
+      table.names = names.join("\n");
+      table.rows = Object.fromEntries(names.map((name) => [name, boatRow(name)]));
+      document.getElementById("boats").replaceChildren(...Object.values(table.rows));
+    }
+    for (const [name, boat] of Object.entries(model.boats)) showBoat(table.rows[name], name, boat);
+  }
+
   function showText() {
+    showSteering();
+    showProgress();
     const phase = document.getElementById("phase");
     phase.textContent = model.phase || "?";
     phase.className = model.phase || "";
@@ -317,19 +398,7 @@
     document.getElementById("target").textContent = teacher ? `teacher's target: ${teacher.target_name}` : "";
     document.getElementById("keys-sent").textContent = status.keys_published;
     document.getElementById("last-key").textContent = status.last_key || "-";
-    const rows = Object.entries(model.boats).map(([name, boat]) => {
-      const tr = document.createElement("tr");
-      const first = cell(name);
-      const swatch = document.createElement("span");
-      swatch.className = "swatch";
-      swatch.style.background = colorOf(name);
-      first.prepend(swatch);
-      const heading = boat.yaw === null ? "-" : `${((boat.yaw * 180) / Math.PI).toFixed(0)}\u00b0`;
-      tr.append(first, cell(boat.target_name || "-"), cell(heading), cell(boat.speed.toFixed(1)),
-        cell(boat.rounds), cell(boat.contacts));
-      return tr;
-    });
-    document.getElementById("boats").replaceChildren(...rows);
+    showBoats();
   }
 
   function updateStatus() {
@@ -337,10 +406,20 @@
     status.phase = model.phase;
     status.frame = model.frame;
     status.rewards = model.rewards.length;
+    status.steering = model.steering.text;
+    status.started = Boolean(model.steering.status && model.steering.status.started);
+    status.steered = steered();
+    if (model.progress) {
+      status.progress = model.progress.lines;
+      status.released = model.progress.released;
+      status.teacher_rounds = model.progress.teacher_rounds;
+      status.teacher_rounds_left = model.progress.teacher_rounds_left;
+    }
     status.boats = {};
     for (const [name, boat] of Object.entries(model.boats)) {
       status.boats[name] = {
         x: boat.x, y: boat.y, yaw: boat.yaw, target: boat.target_name, track_points: (model.tracks[name] || []).length,
+        rounds: boat.rounds, clean_rounds: boat.clean_rounds,
       };
     }
     document.getElementById("status").textContent = JSON.stringify(status);
@@ -365,6 +444,11 @@
     return Array.from(data.data);
   }
 
+  // One listener on the table for every row, whichever boats come: a press on a boat's name selects it.
+  document.getElementById("boats").addEventListener("mousedown", (event) => {
+    const row = event.target.closest("tr.selectable");
+    if (row && event.target.closest("td") === row.firstElementChild) send(row.dataset.key, false);
+  });
   window.addEventListener("keydown", onKeyDown);
   window.addEventListener("keyup", onKeyUp);
   window.addEventListener("blur", releaseAll);
