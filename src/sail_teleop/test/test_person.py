@@ -22,6 +22,7 @@ KEY = {LEFT: "left", RIGHT: "right", STRAIGHT: "space"}
 def typed_after_changes(model: PersonModel, n: int, done, period_ms: int = 3500, max_ms: int = 3000) -> list:
     """Change the wanted action every ``period_ms`` (left, straight, right, straight, ...) and step the model
     every millisecond after each change until ``done(typed, wanted)``; per change (wanted, [(ms after, key)])."""
+    assert model.step(-1.0, STRAIGHT) == ["space"]  # the hand on the keys at the first frame
     out = []
     for i in range(n):
         wanted = (LEFT, STRAIGHT, RIGHT, STRAIGHT)[i % 4]
@@ -111,6 +112,7 @@ def test_a_turn_key_is_held_at_least_the_minimum_hold():
     config = PersonConfig(wrong_press_fraction=0.0, late_press_fraction=0.0, **QUIET)
     model = PersonModel(config)
     rng = np.random.default_rng(2)
+    model.step(-1.0, STRAIGHT)
     holds_ms = []
     for i in range(300):
         turn_ms = int(rng.integers(1, 300))
@@ -166,9 +168,10 @@ def _runs(values):
 
 def test_a_clock_that_runs_back_lets_go():
     model = PersonModel(PersonConfig(reaction_std_s=0.0, wrong_press_fraction=0.0, late_press_fraction=0.0))
-    assert model.step(10.0, LEFT) == [] and model.step(10.3, LEFT) == ["left"]
+    assert model.step(10.0, LEFT) == ["space"] and model.step(10.3, LEFT) == ["left"]  # the hand on the keys first
     model.step(10.31, STRAIGHT)  # a stop decided, due 0.25 s later
-    assert model.step(0.0, STRAIGHT) == [] and model.held == STRAIGHT  # a restarted sim: nothing held or pending
+    assert model.step(0.0, STRAIGHT) == ["space"] and model.held == STRAIGHT  # a restarted sim: nothing held or
+    # pending, the hand on the keys again
     assert model.step(1.0, STRAIGHT) == []
     assert model.step(1.1, RIGHT) == [] and model.step(1.4, RIGHT) == ["right"]
 

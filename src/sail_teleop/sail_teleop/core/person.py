@@ -6,7 +6,8 @@ out a reaction time later (drawn from a lognormal, floored), sometimes later sti
 opposite turn key first (a wrong press, corrected after another reaction time); it holds a turn key at least
 ``min_hold_s``, sends the keyboard's auto-repeats while it holds it (after ``repeat_delay_s``, every
 ``repeat_interval_s``), and ends a turn with the stop key. A person does one thing at a time: a decision is
-carried out no sooner than the one before it.
+carried out no sooner than the one before it. At the first frame it sees, the person puts a hand on the keys
+and types the stop key (it turns nothing; a teleop_node that waits for the teacher's first key starts).
 
 ``PersonTeacher`` is the headless teacher with a person's hands, called as ``Autopilot``: ``Autopilot`` ->
 ``PersonModel`` -> ``KeyState`` (teleop_node's key-hold model), so the action applied to the teacher's boat
@@ -100,7 +101,8 @@ class PersonModel:
 
     ``step(now_s, wanted)`` once per frame, time not decreasing (a clock that runs backwards, a restarted
     sim, makes the person let go of everything and start afresh, generator kept), returns the key names typed
-    by ``now_s``: the bindings' first left, right and stop key (default ``left``, ``right``, ``space``).
+    by ``now_s``: the bindings' first left, right and stop key (default ``left``, ``right``, ``space``), the
+    stop key first at the first frame.
     Every decision draws exactly four numbers from the generator, whatever comes of it.
     """
 
@@ -127,6 +129,7 @@ class PersonModel:
         self.next_repeat_s = math.inf
         self.ready_s = -math.inf  # the newest decision's due time: the next comes no sooner
         self.done_seq = -1  # the newest decision carried out
+        self.started = False  # the stop key typed at the first frame
         self._pending: list[tuple[float, int, int, bool]] = []  # (due_s, seq, action, wrong), by due time
 
     def step(self, now_s: float, wanted: int) -> list[str]:
@@ -136,10 +139,11 @@ class PersonModel:
         if now_s < self.now_s:
             self._let_go()
         self.now_s = now_s
+        keys = [] if self.started else [self.stop_key]
+        self.started = True
         if wanted != self.wanted:
             self.wanted = wanted
             self._decide(now_s, wanted)
-        keys: list[str] = []
         while True:
             decision_s = self._pending[0][0] if self._pending else math.inf
             if self.held != STRAIGHT:
@@ -192,7 +196,7 @@ class PersonModel:
         return {"rng": self.rng.bit_generator.state, "counts": [self.decisions, self.wrong_presses, self.late_presses],
                 "now_s": _finite_or_none(self.now_s), "wanted": self.wanted, "held": self.held,
                 "pressed_s": _finite_or_none(self.pressed_s), "next_repeat_s": _finite_or_none(self.next_repeat_s),
-                "ready_s": _finite_or_none(self.ready_s), "done_seq": self.done_seq,
+                "ready_s": _finite_or_none(self.ready_s), "done_seq": self.done_seq, "started": self.started,
                 "pending": [list(p) for p in self._pending]}
 
     def restore(self, state: dict) -> None:
@@ -204,7 +208,7 @@ class PersonModel:
         self.pressed_s = _float_or(state["pressed_s"], -math.inf)
         self.next_repeat_s = _float_or(state["next_repeat_s"], math.inf)
         self.ready_s = _float_or(state["ready_s"], -math.inf)
-        self.done_seq = int(state["done_seq"])
+        self.done_seq, self.started = int(state["done_seq"]), bool(state["started"])
         self._pending = [(float(t), int(s), int(a), bool(w)) for t, s, a, w in state["pending"]]
         self.last = None
 
@@ -213,11 +217,16 @@ class PersonTeacher:
     """The scripted teacher sailing through a person's keys: ``Autopilot`` -> ``PersonModel`` -> ``KeyState``.
 
     Called as ``Autopilot`` (``act(obs, boat)`` or ``act(pose, velocity_body, true_wind_map)``, once per frame;
-    ``reset``, ``state``, ``restore``; ``target_index``, ``side``, ``desired_heading_rad``, ``yaw_rates_radps``,
+    ``reset``, ``state``, ``restore``; ``target_index`` (settable), ``aim_points``, ``side``, ``desired_heading_rad``, ``yaw_rates_radps``,
     ``course``, ``world_config``, ``config``). ``act`` returns the action the keys hold at this frame's time,
     ``frame / frame_rate_hz`` (frame counted from 0 by its calls), as teleop_node would command it; ``wanted``
     is the Autopilot's action of the frame and ``last_keys`` the keys typed at it. ``hold_timeout_s`` and
-    ``repeat_timeout_s`` are teleop_node's parameters of the same names.
+    ``repeat_timeout_s`` are teleop_node's parameters of the same names; ``person`` is the ``PersonModel``
+    (``person.config`` its ``PersonConfig``), ``keys`` the ``KeyState``, ``autopilot`` the ``Autopilot``.
+
+    ``state()`` is not the Autopilot's: it holds the Autopilot's (under ``"autopilot"``), the person's, the keys'
+    and the frame count. The batched trainer's ``act_runs`` reads an Autopilot's arrays directly and has no
+    person: this teacher is stepped one frame at a time (``FrameLoop``).
     """
 
     def __init__(self, course: Course, world_config: WorldConfig | None = None, config: AutopilotConfig | None = None,
@@ -234,6 +243,14 @@ class PersonTeacher:
     @property
     def target_index(self) -> int:
         return self.autopilot.target_index
+
+    @target_index.setter
+    def target_index(self, index: int) -> None:
+        self.autopilot.target_index = index  # a robot taken over is aimed at its own target (Takeover)
+
+    @property
+    def aim_points(self) -> np.ndarray:
+        return self.autopilot.aim_points
 
     @property
     def side(self) -> int:
