@@ -174,6 +174,10 @@ def test_a_clock_that_runs_back_lets_go():
     # pending, the hand on the keys again
     assert model.step(1.0, STRAIGHT) == []
     assert model.step(1.1, RIGHT) == [] and model.step(1.4, RIGHT) == ["right"]
+    with pytest.raises(ValueError, match="wanted action"):
+        model.step(2.0, 3)
+    with pytest.raises(ValueError, match="now_s must be finite"):
+        model.step(math.nan, STRAIGHT)
 
 
 def sail_frames(teacher: PersonTeacher, world: World, n: int) -> list:

@@ -129,18 +129,18 @@ class PersonModel:
         self.next_repeat_s = math.inf
         self.ready_s = -math.inf  # the newest decision's due time: the next comes no sooner
         self.done_seq = -1  # the newest decision carried out
-        self.started = False  # the stop key typed at the first frame
         self._pending: list[tuple[float, int, int, bool]] = []  # (due_s, seq, action, wrong), by due time
 
     def step(self, now_s: float, wanted: int) -> list[str]:
         """See the wanted action at ``now_s`` (s); return the keys typed by then, in order."""
         if wanted not in ACTIONS:
             raise ValueError(f"wanted action must be one of {ACTIONS}, got {wanted!r}")
+        if not math.isfinite(now_s):
+            raise ValueError(f"now_s must be finite, got {now_s}")
         if now_s < self.now_s:
             self._let_go()
+        keys = [self.stop_key] if self.now_s == -math.inf else []  # the first frame: the hand on the keys
         self.now_s = now_s
-        keys = [] if self.started else [self.stop_key]
-        self.started = True
         if wanted != self.wanted:
             self.wanted = wanted
             self._decide(now_s, wanted)
@@ -196,7 +196,7 @@ class PersonModel:
         return {"rng": self.rng.bit_generator.state, "counts": [self.decisions, self.wrong_presses, self.late_presses],
                 "now_s": _finite_or_none(self.now_s), "wanted": self.wanted, "held": self.held,
                 "pressed_s": _finite_or_none(self.pressed_s), "next_repeat_s": _finite_or_none(self.next_repeat_s),
-                "ready_s": _finite_or_none(self.ready_s), "done_seq": self.done_seq, "started": self.started,
+                "ready_s": _finite_or_none(self.ready_s), "done_seq": self.done_seq,
                 "pending": [list(p) for p in self._pending]}
 
     def restore(self, state: dict) -> None:
@@ -208,7 +208,7 @@ class PersonModel:
         self.pressed_s = _float_or(state["pressed_s"], -math.inf)
         self.next_repeat_s = _float_or(state["next_repeat_s"], math.inf)
         self.ready_s = _float_or(state["ready_s"], -math.inf)
-        self.done_seq, self.started = int(state["done_seq"]), bool(state["started"])
+        self.done_seq = int(state["done_seq"])
         self._pending = [(float(t), int(s), int(a), bool(w)) for t, s, a, w in state["pending"]]
         self.last = None
 
@@ -217,12 +217,13 @@ class PersonTeacher:
     """The scripted teacher sailing through a person's keys: ``Autopilot`` -> ``PersonModel`` -> ``KeyState``.
 
     Called as ``Autopilot`` (``act(obs, boat)`` or ``act(pose, velocity_body, true_wind_map)``, once per frame;
-    ``reset``, ``state``, ``restore``; ``target_index`` (settable), ``aim_points``, ``side``, ``desired_heading_rad``, ``yaw_rates_radps``,
-    ``course``, ``world_config``, ``config``). ``act`` returns the action the keys hold at this frame's time,
-    ``frame / frame_rate_hz`` (frame counted from 0 by its calls), as teleop_node would command it; ``wanted``
-    is the Autopilot's action of the frame and ``last_keys`` the keys typed at it. ``hold_timeout_s`` and
-    ``repeat_timeout_s`` are teleop_node's parameters of the same names; ``person`` is the ``PersonModel``
-    (``person.config`` its ``PersonConfig``), ``keys`` the ``KeyState``, ``autopilot`` the ``Autopilot``.
+    ``reset``, ``state``, ``restore``; ``target_index`` (settable), ``aim_points``, ``side``,
+    ``desired_heading_rad``, ``yaw_rates_radps``, ``course``, ``world_config``, ``config``). ``act`` returns
+    the action the keys hold at this frame's time, ``frame / frame_rate_hz`` (frame counted from 0 by its calls),
+    as teleop_node would command it; ``wanted`` is the Autopilot's action of the frame and ``last_keys`` the keys
+    typed at it. ``hold_timeout_s`` and ``repeat_timeout_s`` are teleop_node's parameters of the same names;
+    ``person`` is the ``PersonModel`` (``person.config`` its ``PersonConfig``), ``keys`` the ``KeyState``,
+    ``autopilot`` the ``Autopilot``.
 
     ``state()`` is not the Autopilot's: it holds the Autopilot's (under ``"autopilot"``), the person's, the keys'
     and the frame count. The batched trainer's ``act_runs`` reads an Autopilot's arrays directly and has no
