@@ -9,7 +9,7 @@ EXECUTABLES = {
     "sail_sim": ["sim_node", "referee_node", "world_node"],
     "sail_perception": ["perception_node", "chart_ranger_node"],
     "sail_agent": ["agent_node"],
-    "sail_teleop": ["keyboard_node", "teleop_node", "autopilot_node", "web_console_node"],
+    "sail_teleop": ["keyboard_node", "teleop_node", "autopilot_node", "web_console_node", "person_node"],
     "sail_bringup": ["bag_recorder_node"],
     "sail_boat": ["nmea_node", "odom_node", "wind_node", "rudder_node"],
 }
@@ -24,6 +24,7 @@ NODE_NAMES = {
     "keyboard_node": "sail_keyboard",
     "teleop_node": "sail_teleop",
     "autopilot_node": "sail_autopilot",
+    "person_node": "sail_person",
     "web_console_node": "sail_web_console",
     "bag_recorder_node": "sail_bag_recorder",
     "nmea_node": "sail_nmea",

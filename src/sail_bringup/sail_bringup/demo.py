@@ -56,13 +56,25 @@ from std_msgs.msg import String
 from sail_bringup.exp_config import ExperimentConfig, TrainerConfig, learner_world
 from sail_bringup.graph import InProcessGraph, NodeSpec, ProcessGraph, parameter_list, venv_prefix
 from sail_bringup.monitor import Monitor, ReplayMonitor
-from sail_bringup.scenario import BOAT_LAUNCH_FILE, TEACHERS, GraphConfig, ReplayConfig, boat_specs, graph_specs
+from sail_bringup.scenario import (
+    BOAT_LAUNCH_FILE,
+    HUMAN_TEACHERS,
+    TEACHERS,
+    GraphConfig,
+    ReplayConfig,
+    boat_specs,
+    graph_specs,
+)
 
 DEFAULT_FRAMES = 24_000  # the first round, ten teaching rounds and the start of anchor mode
 DEFAULT_LEARNER = "bc_takeover"  # the learner variant that sails any lake (sail_bringup README, learners)
 DEFAULT_TRAIN_STEPS = 600_000  # frames in which bc_takeover learns the default course on seeds 0-2 (its README)
 DEFAULT_MEASURE_EVERY = 1_000  # frames per summed-reward row
 REPLAY_MEASURE_EVERY = 100  # a replay's frames (odoms) per summed-reward row: 10 s of a 10 Hz GNSS
+# A person teaches the first round and this many more before the robots are released (realtime, about 40 s a
+# round: about 4 minutes at the keys); then the robots sail on their own to the end of the run. The paper's schedule
+# (ten teaching rounds, 500,000 anchored frames, again and again) stays a matter of --teach-rounds and --anchor-steps.
+PERSON_TEACH_ROUNDS = 5
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -74,13 +86,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--m", type=int, default=100, help="number of discrete states (default %(default)s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--discretiser", choices=("random", "kmeans"), default="random")
-    p.add_argument("--teach-rounds", type=int, default=10)
-    p.add_argument("--anchor-steps", type=int, default=500_000)
-    p.add_argument("--measure-every", type=int, default=None,
-                   help=f"frames per summed-reward row (the paper: 10,000; default {DEFAULT_MEASURE_EVERY:,} for a "
-                        f"short demo, {REPLAY_MEASURE_EVERY} frames judged in a hardware replay)")
-    p.add_argument("--learner", choices=LEARNERS, default=DEFAULT_LEARNER,
-                   help="the learner; other than 'paper' it learns headless first (default %(default)s)")
+    add_schedule_flags(p)
     p.add_argument("--train-steps", type=int, default=DEFAULT_TRAIN_STEPS,
                    help="frames of headless training before the graph (default %(default)s)")
     p.add_argument("--checkpoint", type=Path, default=None, help="start the agent from this checkpoint")
@@ -106,6 +112,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--replay-rate", type=float, default=1.0,
                    help="the hardware replay's speed: 1 (the default) at the log's recorded pace, 4 four times faster")
     args = p.parse_args(argv)
+    schedule_defaults(args)
     if args.measure_every is None:
         args.measure_every = DEFAULT_MEASURE_EVERY if args.hardware_replay is None else REPLAY_MEASURE_EVERY
     check_replay_args(p, args)
@@ -123,6 +130,32 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         except (OSError, CheckpointError) as exc:
             p.error(f"--checkpoint {args.checkpoint}: {exc}")
     return args
+
+
+def add_schedule_flags(p: argparse.ArgumentParser) -> None:
+    """The learner and its schedule's counts."""
+    p.add_argument("--learner", choices=LEARNERS, default=DEFAULT_LEARNER,
+                   help="the learner; other than 'paper', with the scripted teacher, it learns headless first "
+                        "(default %(default)s)")
+    p.add_argument("--teach-rounds", type=int, default=None,
+                   help=f"teaching rounds after the first (default 10, the paper's; {PERSON_TEACH_ROUNDS} with a "
+                        "person at the keys)")
+    p.add_argument("--anchor-steps", type=int, default=None,
+                   help="frames the teacher stays anchored (default 500,000, the paper's; with a person at the keys "
+                        "the rest of the run)")
+    p.add_argument("--measure-every", type=int, default=None,
+                   help=f"frames per summed-reward row (the paper: 10,000; default {DEFAULT_MEASURE_EVERY:,} for a "
+                        f"short demo, {REPLAY_MEASURE_EVERY} frames judged in a hardware replay)")
+
+
+def schedule_defaults(args: argparse.Namespace) -> None:
+    """The paper's teaching rounds and anchored frames, or with a person at the keys PERSON_TEACH_ROUNDS and the
+    robots on their own from then to the end of the run; counts given stay."""
+    human = args.teacher in HUMAN_TEACHERS
+    if args.teach_rounds is None:
+        args.teach_rounds = PERSON_TEACH_ROUNDS if human else 10
+    if args.anchor_steps is None:
+        args.anchor_steps = max(args.frames, 500_000) if human else 500_000
 
 
 def check_replay_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
@@ -166,7 +199,7 @@ def graph_config(args: argparse.Namespace, run_dir: Path) -> GraphConfig:
     checkpoint = run_dir / "agent_checkpoint.npz"
     cfg = replace(
         GraphConfig(),
-        teacher=args.teacher, m=args.m, seed=args.seed, discretiser=args.discretiser,
+        teacher=args.teacher, learner=args.learner, m=args.m, seed=args.seed, discretiser=args.discretiser,
         teach_rounds=args.teach_rounds, anchor_steps=args.anchor_steps,
         measure_every_steps=args.measure_every, checkpoint_path=str(checkpoint),
         evaluate=args.evaluate, course_file=args.course, contact_resets_to_start=args.contact_resets,
@@ -180,7 +213,7 @@ def graph_config(args: argparse.Namespace, run_dir: Path) -> GraphConfig:
         return cfg
     # The agent resumes only a checkpoint of its own configuration: take every setting from it.
     saved, settings = checkpoint_settings(args.checkpoint, run_dir)
-    return replace(cfg, m=saved.m, seed=saved.seed, discretiser=saved.discretiser, resume=True,
+    return replace(cfg, learner=saved.learner, m=saved.m, seed=saved.seed, discretiser=saved.discretiser, resume=True,
                    teach_rounds=saved.teach_rounds, anchor_steps=saved.anchor_steps,
                    total_steps=saved.total_steps, measure_every_steps=saved.measure_every_steps,
                    agent_parameters=settings)
@@ -263,10 +296,11 @@ def run(args: argparse.Namespace) -> int:
             processes = ProcessGraph(specs, run_dir / "logs")
         else:
             graph = InProcessGraph(specs, context, executor)
-        if cfg.teacher == "keyboard":
+        if cfg.teacher in HUMAN_TEACHERS:
             url = console_url(monitor, executor)
             print(f"[demo] the teacher's console: {url or 'not heard yet (its URL is in the web_console_node log)'}"
                   " (its arrow keys steer too)")
+        if cfg.teacher == "keyboard":
             keyboard = start_keyboard(run_dir)
         code = supervise(args, monitor, executor, stop, processes, keyboard)
     finally:

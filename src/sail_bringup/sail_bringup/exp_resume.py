@@ -139,55 +139,60 @@ def _autopilot(path: Path, config: ExperimentConfig, world: World, state):
     """The run's teacher, rebuilt from the config, with the file's checked memory."""
     autopilot = make_autopilot(config, world.course)
     n_targets = len(world.course.targets)
-    if config.trainer.teacher_model == "person-model":
-        _person_teacher_state(path, state, n_targets)
-    else:
-        _pilot_state(path, "autopilot", state, n_targets)
+    _teacher_state(path, "autopilot", state, n_targets, config.trainer.teacher_model == "person-model")
     autopilot.restore(state)
     return autopilot
 
 
-def _person_teacher_state(path: Path, state, n_targets: int) -> None:
+def _teacher_state(path: Path, name: str, state, n_targets: int, person: bool) -> None:
+    """A teacher's state: a PersonTeacher's (``person``) or an Autopilot's."""
+    if person:
+        _person_teacher_state(path, name, state, n_targets)
+    else:
+        _pilot_state(path, name, state, n_targets)
+
+
+def _person_teacher_state(path: Path, name: str, state, n_targets: int) -> None:
     """A PersonTeacher's state: its Autopilot's, its frame, the action wanted, the key held (KeyState) and the
     person's (``_person_state``)."""
     if not isinstance(state, dict) or set(state) != {"autopilot", "person", "frame", "wanted", "keys"}:
-        _fail(path, "field 'autopilot' is not the person teacher's state")
-    _pilot_state(path, "autopilot.autopilot", state["autopilot"], n_targets)
-    check_count(path, "autopilot.frame", state["frame"])
-    check_count(path, "autopilot.wanted", state["wanted"], 0, 2)
+        _fail(path, f"field {name!r} is not the person teacher's state")
+    _pilot_state(path, f"{name}.autopilot", state["autopilot"], n_targets)
+    check_count(path, f"{name}.frame", state["frame"])
+    check_count(path, f"{name}.wanted", state["wanted"], 0, 2)
     keys = state["keys"]
     if not isinstance(keys, list) or len(keys) != 3 or keys[0] not in (-1, 0, 1) or isinstance(keys[0], bool):
-        _fail(path, "field 'autopilot.keys' is not [direction, held since, held until]")
+        _fail(path, f"field '{name}.keys' is not [direction, held since, held until]")
     for v in keys[1:]:
         if v is not None:
-            _number(path, "autopilot.keys", v, 1e12)
-    _person_state(path, state["person"])
+            _number(path, f"{name}.keys", v, 1e12)
+    _person_state(path, f"{name}.person", state["person"])
 
 
-def _person_state(path: Path, person) -> None:
+def _person_state(path: Path, name: str, person) -> None:
     """A PersonModel's state: generator, counts, times, the key held, the decisions pending."""
     names = {"rng", "counts", "now_s", "wanted", "held", "pressed_s", "next_repeat_s", "ready_s", "done_seq", "pending"}
     if not isinstance(person, dict) or set(person) != names:
-        _fail(path, "field 'autopilot.person' is not the person's state")
-    check_pcg64_state(path, "autopilot.person.rng", person["rng"])
+        _fail(path, f"field {name!r} is not the person's state")
+    check_pcg64_state(path, f"{name}.rng", person["rng"])
     if not isinstance(person["counts"], list) or len(person["counts"]) != 3:
-        _fail(path, "field 'autopilot.person.counts' is not [decisions, wrong, late]")
+        _fail(path, f"field '{name}.counts' is not [decisions, wrong, late]")
     for v in person["counts"]:
-        check_count(path, "autopilot.person.counts", v)
-    for name in ("wanted", "held"):
-        check_count(path, f"autopilot.person.{name}", person[name], 0, 2)
-    check_count(path, "autopilot.person.done_seq", person["done_seq"], -1)
-    for name in ("now_s", "pressed_s", "next_repeat_s", "ready_s"):
-        if person[name] is not None:
-            _number(path, f"autopilot.person.{name}", person[name], 1e12)
+        check_count(path, f"{name}.counts", v)
+    for field in ("wanted", "held"):
+        check_count(path, f"{name}.{field}", person[field], 0, 2)
+    check_count(path, f"{name}.done_seq", person["done_seq"], -1)
+    for field in ("now_s", "pressed_s", "next_repeat_s", "ready_s"):
+        if person[field] is not None:
+            _number(path, f"{name}.{field}", person[field], 1e12)
     pending = person["pending"]
     if not isinstance(pending, list) or any(not isinstance(p, list) or len(p) != 4 or not isinstance(p[3], bool)
                                             for p in pending):
-        _fail(path, "field 'autopilot.person.pending' is not a list of [due s, decision, action, wrong]")
+        _fail(path, f"field '{name}.pending' is not a list of [due s, decision, action, wrong]")
     for due, seq, action, _wrong in pending:
-        _number(path, "autopilot.person.pending", due, 1e12)
-        check_count(path, "autopilot.person.pending", seq)
-        check_count(path, "autopilot.person.pending", action, 0, 2)
+        _number(path, f"{name}.pending", due, 1e12)
+        check_count(path, f"{name}.pending", seq)
+        check_count(path, f"{name}.pending", action, 0, 2)
 
 
 def _loop(path: Path, config: ExperimentConfig, header: dict, fields: Fields, agent: SharedAgent) -> FrameLoop:
@@ -253,8 +258,9 @@ def _check_takeover(path: Path, state, loop: FrameLoop) -> None:
     pilots = state["pilots"]
     if not isinstance(pilots, dict) or set(pilots) != {str(b) for b in takeover.robots.tolist()}:
         _fail(path, "field 'loop.teaching.takeover.pilots' is not a teacher's state per robot")
+    person = loop.config.trainer.teacher_model == "person-model"
     for b, pilot in pilots.items():
-        _pilot_state(path, f"loop.teaching.takeover.pilots.{b}", pilot, n_targets)
+        _teacher_state(path, f"loop.teaching.takeover.pilots.{b}", pilot, n_targets, person)
 
 
 def _check_positions(path: Path, name: str, rows, n: int) -> None:

@@ -44,12 +44,21 @@ def sail_to(loop, course) -> None:
 
 
 def make_takeover(config, course, world_config=None):
-    """The teacher's supervision of every robot (sail_teleop core), in ``world_config`` (default: the config's)."""
+    """The teacher's supervision of every robot (sail_teleop core), in ``world_config`` (default: the config's);
+    with ``teacher_model`` person-model a robot taken over is sailed by a person's hands too (a PersonTeacher per
+    robot, seeded by the run's seed and the robot)."""
+    from sail_teleop.core import PersonConfig, PersonTeacher
     from sail_teleop.core.takeover import Takeover
 
     t = config.trainer
+    world_config = config.world if world_config is None else world_config
     robots = [b for b, name in enumerate(t.boats) if name not in t.teacher_boats]
-    return Takeover(course, config.world if world_config is None else world_config, robots, config.teacher)
+    make_pilot = None
+    if t.teacher_model == "person-model":
+        def make_pilot(robot: int):
+            return PersonTeacher(course, world_config, config.teacher,
+                                 PersonConfig(seed=config.world.seed * 1000 + robot))
+    return Takeover(course, world_config, robots, config.teacher, make_pilot)
 
 
 def teacher_takes(takeover, obs, phase: Phase, actions: np.ndarray, taught: np.ndarray,

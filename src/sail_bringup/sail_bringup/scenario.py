@@ -3,9 +3,10 @@ per boat, agent, and a teacher; without the sim's sensors (``sim_sensors`` false
 a chart ranger per boat. ``boat_specs``: a real boat's graph (``boat.launch.xml``) replaying a recorded
 NMEA log on the log's clock.
 
-The teacher is either the scripted tacking teacher (``autopilot``: lockstep, fast) or a human
-at the keyboard (``keyboard``: realtime; ``keyboard_node`` + ``teleop_node``, and ``web_console_node``,
-the teacher's console in the browser, whose keys steer too).
+The teacher is the scripted tacking teacher (``autopilot``: lockstep, fast), a human at the keyboard
+(``keyboard``: realtime; ``keyboard_node`` + ``teleop_node``, and ``web_console_node``, the teacher's console
+in the browser, whose keys steer too), or a model of a person at that keyboard (``person-model``: the same
+realtime graph with ``person_node`` typing the keys; ``teacher.launch.xml person_model:=true``).
 """
 
 from __future__ import annotations
@@ -17,8 +18,10 @@ from pathlib import Path
 from sail_bringup.graph import NodeSpec
 from sail_bringup.launch_file import LaunchReader, package_share
 
-TEACHERS = ("autopilot", "keyboard")
-LAUNCH_FILES = {"autopilot": "lockstep.launch.xml", "keyboard": "teacher.launch.xml"}
+TEACHERS = ("autopilot", "keyboard", "person-model")
+LAUNCH_FILES = {"autopilot": "lockstep.launch.xml", "keyboard": "teacher.launch.xml",
+                "person-model": "teacher.launch.xml"}
+HUMAN_TEACHERS = ("keyboard", "person-model")  # realtime, through teleop_node
 SPLIT_LAUNCH_FILE = "split.launch.xml"  # the autopilot's graph without the sim's scans and referee
 BOAT_LAUNCH_FILE = "boat.launch.xml"  # a real boat's graph: no sim
 
@@ -54,7 +57,7 @@ class GraphConfig:
     @property
     def mode(self) -> str:
         """A human teaches in realtime; the scripted teacher answers every lockstep frame."""
-        return "realtime" if self.teacher == "keyboard" else "lockstep"
+        return "realtime" if self.teacher in HUMAN_TEACHERS else "lockstep"
 
 
 def launch_arguments(cfg: GraphConfig) -> dict[str, object]:
@@ -73,6 +76,7 @@ def launch_arguments(cfg: GraphConfig) -> dict[str, object]:
         "lockstep_timeout": float(cfg.lockstep_timeout_s), "contact_resets_to_start": cfg.contact_resets_to_start,
         "sim_sensors": cfg.sim_sensors, "restart_every_rounds": cfg.restart_every_rounds,
         **({"learner": cfg.learner} if cfg.learner else {}),
+        **({"person_model": True, "person_seed": cfg.seed} if cfg.teacher == "person-model" else {}),
     }
 
 

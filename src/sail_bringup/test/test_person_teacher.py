@@ -106,3 +106,29 @@ def test_a_resume_file_whose_person_is_not_a_persons_is_refused(tmp_path, stoppe
     (crafted / RUN_STATE_NAME).write_bytes(encode_checkpoint(header, arrays, RUN_STATE_FORMAT, RUN_STATE_VERSION))
     with pytest.raises(RunStateError, match=field.replace("(", r"\(").replace(".", r"\.")):
         Trainer(config, crafted)
+
+
+def test_a_person_takes_robots_over_and_a_resume_in_anchor_equals_the_uninterrupted_run(tmp_path):
+    """bc_takeover with the person-model: the robots taken over are sailed by persons' hands too (a PersonTeacher
+    each); a run resumed in ANCHOR, where the takeovers happen, ends as the uninterrupted one."""
+    from sail_bringup.exp_teaching import make_takeover
+
+    agent = AgentConfig.preset("bc_takeover", m=10, seed=1, total_steps=7_000, teach_rounds=1, anchor_steps=10_000,
+                               pretrain_updates=20, hidden_units=8, batch_size=8, replay_capacity=500)
+    trainer = TrainerConfig(checkpoint_every_steps=4_000, track_last_steps=0, teacher_model="person-model")
+    config = ExperimentConfig(agent=agent, trainer=trainer)
+    pilots = make_takeover(config, config.make_course()).pilots
+    assert sorted(pilots) == [1, 2] and all(isinstance(p, PersonTeacher) for p in pilots.values())
+    assert pilots[1].person.config.seed != pilots[2].person.config.seed
+    assert run_one(config, tmp_path / "a", should_stop=lambda step: True)["status"] == "interrupted"
+    header, _ = read_checkpoint(tmp_path / "a" / config.run_name / RUN_STATE_NAME, "resume", RUN_STATE_FORMAT,
+                                RUN_STATE_VERSION)
+    assert header["agent"]["schedule"]["phase"] == "anchor"
+    assert run_one(config, tmp_path / "a")["status"] == "trained"
+    assert run_one(config, tmp_path / "b")["status"] == "trained"
+    (a, a_arrays), (b, b_arrays) = (read_checkpoint(tmp_path / f / config.run_name / CHECKPOINT_NAME) for f in "ab")
+    assert a == b
+    for name in a_arrays:
+        np.testing.assert_array_equal(a_arrays[name], b_arrays[name], err_msg=name)
+    summary = json.loads((tmp_path / "b" / config.run_name / SUMMARY_NAME).read_text())
+    assert summary["takeover"]["frames_in_control"] > 0

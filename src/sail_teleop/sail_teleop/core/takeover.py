@@ -128,13 +128,16 @@ def watch(obs_arrays, rows, chart, limits, memory, no_progress_frames, current):
 class Takeover:
     """The teacher's supervision of the robots (see the module docstring); ``propose`` once per frame."""
 
-    def __init__(self, course: Course, world_config: WorldConfig, robots, config: AutopilotConfig | None = None):
+    def __init__(self, course: Course, world_config: WorldConfig, robots, config: AutopilotConfig | None = None,
+                 make_pilot=None):
         self.config = config or AutopilotConfig()
         c = self.config
         self.robots = np.array(sorted(int(b) for b in robots), dtype=np.int64)
         if len(self.robots) == 0:
             raise ValueError("a takeover needs at least one robot to watch")
-        self.pilots = {int(b): Autopilot(course, world_config, c) for b in self.robots}
+        # The hands that sail a robot taken over: ``make_pilot(robot)``, called as Autopilot (default: one).
+        make_pilot = make_pilot or (lambda robot: Autopilot(course, world_config, c))
+        self.pilots = {int(b): make_pilot(int(b)) for b in self.robots}
         self._rows = {int(b): row for row, b in enumerate(self.robots)}
         self.boundary = np.ascontiguousarray(course.boundary)
         self.targets = course.packed_targets
