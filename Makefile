@@ -4,9 +4,12 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.setup-done
 BUILD := build
+WARM_STAMP := $(BUILD)/.warm-done
 # Test worker processes: most of a graph test's time is spent waiting on discovery and on other processes.
 TEST_WORKERS ?= 2
 PACKAGE_SETUPS := $(wildcard src/*/setup.py src/*/setup.cfg)
+# The packages' modules (not their tests): numba compiles an edited module's kernels anew.
+PACKAGE_MODULES := $(shell find src -path '*/test' -prune -o -name '*.py' -print)
 
 # DDS stays on this machine; each test process, demo and benchmark claims a free ROS_DOMAIN_ID
 # of its own (sail_common.domain) unless one is set; logs stay in the build tree.
@@ -14,12 +17,23 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_LOG_DIR := $(CURDIR)/$(BUILD)/ros_log
 export NUMBA_CACHE_DIR := $(CURDIR)/$(BUILD)/numba_cache
 
-.PHONY: setup test lint demo demo-teacher bench clean distclean
+.PHONY: setup warm test lint demo demo-teacher bench clean distclean
 
-setup: $(STAMP)
+setup: $(STAMP) $(WARM_STAMP)
 
+# setup_venv.sh ends with sail-warm.
 $(STAMP): requirements.txt scripts/setup_venv.sh $(PACKAGE_SETUPS)
+	@mkdir -p $(BUILD) $(ROS_LOG_DIR)
 	@bash scripts/setup_venv.sh
+	@touch $@ $(WARM_STAMP)
+
+# Every node's numba kernels compiled into $(NUMBA_CACHE_DIR), again once a module changed: a node then
+# listens within seconds of its start instead of compiling first.
+warm: $(WARM_STAMP)
+
+$(WARM_STAMP): $(STAMP) $(PACKAGE_MODULES)
+	@mkdir -p $(BUILD) $(ROS_LOG_DIR)
+	@$(VENV)/bin/sail-warm
 	@touch $@
 
 lint: setup

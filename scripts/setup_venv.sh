@@ -63,11 +63,15 @@ packages=(src/sail_common src/sail_sim src/sail_perception src/sail_agent src/sa
 editable=()
 for p in "${packages[@]}"; do editable+=(-e "$p"); done
 "${pip[@]}" install --no-build-isolation --no-deps "${editable[@]}" 2>&1 | { grep -v -E "^WARNING: Location '.*' is ignored|DEPRECATION" || true; }
-# The command-line tools live in lib/sail_bringup (where ros2 run finds them); put them on the venv's PATH too.
-for tool in .venv/lib/sail_bringup/sail-*; do
-  [ -e "$tool" ] && ln -sf "../lib/sail_bringup/$(basename "$tool")" ".venv/bin/$(basename "$tool")"
+# The command-line tools live in lib/<package> (where ros2 run finds them); put them on the venv's PATH too.
+for tool in .venv/lib/sail_*/sail-*; do
+  [ -e "$tool" ] && ln -sf "../lib/$(basename "$(dirname "$tool")")/$(basename "$tool")" ".venv/bin/$(basename "$tool")"
 done
 say "checking imports"
 .venv/bin/python -c 'import rclpy, numpy, scipy, numba, sail_common, sail_sim, sail_perception, sail_agent, sail_teleop, sail_bringup, sail_boat' \
   || { echo "[setup] error: the venv does not import its packages" >&2; exit 1; }
+# Each node compiles its numba kernels before it listens: compile them once now, into the cache the nodes of
+# this environment read (NUMBA_CACHE_DIR, which the Makefile sets; unset: __pycache__ beside the modules).
+say "compiling the nodes' numba kernels (sail-warm; about a minute the first time)"
+.venv/bin/sail-warm || { echo "[setup] error: sail-warm failed" >&2; exit 1; }
 say "done: $(.venv/bin/python -m pip --disable-pip-version-check freeze 2>/dev/null | wc -l) packages in .venv ($(du -sh .venv | cut -f1))"

@@ -1,7 +1,9 @@
 """Integration-test fixtures: those of every test (``sail_common.testing``), and one colcon build per session.
 
 - ``colcon_install``: one ``colcon build`` of ros2_ws/ per session, in a temporary
-  folder, with the environment that ``source install/setup.bash`` gives.
+  folder, with the environment that ``source install/setup.bash`` gives, and its nodes'
+  kernels compiled by the install's ``sail-warm`` into a numba cache of its own (NUMBA_CACHE_DIR
+  of that environment), as a user runs it after ``colcon build``.
 """
 
 from __future__ import annotations
@@ -30,12 +32,13 @@ def sourced_env(setup_bash: Path) -> dict[str, str]:
 
 
 class ColconInstall:
-    """A colcon build of ros2_ws/ and the environment that sourcing it gives."""
+    """A colcon build of ros2_ws/ and the environment that sourcing it gives, with the install's numba cache."""
 
     def __init__(self, root: Path):
         self.root = root
         self.install = root / "install"
-        self.env = sourced_env(self.install / "setup.bash")
+        self.numba_cache = root / "numba_cache"
+        self.env = {**sourced_env(self.install / "setup.bash"), "NUMBA_CACHE_DIR": str(self.numba_cache)}
 
     def executable(self, package: str, name: str) -> Path:
         """What ``ros2 run <package> <name>`` runs."""
@@ -62,14 +65,24 @@ def colcon_build(root: Path) -> subprocess.CompletedProcess:
     )
 
 
+def warm_kernels(install: ColconInstall) -> subprocess.CompletedProcess:
+    """The install's ``sail-warm`` (``ros2 run sail_common sail-warm``) in the install's environment."""
+    return subprocess.run([str(install.executable("sail_common", "sail-warm"))], env=install.env,
+                          capture_output=True, text=True, timeout=1200)
+
+
 @pytest.fixture(scope="session")
 def colcon_install(tmp_path_factory) -> ColconInstall:
-    """One colcon build of the workspace per test session."""
+    """One colcon build of the workspace per test session, its kernels compiled."""
     root = tmp_path_factory.mktemp("colcon")
     result = colcon_build(root)
     if result.returncode != 0:
         pytest.fail(f"colcon build failed:\n{result.stdout[-4000:]}\n{result.stderr[-4000:]}")
-    return ColconInstall(root)
+    install = ColconInstall(root)
+    warmed = warm_kernels(install)
+    if warmed.returncode != 0:
+        pytest.fail(f"sail-warm failed:\n{warmed.stdout[-4000:]}\n{warmed.stderr[-4000:]}")
+    return install
 
 
 def pytest_collection_modifyitems(items):

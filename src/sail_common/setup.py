@@ -17,6 +17,8 @@ setup(
     description="Shared rclpy plumbing of the sailing nodes: QoS profiles, ranged parameters, fault counting, main().",
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'sail-warm = sail_common.warm:main',
+        ],
     },
 )

@@ -8,16 +8,45 @@ of; ``sail_sim.core.Pacing`` decides when a frame may be published.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 import time
 
-from rclpy.node import Node
+from rclpy.node import Node, NodeNameNonExistentError
 from rosgraph_msgs.msg import Clock
 from sail_common.clock import frame_of, stamp_ns
 from sail_common.qos import LATCHED, PACING_WINDOW_FRAMES
+from sail_common.world import TOPIC as WORLD_TOPIC
 from std_msgs.msg import Bool
 
 from sail_sim.core import Pacing
+
+GRAPH_TOPICS = frozenset({"/rosout", "/parameter_events"})  # every rclpy node's own endpoints
+
+
+def listens(name: str, topics: Iterable[str], world_topic: str = WORLD_TOPIC) -> bool:
+    """Whether the node of fully qualified ``name``, which takes the world description, has made its frame
+    endpoints: a topic besides the description, /rosout, /parameter_events and its own (under ``name``). A node
+    makes them once it has taken the world (in ``WorldListener``'s callback, after compiling its kernels)."""
+    own = name.rstrip("/") + "/"
+    return any(t != world_topic and t not in GRAPH_TOPICS and not t.startswith(own) for t in topics)
+
+
+def world_nodes(node: Node, world_topic: str = WORLD_TOPIC) -> dict[str, bool]:
+    """The other nodes on the graph that subscribe to the world description, by fully qualified name, each with
+    whether it ``listens``; one that does not yet is starting (it waits for the world, or compiles)."""
+    found = {}
+    for name, namespace in node.get_node_names_and_namespaces():
+        qualified = f"{namespace.rstrip('/')}/{name}"
+        if qualified == node.get_fully_qualified_name():
+            continue
+        try:
+            subscribed = {t for t, _ in node.get_subscriber_names_and_types_by_node(name, namespace)}
+            published = {t for t, _ in node.get_publisher_names_and_types_by_node(name, namespace)}
+        except NodeNameNonExistentError:  # it left the graph meanwhile
+            continue
+        if world_topic in subscribed:
+            found[qualified] = listens(qualified, subscribed | published, world_topic)
+    return found
 
 
 class StartSignals:
