@@ -23,6 +23,7 @@ sail_agent:
     measure_every_steps: 10000  # window of the summed-reward measurement
     seed: 0  # seed of the agent's random generator
     evaluate: false  # greedy acting without updates or schedule (needs resume from a checkpoint)
+    reaction_steps: 0  # dqfd: the teacher's reaction time, frames: a demonstration's state is labelled with the action applied this many frames later (a person: about 0.25 s; the scripted teacher: 0)
     hidden_units: 64  # dqfd: ReLU units of the hidden layer
     batch_size: 64  # dqfd: demonstrations (and robot transitions) per update
     pretrain_updates: 4000  # dqfd: updates on the demonstrations when recording ends

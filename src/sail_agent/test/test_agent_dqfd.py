@@ -133,7 +133,8 @@ def _uninterrupted(config=DQFD):
     return agent
 
 
-@pytest.mark.parametrize("variant", [{}, {"td_weight": 0.0, "demo_loss": "cross_entropy"}])
+@pytest.mark.parametrize("variant", [{}, {"td_weight": 0.0, "demo_loss": "cross_entropy"},
+                                     {"td_weight": 0.0, "demo_loss": "cross_entropy", "reaction_steps": 7}])
 def test_resume_at_any_phase_gives_the_same_run(tmp_path, variant):
     config = AgentConfig(**{**DQFD.as_dict(), **variant})
     reference = _uninterrupted(config)
@@ -206,3 +207,37 @@ def test_evaluate_may_act_for_other_boats_with_the_shared_network(tmp_path):
         np.testing.assert_array_equal(decision.actions[unique], reference.network.q(frame).argmax(axis=1)[unique])
     with pytest.raises(CheckpointMismatch, match="other boats only to evaluate"):
         SharedAgent.load(tmp_path / "agent.npz", DQFD, ["boat7", "boat8"], [], 72)
+
+
+def test_a_teachers_reaction_time_labels_each_demonstration_with_the_action_applied_that_many_frames_later():
+    """reaction_steps d = 3: the teacher's demonstration of frame t (its state s_t) carries the action applied
+    at t + 3; the newest three keep their own until then, and a break in its demonstrations (anchored, absent)
+    starts the count anew, so no label crosses it."""
+    config = AgentConfig(**{**DQFD.as_dict(), "reaction_steps": 3, "pretrain_updates": 0})
+    agent = SharedAgent(config, BOATS, ["teacher"], 4)
+    applied = [1, 0, 2, 2, 0, 1, 0, 2, 1, 1]
+    rewards = np.full(3, -1.0)
+    for k, a in enumerate(applied):
+        present = None if k != 6 else np.array([False, True, True])  # the teacher absent at frame 6
+        agent.step(np.full((3, 4), float(k)), rewards, np.array([a, 1, 1]), present)
+    demos = agent.learner_step.demos
+    states, actions = demos._states[:len(demos), 0], demos._actions[:len(demos)]
+    # Transition k-1 -> k is stored at frame k with the action applied during frame k-1 (``applied[k]``); the
+    # absent frame 6 breaks the pending transition: frames 1-5 stored, then 8-9 (7 only starts anew).
+    assert states.tolist() == [0.0, 1.0, 2.0, 3.0, 4.0, 7.0, 8.0]
+    own = [applied[k] for k in (1, 2, 3, 4, 5, 8, 9)]
+    assert actions.tolist() == [own[3], own[4], own[2], own[3], own[4], own[5], own[6]]
+    assert agent.learner_step.demo_streak[0] == 2
+
+
+def test_a_checkpoint_from_before_the_reaction_time_loads_as_a_teacher_of_none(tmp_path):
+    from sail_agent.core.checkpoint import encode_checkpoint, read_checkpoint
+
+    agent = _uninterrupted()
+    agent.save(tmp_path / "new.npz")
+    header, arrays = read_checkpoint(tmp_path / "new.npz")
+    del header["config"]["reaction_steps"], header["config"]["takeover"], arrays["demo_rows"], arrays["demo_streak"]
+    (tmp_path / "old.npz").write_bytes(encode_checkpoint(header, arrays))
+    old = SharedAgent.load(tmp_path / "old.npz")
+    assert old.config == agent.config and old.config.reaction_steps == 0
+    assert old.learner_step.demo_streak.tolist() == [0, 0, 0]

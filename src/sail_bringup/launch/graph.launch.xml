@@ -10,6 +10,8 @@
   <arg name="robot2" default="robot2" description="the second robot boat"/>
   <arg name="learner" default="paper"
        description="the learner: a sail_agent preset (paper, dqfd, margin, bc, bc_td, bc_takeover); its values are the agent's defaults"/>
+  <arg name="reaction_steps" default="0"
+       description="the teacher's reaction time in frames, for a network learner's demonstrations (0: the scripted teacher)"/>
   <arg name="m" default="100" description="Voronoi generators (the paper learner's discrete states)"/>
   <arg name="seed" default="0" description="seed of the world and the agent"/>
   <arg name="discretiser" default="random" description="random (the paper's) or kmeans"/>
@@ -81,6 +83,7 @@
     <param name="teacher_boats" value="[$(var teacher_boat)]"/>
     <param name="mode" value="$(var mode)"/>
     <param name="learner" value="$(var learner)"/>
+    <param name="reaction_steps" value="$(var reaction_steps)"/>
     <param name="m" value="$(var m)"/>
     <param name="seed" value="$(var seed)"/>
     <param name="discretiser" value="$(var discretiser)"/>

@@ -11,6 +11,8 @@
   <arg name="robot2" default="robot2" description="the second robot boat"/>
   <arg name="learner" default="bc_takeover"
        description="the learner: a sail_agent preset (paper, dqfd, margin, bc, bc_td, bc_takeover); its values are the agent's defaults"/>
+  <arg name="reaction_steps" default="10"
+       description="a person's reaction time in frames (0.25 s at 40 frames/s): a demonstration's state is labelled with the action applied this many frames later"/>
   <arg name="person_model" default="false"
        description="true: person_node types the keys (a model of a person at the keyboard), for tests and measurements"/>
   <arg name="person_seed" default="0" description="seed of the person model's reaction times and slips"/>

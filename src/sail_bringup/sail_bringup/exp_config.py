@@ -43,6 +43,14 @@ TEACHER_MODELS = ("autopilot", "person-model")  # TrainerConfig.teacher_model
 LEARNER_WORLD = {"bc_takeover": {"restart_every_rounds": 2}}
 
 
+def person_reaction_steps(frame_rate_hz: float) -> int:
+    """The frames of a person's mean reaction time (sail_teleop's PersonConfig): what the agent takes as the
+    teacher's reaction time (AgentConfig.reaction_steps) when a person, or the person-model, teaches."""
+    from sail_teleop.core import PersonConfig
+
+    return round(PersonConfig().reaction_mean_s * frame_rate_hz)
+
+
 def learner_world(learner: str | None) -> dict:
     """The WorldConfig values the trainer sets for ``learner`` (LEARNER_WORLD), under the world flags given."""
     return dict(LEARNER_WORLD.get(learner or "paper", {}))
@@ -320,7 +328,10 @@ def config_from_args(args: argparse.Namespace, m: int, seed: int, discretiser: s
     """The run configuration from parsed flags, for one (m, seed, discretiser)."""
     world = WorldConfig(**{**learner_world(args.learner), **_section_values(args, "world."), "seed": seed})
     course = run_course(args, world)
-    agent = AgentConfig.preset(args.learner or "paper", **{**_section_values(args, "agent."), "m": m, "seed": seed,
+    agent_values = _section_values(args, "agent.")
+    if getattr(args, "trainer.teacher_model", None) == "person-model":
+        agent_values.setdefault("reaction_steps", person_reaction_steps(world.frame_rate_hz))
+    agent = AgentConfig.preset(args.learner or "paper", **{**agent_values, "m": m, "seed": seed,
                                                           "total_steps": args.steps, "discretiser": discretiser})
     perception = PerceptionConfig(**{**_section_values(args, "perception."), "n_rays": world.n_rays})
     teacher_cls = autopilot_config_class()

@@ -78,6 +78,8 @@ def agent_from_contents(cls, label, header: dict, arrays: dict[str, np.ndarray],
     if config is not None:
         saved = AgentConfig(**{**saved.as_dict(), "evaluate": config.evaluate, "total_steps": config.total_steps})
     n_boats, size = len(header["boat_names"]), header["state_size"]
+    if saved.network and "demo_streak" not in arrays and saved.reaction_steps == 0:
+        arrays = {**arrays, **later_arrays(n_boats)}  # a checkpoint from before the teacher's reaction time
     fields = Fields(label, arrays)
     check_common(fields, n_boats, size, header["step"])
     if saved.network:
@@ -96,6 +98,11 @@ def agent_from_contents(cls, label, header: dict, arrays: dict[str, np.ndarray],
     return agent
 
 
+def later_arrays(n_boats: int) -> dict[str, np.ndarray]:
+    """The network learner's arrays a checkpoint written before they existed lacks, as a new run starts them."""
+    return {"demo_rows": np.zeros((n_boats, 1), dtype=np.int64), "demo_streak": np.zeros(n_boats, dtype=np.int64)}
+
+
 def _boats(header: dict, config, boat_names, teacher_boats, _state_size) -> tuple[list[str], list[str]]:
     """The boats and teacher boats the agent serves: the file's, or with ``config.evaluate`` the expected ones
     (teachers of the file that are among them when no teacher boats are expected)."""
@@ -109,7 +116,7 @@ def _boats(header: dict, config, boat_names, teacher_boats, _state_size) -> tupl
 
 def _fresh_boat_memory(agent) -> dict[str, np.ndarray]:
     """The per-boat arrays of a just-built ``agent`` (its boats' memory as a new run starts it)."""
-    per_boat = ("actions", "prev_action", "prev_cell", "prev_state", "has_prev")
+    per_boat = ("actions", "prev_action", "prev_cell", "prev_state", "has_prev", "demo_rows", "demo_streak")
     fresh = {k: np.array(v) for k, v in agent.learner_step.state().items() if k in per_boat}
     return {**fresh, "targets": np.array(agent.targets)}
 

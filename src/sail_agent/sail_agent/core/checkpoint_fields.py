@@ -55,7 +55,7 @@ def check_pcg64_state(label, name: str, state) -> dict:
 
 
 # AgentConfig fields a checkpoint written before they existed lacks: it holds their defaults.
-LATER_FIELDS = ("takeover",)
+LATER_FIELDS = ("takeover", "reaction_steps")
 
 
 def _config(label, values) -> AgentConfig:
@@ -211,6 +211,8 @@ def check_dqfd(f: Fields, config: AgentConfig, n_boats: int, state_size: int, de
         f.array(name, np.int64, (n_boats,), low=0, high=N_ACTIONS)
     f.array("prev_state", np.float64, (n_boats, state_size), finite=True)
     f.array("has_prev", np.bool_, (n_boats,))
+    f.array("demo_rows", np.int64, (n_boats, max(1, config.reaction_steps)), low=0, high=demo_capacity - 1)
+    f.array("demo_streak", np.int64, (n_boats,), low=0, high=MAX_COUNT)
     started_frames = f.array("net_started_frames", np.int64, (2,), low=0, high=MAX_COUNT)
     if started_frames[0] > 1:
         f.fail("net_started_frames", f"says started = {started_frames[0]}, expected 0 or 1")

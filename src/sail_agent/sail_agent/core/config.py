@@ -73,6 +73,9 @@ class AgentConfig:
     evaluate: bool = False            # greedy acting, no updates, no schedule
     learner: str = "paper"            # one of LEARNERS: its preset gives the defaults (``preset``)
     takeover: bool = False            # learn the teacher's takeovers of robots in ANCHOR (take_teacher_actions)
+    # A teacher's reaction time, frames: each demonstration's state is labelled with the action the teacher applied
+    # this many frames later (a person acts on what they saw about 0.25 s before; the scripted teacher at once: 0).
+    reaction_steps: int = 0
     # The dqfd learner (unused by "paper"): network size, optimiser, replay and the DQfD loss weights.
     hidden_units: int = 64            # ReLU units of the one hidden layer
     learning_rate: float = 0.003      # Adam step size
@@ -106,7 +109,7 @@ class AgentConfig:
         for name in ("kmeans_iterations", "record_rounds", "measure_every_steps"):
             if getattr(self, name) < 1:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 1")
-        for name in ("teach_rounds", "anchor_steps", "total_steps", "seed"):
+        for name in ("teach_rounds", "anchor_steps", "total_steps", "seed", "reaction_steps"):
             if getattr(self, name) < 0:
                 problems.append(f"{name} = {getattr(self, name)} must be >= 0")
         problems += self._world_problems()

@@ -56,7 +56,11 @@ class NetworkStep:
         self._uniforms = np.zeros((n, 2))
         self._rule = np.array([config.epsilon, config.beta / config.reward_scale, float(config.evaluate),
                                config.reward_scale])
-        self._memory = (self.prev_state, self.prev_action, self._has_prev, self.actions)
+        # A teacher's reaction time: the rows of each boat's last demonstrations, and how many it stored in a row.
+        self.demo_rows = np.zeros((n, max(1, config.reaction_steps)), dtype=np.int64)
+        self.demo_streak = np.zeros(n, dtype=np.int64)
+        self._memory = (self.prev_state, self.prev_action, self._has_prev, self.actions, self.demo_rows,
+                        self.demo_streak, config.reaction_steps)
         self._nobody = np.zeros(n, dtype=np.bool_)  # acts on the network before pre-training
         self._replays = (self.demos.buffers, self.robots.buffers)
         self._batches = {robots: _batch_buffers(config.batch_size, state_size, robots) for robots in (False, True)}
@@ -136,7 +140,8 @@ class NetworkStep:
     def state(self) -> dict[str, np.ndarray]:
         """Every array of this learner, for a checkpoint."""
         out = {"actions": self.actions, "prev_action": self.prev_action, "prev_state": self.prev_state,
-               "has_prev": self._has_prev, "net_started_frames": np.array([int(self.started), self.frames])}
+               "has_prev": self._has_prev, "net_started_frames": np.array([int(self.started), self.frames]),
+               "demo_rows": self.demo_rows, "demo_streak": self.demo_streak}
         out.update(self.net.state())
         out.update({f"target_{k}": v for k, v in self.target.state().items()})
         out.update(self.demos.state("demos"))
@@ -148,6 +153,8 @@ class NetworkStep:
         self.prev_action[:] = arrays["prev_action"]
         self.prev_state[:] = arrays["prev_state"]
         self._has_prev[:] = arrays["has_prev"]
+        self.demo_rows[:] = arrays["demo_rows"]
+        self.demo_streak[:] = arrays["demo_streak"]
         self.started, self.frames = bool(arrays["net_started_frames"][0]), int(arrays["net_started_frames"][1])
         self.net.restore(arrays)
         self.target.restore({k[len("target_"):]: v for k, v in arrays.items() if k.startswith("target_")})
@@ -166,26 +173,34 @@ def _batch_buffers(batch_size: int, state_size: int, with_robots: bool) -> Batch
 @numba.njit(cache=True)
 def network_frame(inputs, masks, memory, replays, layers, uniforms, rule):
     """One frame for every boat, in place. ``inputs`` is (states, rewards, applied, present), ``masks`` (keep,
-    acting, is_teacher), ``memory`` (prev_state, prev_action, has_prev, actions), ``replays`` the demonstrations'
-    and the robots' ``Replay.buffers``, ``rule`` (epsilon, beta, greedy_only, reward_scale).
+    acting, is_teacher), ``memory`` (prev_state, prev_action, has_prev, actions, demo_rows, demo_streak,
+    reaction_steps), ``replays`` the demonstrations' and the robots' ``Replay.buffers``, ``rule`` (epsilon, beta,
+    greedy_only, reward_scale).
 
     A present boat in ``keep`` with a pending transition stores it (the teacher's, with its applied action,
     among the demonstrations; a robot's, with its choice, among the robots'); then the teacher keeps its
     applied action, a present robot in ``acting`` chooses by the mixture rule on Q and any other robot goes
-    straight; present boats remember their state and action."""
+    straight; present boats remember their state and action. With ``reaction_steps`` d > 0 a teacher's
+    applied action also labels its demonstration of d stores before (``relabel``)."""
     states, rewards, applied, present = inputs
     keep, acting, is_teacher = masks
-    prev_state, prev_action, has_prev, actions = memory
+    prev_state, prev_action, has_prev, actions, demo_rows, demo_streak, reaction_steps = memory
     demos, robots = replays
     for b in range(states.shape[0]):
         if not present[b]:
             has_prev[b] = False
+            demo_streak[b] = 0
             continue
         if keep[b] and has_prev[b]:
             if is_teacher[b]:
+                row = demos[4][0] % demos[4][1]
                 store(demos, prev_state[b], applied[b], rewards[b] * rule[3], states[b])
+                relabel(demos[2], demo_rows[b], demo_streak, b, row, applied[b], reaction_steps)
             else:
                 store(robots, prev_state[b], prev_action[b], rewards[b] * rule[3], states[b])
+                demo_streak[b] = 0
+        else:
+            demo_streak[b] = 0
         if is_teacher[b]:
             actions[b] = applied[b]
         elif acting[b]:
@@ -195,3 +210,17 @@ def network_frame(inputs, masks, memory, replays, layers, uniforms, rule):
         has_prev[b] = True
         prev_state[b] = states[b]
         prev_action[b] = actions[b]
+
+
+@numba.njit(cache=True)
+def relabel(demo_actions, rows, streak, b, row, action, reaction_steps):
+    """A teacher acts on what it saw a reaction time ago: boat ``b``'s demonstration of ``reaction_steps`` stores
+    before this one (``row``), when it stored all of them in a row, takes ``action`` as its label; ``rows`` keeps
+    the boat's last rows (a ring), ``streak[b]`` how many it stored in a row."""
+    if reaction_steps <= 0:
+        return
+    k = streak[b]
+    if k >= reaction_steps:
+        demo_actions[rows[k % reaction_steps]] = action
+    rows[k % reaction_steps] = row
+    streak[b] = k + 1

@@ -43,6 +43,9 @@ LEARNER_SPECS = {
     "takeover": ("learn the teacher's takeovers: pair every robot's <robot>/takeover record (one per frame) with its "
                  "frames; in ANCHOR a robot the teacher sails gets the teacher's command and its frames are learnt "
                  "as the teacher's", {}),
+    "reaction_steps": ("dqfd: the teacher's reaction time, frames: a demonstration's state is labelled with the "
+                       "action applied this many frames later (a person: about 0.25 s; the scripted teacher: 0)",
+                       {"low": 0, "high": 10000}),
     "hidden_units": ("dqfd: ReLU units of the hidden layer", {"low": 1, "high": 100000}),
     "learning_rate": ("dqfd: Adam step size", {"low": 1e-9, "high": 10.0}),
     "batch_size": ("dqfd: demonstrations (and robot transitions) per update", {"low": 1, "high": 100000}),
