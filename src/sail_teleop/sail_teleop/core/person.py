@@ -121,6 +121,11 @@ class PersonModel:
         self.last: Reaction | None = None  # the newest decision
         self._let_go()
 
+    def let_go(self) -> None:
+        """Let go of every key and forget what is pending (the generator and the counts kept): the next ``step``
+        types the stop key first, as at the first frame. For a person whose keys now steer another boat."""
+        self._let_go()
+
     def _let_go(self) -> None:
         self.now_s = -math.inf
         self.wanted = STRAIGHT  # the wanted action last seen
