@@ -8,6 +8,8 @@ sail_sim:
     twist_boats: []
     lockstep_timeout: 1.0
     lockstep_start_timeout: 30.0
+    realtime_start_timeout: 5.0
+    hold_until_command: []
     lockstep_start_after: []
     lockstep_paced_by: []
     course_file: ''

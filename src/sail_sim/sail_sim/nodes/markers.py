@@ -1,5 +1,5 @@
 """The course on ``course/markers`` (visualization_msgs/MarkerArray): navigable area, targets (the first
-boat's current one bright), wind, boats and their dead-zone sectors."""
+boat's current one bright), wind, boats and their dead-zone sectors; ``CourseMarkers`` publishes them."""
 
 from __future__ import annotations
 
@@ -7,7 +7,10 @@ import math
 
 from geometry_msgs.msg import Point
 import numpy as np
+from rclpy.node import Node
+from sail_common.clock import frame_stamp
 from sail_common.messages import set_yaw
+from sail_common.qos import LATCHED
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -80,3 +83,18 @@ def course_markers(world: World, stamp) -> MarkerArray:
     for b, name in enumerate(world.boat_names):
         markers += [_boat(b, name, obs.pose[b], stamp), _dead_zone(b, obs.pose[b], from_rad, half, stamp)]
     return MarkerArray(markers=markers)
+
+
+class CourseMarkers:
+    """``course/markers``, latched: published at once, then by ``refresh`` while it has a subscriber."""
+
+    def __init__(self, node: Node, world: World):
+        self._world = world
+        self._publisher = node.create_publisher(MarkerArray, "course/markers", LATCHED)
+        self.refresh(always=True)
+
+    def refresh(self, always: bool = False) -> None:
+        if not always and self._publisher.get_subscription_count() == 0:  # none listens: the latched ones stay
+            return
+        stamp = frame_stamp(self._world.frame, self._world.config.frame_rate_hz)
+        self._publisher.publish(course_markers(self._world, stamp))

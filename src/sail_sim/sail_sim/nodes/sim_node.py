@@ -2,8 +2,9 @@
 
 It translates messages only: the world is ``sail_sim.core.World``, the answers and the stepping
 decisions are ``sail_sim.core.Answers``, ``Lockstep``, ``Pacing`` and ``RealtimeSchedule`` (what
-else lockstep waits for: ``nodes.gates``), one frame's outputs ``FrameOutputs``, the anchoring and reset
-services ``nodes.services``. Topics, parameters and the stepping rules: ``src/sail_sim/README.md``.
+frame 0 and lockstep wait for besides the answers: ``nodes.gates``), one frame's outputs ``FrameOutputs``,
+the anchoring and reset services ``nodes.services``. Topics, parameters and the stepping rules:
+``src/sail_sim/README.md``.
 """
 
 from __future__ import annotations
@@ -22,10 +23,9 @@ from sail_common.description import publish_world
 from sail_common.faults import FaultCounter
 from sail_common.hops import hop_log
 from sail_common.params import declare
-from sail_common.qos import COMMAND, LATCHED, stream_qos
+from sail_common.qos import COMMAND, stream_qos
 from sail_common.runtime import run
 from sail_common.wire import subscribe
-from visualization_msgs.msg import MarkerArray
 
 from sail_sim.core import (
     Answers,
@@ -38,8 +38,8 @@ from sail_sim.core import (
 from sail_sim.core.answers import LATE, UNKNOWN
 from sail_sim.nodes.diagnostics import SteppingDiagnostics, stepping_counts
 from sail_sim.nodes.frame_outputs import FrameOutputs
-from sail_sim.nodes.gates import Pacers, StartSignals
-from sail_sim.nodes.markers import course_markers
+from sail_sim.nodes.gates import CommandHold, Pacers, StartGate, StartSignals
+from sail_sim.nodes.markers import CourseMarkers
 from sail_sim.nodes.rivals import CommandTypeWatch, RivalWatch
 from sail_sim.nodes.services import WorldServices
 from sail_sim.nodes.sim_params import SPECS, SimParams, world_parts
@@ -51,13 +51,23 @@ TIMEOUT_FAULT = "no answer within lockstep_timeout"
 
 def _world(p: SimParams) -> World:
     """The world the parameters describe; a refused parameter raises InvalidParameterValueException."""
-    for name in ("lockstep_boats", "twist_boats"):
+    for name in ("lockstep_boats", "twist_boats", "hold_until_command"):
         unknown = sorted(set(getattr(p, name)) - set(p.boats) - {"*"})
         if unknown:
             raise InvalidParameterValueException(name, getattr(p, name), f"{name} {unknown} are not among boats "
                                                                          f"{p.boats}")
     config, course = world_parts(p)
     return World(config, course, p.boats, seed=p.seed)
+
+
+def _subscribe_cmd(sim: SimNode, i: int, boat: str):
+    """A boat's cmd_vel; a stamped one raw, read from its bytes (sail_common.wire)."""
+    no_events = SubscriptionEventCallbacks(use_default_callbacks=False)
+    if boat in sim.params.twist_boats:
+        return sim.create_subscription(Twist, f"{boat}/cmd_vel", lambda m: sim._on_twist(i, m), COMMAND,
+                                       event_callbacks=no_events)
+    return subscribe(sim, TwistStamped, f"{boat}/cmd_vel", lambda m: sim._on_stamped(i, m), COMMAND,
+                     sim.faults.drop, event_callbacks=no_events)
 
 
 class SimNode(Node):
@@ -69,6 +79,7 @@ class SimNode(Node):
         self.world = _world(p)
         compile_kernels(self.world)  # before frame 0 and the realtime schedule: no frame waits for numba
         self._world_pub = publish_world(self, describe(self.world.config, self.world.course, p.boats))
+        self.world_topic = self._world_pub.topic_name
         self.faults = FaultCounter(self)
         self.answers = Answers(len(p.boats), [p.boats.index(b) for b in p.lockstep], time.monotonic,
                                twist_boats=[p.boats.index(b) for b in p.twist_boats],
@@ -76,14 +87,18 @@ class SimNode(Node):
         self.outputs = FrameOutputs(self, self.world, stream_qos(p.mode), p.publish_scans, p.publish_referee)
         self.rivals = RivalWatch(self, self.outputs.clock_pub, [b.odom_pub for b in self.outputs.boats])
         self._held = False  # lockstep: a frame is due but waits (another sim's clock, or a pacer behind)
-        self._cmd_subs = [self._subscribe_cmd(i, b) for i, b in enumerate(p.boats)]
+        self._cmd_subs = [_subscribe_cmd(self, i, b) for i, b in enumerate(p.boats)]
         self.command_types = CommandTypeWatch(self, self._cmd_subs)
-        self._start_signals = StartSignals(self, p.lockstep_start_after)
+        # Frame 0 waits for the lockstep boats (lockstep) or every boat (realtime), then the world for the first
+        # command of each boat it holds for.
+        self.start_gate = StartGate(self, self.answers.awaited if p.mode == "lockstep" else range(len(p.boats)),
+                                    p.lockstep_start_timeout if p.mode == "lockstep" else p.realtime_start_timeout,
+                                    StartSignals(self, p.lockstep_start_after))
+        self.hold = CommandHold(self, p.boats, p.hold_until_command)
         self.pacers = Pacers(self, p.lockstep_paced_by, p.frame_rate_hz, p.lockstep_timeout, stream_qos(p.mode),
                              self._resume)
         self.world_services = WorldServices(self, self.world, p.boats)
         self._diagnostics = SteppingDiagnostics(self, p.mode)
-        self._markers_pub = self.create_publisher(MarkerArray, "course/markers", LATCHED)
         self.frames_published = 0
         self.hops = hop_log(self.get_fully_qualified_name())
         self._stamp_ns = 0  # the newest published frame's stamp
@@ -93,12 +108,11 @@ class SimNode(Node):
         self.schedule = RealtimeSchedule(p.frame_rate_hz, time.monotonic)
         if p.mode == "realtime":
             self.create_timer(1.0 / p.frame_rate_hz, self._on_realtime_tick, clock=steady)
-            self._publish(None)
         else:
             self.create_timer(min(0.05, p.lockstep_timeout / 4.0), self._on_lockstep_check, clock=steady)
-        self.create_timer(1.0 / p.markers_rate_hz, self._publish_markers, clock=steady)
+        self.markers = CourseMarkers(self, self.world)
+        self.create_timer(1.0 / p.markers_rate_hz, self.markers.refresh, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        self._publish_markers(always=True)
         self.get_logger().info(
             f"{p.mode} world with boats {p.boats}, wind {p.true_wind_speed_mps} m/s from {p.true_wind_from_deg} deg"
             + (f", lockstep on {p.lockstep}" if p.mode == "lockstep" else ""))
@@ -107,15 +121,6 @@ class SimNode(Node):
     def lockstep_timeouts(self) -> int:
         """Frames stepped after lockstep_timeout without every lockstep boat's answer."""
         return self.lockstep.timeouts
-
-    def _subscribe_cmd(self, i: int, boat: str):
-        """A boat's cmd_vel; a stamped one raw, read from its bytes (sail_common.wire)."""
-        no_events = SubscriptionEventCallbacks(use_default_callbacks=False)
-        if boat in self.params.twist_boats:
-            return self.create_subscription(Twist, f"{boat}/cmd_vel", lambda m: self._on_twist(i, m), COMMAND,
-                                            event_callbacks=no_events)
-        return subscribe(self, TwistStamped, f"{boat}/cmd_vel", lambda m: self._on_stamped(i, m), COMMAND,
-                         self.faults.drop, event_callbacks=no_events)
 
     # --- inputs --------------------------------------------------------------------------
 
@@ -138,12 +143,33 @@ class SimNode(Node):
     def _take(self, i: int, outcome: str, completed: list) -> None:
         if outcome in FAULTS:
             self.faults.drop(f"{self.params.boats[i]}/cmd_vel", FAULTS[outcome])
+            return
+        if self.hold.commanded(i):
+            self._release()
         for _ in completed:  # lockstep: every lockstep boat has answered the newest frame
             self._step()
+
+    def _release(self) -> None:
+        """Nothing holds the world at frame 0 any more: lockstep steps the frame held, realtime starts its
+        schedule (once frame 0 is out)."""
+        if self.params.mode == "lockstep":
+            self._resume()
+        elif self.frames_published:
+            self.schedule = RealtimeSchedule(self.params.frame_rate_hz, time.monotonic)
 
     # --- stepping ------------------------------------------------------------------------
 
     def _on_realtime_tick(self) -> None:
+        if not self.frames_published:
+            if self.start_gate.open("realtime"):
+                self._publish(None)
+                if self.hold:
+                    self.hold.say("realtime")
+                else:
+                    self._release()
+            return
+        if self.hold:
+            return  # frame 0 is out; the world waits for the first command of each boat it holds for
         given_up = self.schedule.given_up_frames
         for _ in range(self.schedule.due(self.world.frame)):
             self._step()
@@ -153,11 +179,8 @@ class SimNode(Node):
 
     def _on_lockstep_check(self) -> None:
         if not self.lockstep.started:
-            unready = unready_boats(self) + self._start_signals.waiting()
-            if self.lockstep.start_due(unready):
-                if unready:
-                    self.get_logger().warning(f"lockstep: {unready} not ready (a cmd_vel publisher, a listener, a "
-                                              f"true) after {self.params.lockstep_start_timeout} s; starting anyway")
+            if self.start_gate.open("lockstep"):
+                self.lockstep.start_due([])
                 self._publish(None)
             return
         self._resume()
@@ -179,9 +202,10 @@ class SimNode(Node):
         self._publish(self.world.step(self.answers.commands))  # the commands are finite: the callbacks check
 
     def _hold(self) -> bool:
-        """Lockstep: whether the frame due waits: another sim publishes the clock too, or a pacer is behind."""
-        return self.params.mode == "lockstep" and (self.rivals.two_clocks
-                                                   or not self.pacers.may_publish(self.world.frame + 1))
+        """Whether the frame due waits: a boat held for has not commanded yet; lockstep: another sim publishes the
+        clock too, or a pacer is behind."""
+        return bool(self.hold) or self.params.mode == "lockstep" and (
+            self.rivals.two_clocks or not self.pacers.may_publish(self.world.frame + 1))
 
     def _resume(self) -> None:
         if self._held:
@@ -207,29 +231,10 @@ class SimNode(Node):
         self._diagnostics.publish(counts, self.rivals.check(), self.command_types.check(),
                                   frame_stamp(self.world.frame, self.params.frame_rate_hz))
 
-    def _publish_markers(self, always: bool = False) -> None:
-        if not always and self._markers_pub.get_subscription_count() == 0:  # none listens: the latched ones stay
-            return
-        self._markers_pub.publish(course_markers(self.world, frame_stamp(self.world.frame, self.params.frame_rate_hz)))
-
 
 def unready_boats(sim: SimNode) -> list[str]:
-    """Lockstep boats without a cmd_vel publisher, a listener of each per-frame output, a publisher and a
-    listener of each output left to other nodes (one that makes it from the sim's outputs), or whose state
-    has only one of its ends on the graph yet: frame 0 would be lost. Checked on the topics as resolved
-    (remaps and namespace applied)."""
-    return [sim.params.boats[i] for i in sim.answers.awaited
-            if sim.count_publishers(sim._cmd_subs[i].topic_name) == 0
-            or any(pub.get_subscription_count() == 0 for pub in sim.outputs.boats[i].per_frame)
-            or any(sim.count_publishers(topic) == 0 or sim.count_subscribers(topic) == 0
-                   for topic in sim.outputs.boats[i].left_to_others)
-            or _half_seen(sim, sim.outputs.boats[i].odom_pub.topic_name.rsplit("/", 1)[0] + "/state")]
-
-
-def _half_seen(sim: SimNode, topic: str) -> bool:
-    """Whether ``topic`` (a boat's state) has a publisher but no subscriber on the graph, or the other way
-    round: its publisher (perception) and its subscriber (the agent) have not found each other yet."""
-    return (sim.count_publishers(topic) == 0) != (sim.count_subscribers(topic) == 0)
+    """The boats frame 0 waits for that lack something for it (``StartGate.missing``)."""
+    return [sim.params.boats[b] for b in sim.start_gate.boats if sim.start_gate.missing(b)]
 
 
 def main(args=None):

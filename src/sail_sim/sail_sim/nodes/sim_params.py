@@ -43,7 +43,14 @@ SPECS = [
     ParamSpec("lockstep_timeout", 1.0, "wall time (s) lockstep waits for answers before it steps anyway",
               low=0.001, high=3600.0, read_only=True),
     ParamSpec("lockstep_start_timeout", 30.0, "wall time (s) lockstep waits for its listeners and controllers "
-              "before frame 0, and then for the answers to frame 0", low=0.001, high=3600.0, read_only=True),
+              "before frame 0, and then for the answers to frame 0; past it frame 0 waits only while a node of the "
+              "graph is seen starting", low=0.001, high=3600.0, read_only=True),
+    ParamSpec("realtime_start_timeout", 5.0, "wall time (s) realtime waits for every boat's controller and the "
+              "listeners before frame 0; past it frame 0 waits only while a node of the graph is seen starting",
+              low=0.0, high=3600.0, read_only=True),
+    ParamSpec("hold_until_command", [], "boats whose first cmd_vel the world waits for: it stays at frame 0 "
+              "(published, not stepped) until each of them has sent one (a human teacher's first key); [] = none",
+              read_only=True, check=_names_fault),
     ParamSpec("lockstep_start_after", [], "latched std_msgs/Bool topics that must say true before lockstep's frame 0 "
               "(a bag recorder's ~/ready: it has matched every topic it records); [] = none", read_only=True),
     ParamSpec("lockstep_paced_by", [], "rosgraph_msgs/Clock topics on which a node that must take every frame (a bag "
@@ -118,6 +125,8 @@ class SimParams:
     twist_boats: list
     lockstep_timeout: float
     lockstep_start_timeout: float
+    realtime_start_timeout: float
+    hold_until_command: list
     lockstep_start_after: list
     lockstep_paced_by: list
     course_file: str
