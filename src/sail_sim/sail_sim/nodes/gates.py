@@ -20,6 +20,7 @@ from rclpy.node import Node, NodeNameNonExistentError
 from rosgraph_msgs.msg import Clock
 from sail_common.clock import frame_of, stamp_ns
 from sail_common.qos import LATCHED, PACING_WINDOW_FRAMES
+from sail_common.summary import Summary
 from sail_common.world import TOPIC as WORLD_TOPIC
 from std_msgs.msg import Bool
 
@@ -195,12 +196,13 @@ class StartSignals:
 
 class Pacers:
     """The pacers' progress (``lockstep_paced_by``) into ``Pacing``, a frame at most PACING_WINDOW_FRAMES
-    ahead of each; ``on_progress`` runs after each report (the sim steps a frame held for it)."""
+    ahead of each; ``on_progress`` runs after each report (the sim steps a frame held for it); a pacer passed
+    over is said through ``summary``."""
 
     def __init__(self, node: Node, topics: list, rate_hz: float, timeout_s: float, qos,
-                 on_progress: Callable[[], None]):
+                 on_progress: Callable[[], None], summary: Summary):
         self.pacing = Pacing(topics, PACING_WINDOW_FRAMES, timeout_s, time.monotonic)
-        self._node = node
+        self._summary = summary
         self._rate_hz = rate_hz
         self._on_progress = on_progress
         self._silence = f"no progress from a pacer of {topics} within {timeout_s} s"
@@ -221,8 +223,6 @@ class Pacers:
         passed_over = self.pacing.timeouts
         if not self.pacing.may_publish(frame):
             return False
-        if self.pacing.timeouts > passed_over:
-            self._node.get_logger().warning(
-                f"lockstep: {self._silence} at frame {frame}; going on without it until it catches up "
-                f"({self.pacing.timeouts} times so far)", throttle_duration_sec=2.0)
+        self._summary.add(f"lockstep: {self._silence}; going on without it until it catches up",
+                          self.pacing.timeouts - passed_over)
         return True

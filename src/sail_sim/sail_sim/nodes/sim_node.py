@@ -96,7 +96,7 @@ class SimNode(Node):
                                     StartSignals(self, p.lockstep_start_after))
         self.hold = CommandHold(self, p.boats, p.hold_until_command)
         self.pacers = Pacers(self, p.lockstep_paced_by, p.frame_rate_hz, p.lockstep_timeout, stream_qos(p.mode),
-                             self._resume)
+                             self._resume, self.faults.summary)
         self.world_services = WorldServices(self, self.world, p.boats)
         self._diagnostics = SteppingDiagnostics(self, p.mode)
         self.frames_published = 0
@@ -173,9 +173,8 @@ class SimNode(Node):
         given_up = self.schedule.given_up_frames
         for _ in range(self.schedule.due(self.world.frame)):
             self._step()
-        if self.schedule.given_up_frames > given_up:
-            self.get_logger().warning(f"realtime: fell behind; gave up {self.schedule.given_up_frames - given_up} "
-                                      f"frames ({self.schedule.given_up_frames} so far)", throttle_duration_sec=2.0)
+        self.faults.summary.add("realtime: frame given up (the sim fell behind)",
+                                self.schedule.given_up_frames - given_up)
 
     def _on_lockstep_check(self) -> None:
         if not self.lockstep.started:
@@ -185,13 +184,10 @@ class SimNode(Node):
             return
         self._resume()
         for frame in self.lockstep.timed_out():
-            missing = [self.params.boats[i] for i in frame.missing(self.answers.awaited)]
-            for boat in missing:
-                self.faults.drop(f"{boat}/cmd_vel", TIMEOUT_FAULT)
             waited = self.params.lockstep_start_timeout if self.world.frame == 0 else self.params.lockstep_timeout
-            self.get_logger().warning(
-                f"lockstep: no answer from {missing} within {waited} s at frame {self.world.frame}; going on "
-                f"with their last commands", throttle_duration_sec=2.0)
+            for boat in (self.params.boats[i] for i in frame.missing(self.answers.awaited)):
+                self.faults.count(f"{boat}/cmd_vel", TIMEOUT_FAULT, f"lockstep: no answer on {boat}/cmd_vel within "
+                                  f"{waited} s: its frame stepped with its last command")
             self._step()
 
     def _step(self) -> None:
