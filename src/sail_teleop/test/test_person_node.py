@@ -1,6 +1,7 @@
 """person_node through an executor: the keys of every frame are the core's (PersonTeacher's, frame by frame), a
 boat the world lacks and bad parameters are refused, bad odom is counted, the stop key on shutdown; and with
-sim_node in realtime and teleop_node in this process, the teacher boat sails a round through /keyboard/key."""
+sim_node in realtime and teleop_node in this process, the teacher boat sails a round through /keyboard/key, and in
+the agent's ANCHOR phase the person takes a robot over by its selection key and gives it back."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from sail_common.clock import frame_stamp
 from sail_common.description import publish_world
 from sail_common.messages import set_yaw
 from sail_common.qos import COMMAND, LATCHED, LOCKSTEP, SENSOR
+from sail_common.records import TAKEOVER
 from sail_common.testing import MessageCollector, compiled_kernels, spin_until, wait_for_count
 from sail_common.world import WorldMismatch
 from sail_sim.core import World, WorldConfig, default_course, describe
@@ -26,6 +28,7 @@ from sail_sim.nodes.sim_node import SimNode
 from sail_teleop.core import PersonConfig, PersonTeacher
 from sail_teleop.nodes.person_node import PersonNode
 from sail_teleop.nodes.teleop_node import KEY_TOPIC, TeleopNode
+from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
 
 NS = f"/person_test_{os.getpid()}"  # a namespace of this test run's own: no other graph can cross-talk
@@ -113,6 +116,13 @@ def test_a_boat_the_world_does_not_have_is_refused(ros_context, executor):
         spin_until(executor, lambda: False, 10.0, "the world description")
 
 
+@pytest.mark.parametrize("robots", [["robot3"], ["teacher"], ["robot1", "robot1"]])
+def test_robots_to_take_over_the_world_does_not_have_are_refused(ros_context, executor, robots):
+    Rig(ros_context, executor, boats=("teacher", "robot1"), overrides=[Parameter("takeover_boats", value=robots)])
+    with pytest.raises(WorldMismatch, match=r"takes over \["):
+        spin_until(executor, lambda: False, 10.0, "the world description")
+
+
 @pytest.mark.parametrize("name, value, match", [("reaction_min_s", 0.3, "must not exceed reaction_mean_s"),
                                                 ("wrong_press_fraction", 2.0, "out of range"),
                                                 ("sweep_step_deg", 0.0, "sweep_step_deg")])
@@ -165,3 +175,76 @@ def test_the_teacher_boat_sails_a_round_through_teleop_node(ros_context, executo
     assert names().count("target_reached") >= 2 and "stall" not in names()
     assert {m.data for m in keys.messages} <= {"left", "right", "space"}
     assert compiled_kernels("sail_teleop") == kernels  # nothing typed anew while it sailed
+
+
+ROBOTS = ["robot1", "robot2"]
+
+
+class AgentStandIn:
+    """A probe in the agent's place: the latched phase ``anchor``, and each robot sailed with teleop_node's
+    takeover record while it is in control, straight otherwise (as agent_node sails a robot taken over)."""
+
+    def __init__(self, ros_context, executor):
+        self.node = Node("person_takeover_probe", context=ros_context, namespace=NS)
+        self.phase = self.node.create_publisher(String, "sail_agent/phase", LATCHED)
+        self.records: dict[str, list[tuple[float, float]]] = {robot: [] for robot in ROBOTS}
+        self.commands = {robot: self.node.create_publisher(TwistStamped, f"{robot}/cmd_vel", COMMAND)
+                         for robot in ROBOTS}
+        for robot in ROBOTS:
+            self.node.create_subscription(PointCloud2, f"{robot}/takeover", lambda m, r=robot: self._on_record(r, m),
+                                          COMMAND)
+        self.keys = MessageCollector(self.node, String, KEY_TOPIC, COMMAND)
+        executor.add_node(self.node)
+
+    def _on_record(self, robot: str, msg: PointCloud2) -> None:
+        assert TAKEOVER.fault(msg) is None
+        in_control, yaw_rate = (float(v) for v in TAKEOVER.values(msg))
+        self.records[robot].append((in_control, yaw_rate))
+        command = TwistStamped()
+        command.header.stamp = msg.header.stamp
+        command.header.frame_id = f"{robot}/base_link"
+        command.twist.angular.z = yaw_rate if in_control else 0.0
+        self.commands[robot].publish(command)
+
+    def typed(self) -> list[str]:
+        return [m.data for m in self.keys.messages]
+
+
+def test_in_anchor_the_person_takes_a_robot_heading_for_the_shore_over_by_keys(ros_context, executor):
+    """sim_node (realtime), person_node and teleop_node (both takeover_boats [robot1, robot2]) on one executor, a
+    probe in the agent's place; the teacher's boat and robot2 anchored, robot1 12 m from the east shore heading for
+    it: the person types 1, teleop_node's robot1 records are in control with the held turns while the person steers
+    it clear, then 0, and robot1 is no longer in control; robot2 never is."""
+    sim = SimNode(context=ros_context, namespace=NS, parameter_overrides=[
+        Parameter("mode", value="realtime"), Parameter("boats", value=["teacher", *ROBOTS]),
+        Parameter("publish_scans", value=False)])
+    sim.world.set_anchored("teacher", True)
+    sim.world.set_anchored("robot2", True)
+    sim.world.place_boat("robot1", 88.0, 0.0, 0.0, velocity_body_mps=(2.0, 0.0))
+    teleop = TeleopNode(context=ros_context, namespace=NS, parameter_overrides=[
+        Parameter("cmd_vel_topic", value="teacher/cmd_vel"), Parameter("takeover_boats", value=ROBOTS)])
+    person = PersonNode(context=ros_context, namespace=NS, parameter_overrides=[
+        Parameter("mode", value="realtime"), Parameter("takeover_boats", value=ROBOTS),
+        Parameter("takeover_hold_s", value=2.0), Parameter("takeover_no_progress_s", value=1000.0)])
+    agent = AgentStandIn(ros_context, executor)
+    agent.phase.publish(String(data="anchor"))
+    for node in (sim, teleop, person):
+        executor.add_node(node)
+    spin_until(executor, lambda: person.phase == "anchor", 30.0, "person_node's phase")
+    spin_until(executor, lambda: "1" in agent.typed(), 30.0, lambda: f"key 1 (typed {agent.typed()[-20:]})")
+    spin_until(executor, lambda: "0" in agent.typed(), 30.0, lambda: f"key 0 (typed {agent.typed()[-20:]})")
+    given_back = len(agent.records["robot1"])
+    spin_until(executor, lambda: len(agent.records["robot1"]) >= given_back + 40, 10.0, "records after the 0")
+    control = [in_control for in_control, _ in agent.records["robot1"]]
+    taken = control.index(1.0)
+    held = control[taken:].index(0.0)
+    turn_rate = float(np.float32(sim.world.config.max_yaw_rate_radps))  # a record's values are float32
+    rates = {rate for in_control, rate in agent.records["robot1"] if in_control}
+    print(f"\n[person_node] robot1 taken over at record {taken} for {held} records; keys {agent.typed()[:12]}...")
+    assert [key for key in agent.typed() if key in {"0", "1", "2"}] == ["1", "0"]
+    assert set(control[:taken]) == {0.0} and set(control[taken:taken + held]) == {1.0}
+    assert set(control[taken + held:]) == {0.0} and held >= 80  # the hold of 2 s at least
+    assert rates <= {turn_rate, 0.0, -turn_rate} and rates - {0.0}  # steered with the turn keys
+    assert {in_control for in_control, _ in agent.records["robot2"]} == {0.0}
+    assert teleop.steering.selected is None
+    assert sim.world.observe().pose[1, 0] < 95.0  # robot1 kept off the east shore (x = 100)
