@@ -1,20 +1,9 @@
 """One person at the teacher's console, free of ROS: the teacher's own boat sailed by keys and, while it is
-anchored, a robot in trouble taken over by its selection key, steered, and given back.
+anchored, a robot in trouble taken over by its selection key, steered, and given back with ``0``.
 
-``ConsolePerson`` is what person_node types on ``/keyboard/key`` for teleop_node. Every frame it asks a
-``Takeover`` (the headless trainer's supervision, its pilots Autopilots) which robot the teacher would sail and
-how. While the teacher's boat is anchored (the agent's ANCHOR phase), a change of the robot proposed (a robot,
-another robot, or none) is a decision of the person's, carried out a reaction time later (the ``PersonConfig``
-lognormal, floor and late share, drawn from a generator of its own) and no sooner than the decision before it
-or the key the person was about to press: the robot's selection key (``1`` for the first of the robots, as
-teleop_node's ``takeover_boats``), or ``0`` to give the keys back to the teacher's boat. The arrow and stop keys
-go to the boat selected, each boat's typed by a ``PersonModel`` of its own (the teacher's, and one per robot):
-the boat's hands let go when the keys leave it and take the keys again with the stop key, as at a first
-frame. A robot selected but no longer proposed is steered straight until the person gives it back. Outside
-ANCHOR no robot is selected (a robot still held when the anchoring ends is given back a reaction time later),
-so there the keys are exactly the teacher's ``PersonModel``'s. Within a frame the keys of the boat the
-selection leaves come first, then the selection key, then the keys of the boat selected: one keyboard, the
-keys of two boats never interleave. Everything is deterministic from the teacher's ``PersonConfig.seed``.
+``ConsolePerson`` is what person_node types on ``/keyboard/key`` for teleop_node: a ``Takeover`` proposes the
+robot, a reaction time later the person selects it, a ``PersonModel`` per boat types its arrow and stop keys.
+The rules (timing, one keyboard, outside ANCHOR) are in the package README, under person_node.
 """
 
 from __future__ import annotations
