@@ -26,6 +26,8 @@
   <arg name="course_file" default="''" description="course YAML ('' = the sim's default course)"/>
   <arg name="lockstep_timeout" default="2.0" description="seconds lockstep waits for an answer"/>
   <arg name="contact_resets_to_start" default="false" description="a boat touching the boundary restarts"/>
+  <arg name="hold_until_command" default="[]"
+       description="boats whose first command the world waits for at frame 0 (a human teacher's: it does not move before the first key)"/>
   <arg name="restart_every_rounds" default="0"
        description="every boat restarts at a varied start after this many rounds (0 = never; the headless trainer gives bc_takeover 2)"/>
   <arg name="boats" default="[$(var teacher_boat), $(var robot1), $(var robot2)]" description="every boat"/>
@@ -43,6 +45,7 @@
     <param name="lockstep_timeout" value="$(var lockstep_timeout)"/>
     <param name="contact_resets_to_start" value="$(var contact_resets_to_start)"/>
     <param name="restart_every_rounds" value="$(var restart_every_rounds)"/>
+    <param name="hold_until_command" value="$(var hold_until_command)"/>
     <param name="publish_scans" value="$(var sim_sensors)"/>
     <param name="publish_referee" value="$(var sim_sensors)"/>
   </node>

@@ -20,6 +20,7 @@
        description="the port of the teacher's web console (0 = any free port; its URL is on /sail_web_console/url)"/>
   <include file="$(find-pkg-share sail_bringup)/launch/graph.launch.xml">
     <arg name="mode" value="realtime"/>
+    <arg name="hold_until_command" value="[$(var teacher_boat)]"/>
   </include>
   <node pkg="sail_teleop" exec="web_console_node" name="sail_web_console">
     <param name="teacher_boat" value="$(var teacher_boat)"/>
@@ -28,6 +29,7 @@
   <node pkg="sail_teleop" exec="person_node" name="sail_person" if="$(var person_model)">
     <param name="boat" value="$(var teacher_boat)"/>
     <param name="seed" value="$(var person_seed)"/>
+    <param name="takeover_boats" value="[$(var robot1), $(var robot2)]"/>
   </node>
   <node pkg="sail_teleop" exec="teleop_node" name="sail_teleop">
     <param name="cmd_vel_topic" value="/$(var teacher_boat)/cmd_vel"/>

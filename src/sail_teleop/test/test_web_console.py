@@ -103,7 +103,7 @@ def graph(ros_context) -> Iterator[Graph]:
     sim = SimNode(context=ros_context, namespace=NS, parameter_overrides=[
         Parameter("mode", value="realtime"), Parameter("boats", value=["teacher", "robot1"]),
         Parameter("contact_resets_to_start", value=True),  # a boat at the shore restarts: the boats keep moving
-        Parameter("hold_until_command", value=True)])  # frame 0 until the teacher's first command, where the sim has it
+        Parameter("hold_until_command", value=["teacher"])])  # frame 0 until the teacher's first command
     teleop = TeleopNode(context=ros_context, namespace=NS, parameter_overrides=[
         Parameter("cmd_vel_topic", value="teacher/cmd_vel"), Parameter("takeover_boats", value=["robot1"])])
     console = WebConsoleNode(context=ros_context, namespace=NS, parameter_overrides=[Parameter("port", value=0)])
@@ -173,24 +173,18 @@ def pixel(driver, x: float, y: float) -> list[int]:
 
 
 def check_waits_for_the_first_key(driver, graph: Graph) -> None:
-    """A fresh page asks for an arrow key and the teacher boat waits for it: teleop_node publishes nothing (and where
-    the sim holds the world until the teacher's first command, the world stays at frame 0); after the key it goes."""
+    """A fresh page asks for an arrow key and the teacher boat waits for it: teleop_node publishes nothing and the sim
+    holds the world at frame 0 until the teacher's first command; after the key it goes."""
     wait_status(driver, lambda s: s["connected"] and s["course_drawn"] and not s["started"]
                 and s["steering"].startswith(START_TEXT), "the call to start")
     assert driver.find_element(By.ID, "steering").text.startswith(START_TEXT)
-    held = graph.sim.has_parameter("hold_until_command")
-    if held:
-        wait_for(lambda: graph.teleop.newest_frame is not None, "teleop to hear frame 0")
-        assert graph.sim.world.frame == 0 and {r[0] for r in graph.odom} <= {0}
-    else:
-        seen = len(graph.odom)
-        wait_for(lambda: len(graph.odom) > seen + 40, "a second of the sim's frames, teleop's timer running")
+    wait_for(lambda: graph.teleop.newest_frame is not None, "teleop to hear frame 0")
+    assert graph.sim.world.frame == 0 and {r[0] for r in graph.odom} <= {0}
     assert graph.commands == [] and not graph.teleop.steering.started
     ActionChains(driver).send_keys(Keys.ARROW_DOWN).perform()  # a stop key: the first key, the boat goes straight
     wait_for(lambda: graph.commands, "teleop's first command")
     wait_status(driver, lambda s: s["started"] and s["steering"] == "the keys steer teacher", "the start shown")
-    if held:
-        wait_for(lambda: any(r[0] > 0 and r[1:3] != graph.odom[0][1:3] for r in graph.odom), "the teacher to sail")
+    wait_for(lambda: any(r[0] > 0 and r[1:3] != graph.odom[0][1:3] for r in graph.odom), "the teacher to sail")
 
 
 def check_course_and_boats(driver, graph: Graph) -> None:
