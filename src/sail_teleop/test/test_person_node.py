@@ -75,6 +75,9 @@ class Rig:
         for pub in (self.odom, self.wind):
             wait_for_count(self.executor, pub.get_subscription_count, 1, what=f"{pub.topic_name} subscription")
         wait_for_count(self.executor, self.node.publisher.get_subscription_count, 1, what="key subscription")
+        # A hand on the keys: the stop key once a listener is there, before any frame.
+        spin_until(self.executor, lambda: len(self.keys.messages) == self.node.keys_sent == 1, 10.0, "the start key")
+        assert self.keys.messages[0].data == "space"
         return self
 
     def frame(self, k: int, pose, velocity, wind) -> list[str]:

@@ -125,9 +125,18 @@ class PersonNode(LastCommandNode):
         if watched:
             self._watch(watched, world_config, course, qos)
         self.publisher = self.create_publisher(String, KEY_TOPIC, COMMAND)
+        # A hand on the keys: the stop key once teleop_node listens, whatever frame came (the world may wait for the
+        # teacher's first key at frame 0, and a best-effort frame 0 may have gone out before this node heard it).
+        self._start_timer = self.create_timer(0.1, self._press_to_start)
         watching = f", taking over {watched} by keys 1..{len(watched)} in {ANCHOR_PHASE}" if watched else ""
         self.get_logger().info(f"sailing {boat} by keys on {self.publisher.topic_name} ({self.settings.mode}), "
                                f"reaction {self.person.config.reaction_mean_s} s{watching}")
+
+    def _press_to_start(self) -> None:
+        if self.publisher.get_subscription_count() > 0:
+            self.publisher.publish(String(data=self.person.stop_key))
+            self.keys_sent += 1
+            self.destroy_timer(self._start_timer)
 
     def _watch(self, robots: list[str], world_config, course, qos) -> None:
         """The robots' odom paired into each frame with the teacher's and the wind; the agent's phase."""
