@@ -9,6 +9,7 @@ import json
 from pathlib import Path
 import re
 
+import numpy as np
 import pytest
 from sail_agent.core import SharedAgent
 
@@ -44,3 +45,28 @@ def test_a_person_teaches_in_realtime_and_the_released_robots_sail_from_the_chec
     assert "phase evaluate" in last, last
     assert Path(tmp_path / "replay" / "agent_checkpoint.npz").is_file()
     assert json.dumps(c.as_dict())  # the settings it replays with are the checkpoint's, every one of them
+
+
+def test_the_default_schedule_asks_a_person_for_at_most_ten_minutes_before_the_release():
+    """make demo-teacher's schedule: the recorded round and PERSON_TEACH_ROUNDS teaching rounds, then the robots on
+    their own to the end; sailed by the person-model (its reaction times and slips) that is at most 10 minutes of
+    realtime frames at 40 frames/s. The paper's counts stay a matter of flags."""
+    from sail_bringup.demo import PERSON_TEACH_ROUNDS, parse_args
+    from sail_sim.core import World, WorldConfig, default_course
+    from sail_teleop.core import PersonTeacher
+
+    args = parse_args(["--teacher", "keyboard"])
+    assert (args.teach_rounds, args.learner) == (PERSON_TEACH_ROUNDS, "bc_takeover")
+    assert args.anchor_steps >= args.frames
+    paper = parse_args(["--teacher", "keyboard", "--teach-rounds", "10", "--anchor-steps", "500000"])
+    assert (paper.teach_rounds, paper.anchor_steps) == (10, 500_000)
+    assert parse_args([]).teach_rounds == 10  # the scripted teacher keeps the paper's
+    world_config = WorldConfig(contact_resets_to_start=True)
+    course = default_course()
+    world, person = World(world_config, course, ("teacher",)), PersonTeacher(course, world_config)
+    rounds, frames, command = 0, 0, np.zeros(1)
+    while rounds < 1 + PERSON_TEACH_ROUNDS:
+        command[0] = person.yaw_rates_radps[person.act(world.observe(), 0)]
+        rounds += int(world.step(command).round_complete[0])
+        frames += 1
+    assert frames / world_config.frame_rate_hz <= 600.0, frames
