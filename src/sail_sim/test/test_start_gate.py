@@ -14,6 +14,7 @@ import pytest
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
 from sail_common.qos import COMMAND, LATCHED, stream_qos
 from sail_common.testing import MessageCollector, spin_until, wait_for_count
 from sail_common.world import TOPIC as WORLD_TOPIC
@@ -137,6 +138,27 @@ def test_realtime_frame_0_waits_for_every_boats_controller_and_listeners(ros_con
     peer.create_publisher(TwistStamped, "/b/cmd_vel", COMMAND)
     spin_until(executor, lambda: len(odom) >= 10, 10.0, "realtime frames once b's controller is up")
     assert not sim.start_gate.wait.gave_up
+
+
+def test_frame_0_waits_until_every_listener_on_the_graph_is_matched(ros_context, executor):
+    """A subscriber the graph shows but the publisher has not matched (here a reliable one of a best-effort
+    realtime output, which never matches) would lose frame 0: the gate waits for it."""
+    sim = sim_node(ros_context, executor, "realtime", ["a"], realtime_start_timeout=30.0)
+    peer = Node("peer", context=ros_context)
+    executor.add_node(peer)
+    odom = listen(peer, "a", "realtime")
+    peer.create_publisher(TwistStamped, "/a/cmd_vel", COMMAND)
+    reliable = peer.create_subscription(Odometry, "/a/odom", lambda _m: None, COMMAND)
+    clock = peer.create_subscription(Clock, "/clock", lambda _m: None, COMMAND)
+    spin_until(executor, lambda: sim.count_subscribers("/a/odom") == 2 and sim.count_subscribers("/clock") == 1
+               and all(p.get_subscription_count() for p in sim.outputs.boats[0].per_frame)
+               and sim.count_publishers("/a/cmd_vel") == 1, 10.0, "the peer's endpoints on the graph")
+    assert sim.start_gate.missing(0) == [] and sim.start_gate.unmatched() == [
+        "a match of every subscriber of /a/odom (1 of 2)", "a match of every subscriber of /clock (0 of 1)"]
+    assert sim.frames_published == 0
+    peer.destroy_subscription(reliable)
+    peer.destroy_subscription(clock)
+    spin_until(executor, lambda: odom, 10.0, "frame 0 once every listener is matched")
 
 
 @pytest.fixture(params=[0, 3], ids=["quiet", "3-busy-loops"])

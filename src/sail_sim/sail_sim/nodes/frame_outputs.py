@@ -137,6 +137,11 @@ class FrameOutputs:
         true_wind.header.frame_id = "map"
         self._true_wind = VectorTemplate(true_wind)
 
+    @property
+    def world_per_frame(self) -> tuple:
+        """The publishers of every frame that are not a boat's: ``/clock`` and the true wind."""
+        return (self.clock_pub, self._true_wind_pub)
+
     def publish(self, stamp, result: StepResult | None) -> None:
         """The world's current frame, stamped ``stamp``, with the rewards and events of ``result`` (the
         step that led to it; None for frame 0: reward 0, no events)."""

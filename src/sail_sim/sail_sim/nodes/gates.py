@@ -1,7 +1,8 @@
 """What the sim waits for besides the boats' answers: the graph before frame 0, pacers after it.
 
 ``StartGate``: frame 0 waits until each boat waited for has its controller (a ``cmd_vel`` publisher) and
-its listeners (see ``StartGate.missing``) and each start signal has said true; after its start timeout it
+its listeners (see ``StartGate.missing``), every listener on the graph of a per-frame output is matched
+(``StartGate.unmatched``) and each start signal has said true; after its start timeout it
 goes out without them, unless a node of the graph is seen starting (``world_nodes``): that one is still
 compiling or waiting for the world, and will come. ``StartWait`` decides (pure, the clock injected).
 ``StartSignals``: the latched ``std_msgs/Bool`` topics of ``lockstep_start_after``. ``Pacers``: the
@@ -132,6 +133,19 @@ class StartGate:
             lacks.append(f"a {'publisher' if publishers == 0 else 'subscriber'} of {state}")
         return lacks
 
+    def unmatched(self) -> list[str]:
+        """The per-frame outputs (of the boats waited for, ``/clock`` and the true wind) with a subscriber on the
+        graph that their publisher has not matched yet: frame 0 would be lost to it, and a world held at frame 0
+        (``hold_until_command``) publishes no other frame for it to hear."""
+        sim = self._sim
+        boats = [p for b in self.boats for p in sim.outputs.boats[b].per_frame]  # without a subscriber: ``missing``
+        lacks = []
+        for pub in boats + list(sim.outputs.world_per_frame):
+            matched, seen = pub.get_subscription_count(), sim.count_subscribers(pub.topic_name)
+            if matched < seen and (matched > 0 or pub not in boats):
+                lacks.append(f"a match of every subscriber of {pub.topic_name} ({matched} of {seen})")
+        return lacks
+
     def starting(self) -> list[str]:
         """The nodes on the graph that take the world but do not listen yet (asked every STARTING_EVERY_S)."""
         asked_s, names = self._starting
@@ -142,7 +156,7 @@ class StartGate:
 
     def open(self, mode: str) -> bool:
         """Whether frame 0 goes out now (true once), saying what it waits for while it waits."""
-        missing = [item for b in self.boats for item in self.missing(b)]
+        missing = [item for b in self.boats for item in self.missing(b)] + self.unmatched()
         missing += [f"{topic} to say true" for topic in self.signals.waiting()]
         log = self._sim.get_logger()
         if missing and self.wait.report_due():
