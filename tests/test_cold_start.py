@@ -100,11 +100,15 @@ def test_a_cold_start_gives_up_no_frame_and_times_out_on_no_answer(colcon_instal
     finally:
         realtime.stop()
     clock = ClockProbe(probe)  # the lockstep graph's own frames from here on
-    cfg = GraphConfig(m=30, lockstep_timeout_s=2.0)
-    lockstep = ProcessGraph(graph_specs(cfg), tmp_path / "ls",
+    specs = graph_specs(GraphConfig(m=30, lockstep_timeout_s=2.0))
+    start = time.monotonic()
+    lockstep = ProcessGraph(specs, tmp_path / "ls",
                             env={**colcon_install.env, "NUMBA_CACHE_DIR": str(tmp_path / "cache_ls")},
                             prefix_of=prefix_of)
     try:
+        seen = listen_times(probe, executor, lockstep, specs, start, 300.0)
+        print("\n[cold start] seconds from spawn until each node listens: "
+              + ", ".join(f"{name} {t:.1f}" for name, t in sorted(seen.items(), key=lambda item: item[1])))
         spin_until(executor, lambda: not lockstep.dead() and clock.frame >= 200, 300.0,
                    "200 lockstep frames")
         timeouts = {k: n for k, n in faults.counts(SIM).items() if k.endswith(TIMEOUT_KEY)}
