@@ -259,6 +259,21 @@ def test_nothing_before_the_first_key_then_commands(ros_context, executor):
     spin_until(executor, lambda: steering_of(steering)["started"], 10.0, "~/steering to say it started")
 
 
+def test_the_first_key_before_any_clock_answers_frame_0(ros_context, executor):
+    """A world held at frame 0 for the teacher's first command may have sent its /clock before teleop_node
+    listened: the first key, with no /clock heard, gives a command stamped 0 (frame 0's); without a key, none."""
+    probe = Probe(ros_context, executor)
+    teleop = TeleopNode(context=ros_context, parameter_overrides=BASE, namespace=NS)
+    executor.add_node(teleop)
+    spin_until(executor, lambda: teleop.timer is not None, 10.0, "the world description")
+    wait_for_count(executor, teleop.publisher.get_subscription_count, 1, what="command subscriber")
+    wait_for_count(executor, probe.keys.get_subscription_count, 1, what="teleop key subscription")
+    teleop._publish_command()  # what the timer calls
+    probe.press("space")
+    first = probe.commands.wait(executor, 1)[0]
+    assert teleop.newest_frame is None and stamp_ns(first.header.stamp) == 0 and yaw(first) == 0.0
+
+
 def test_shutdown_before_the_first_key_sends_no_command(ros_context, executor):
     probe = Probe(ros_context, executor)
     teleop = TeleopNode(context=ros_context, parameter_overrides=BASE, namespace=NS)

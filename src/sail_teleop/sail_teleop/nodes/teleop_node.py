@@ -155,7 +155,10 @@ class TeleopNode(LastCommandNode):
                                                               " (waiting for the first turn or stop key)"))
 
     def _publish_command(self) -> None:
-        if self.newest_frame is None:  # no frame published yet: nothing to answer
+        # No /clock heard yet: nothing to answer, unless the teacher's first key came; then the answer is frame 0's
+        # (stamp 0), the frame a world held for the teacher's first command waits at, its /clock perhaps sent
+        # before this node listened (a sim past frame 0 drops it as late, and the next /clock comes at once).
+        if self.newest_frame is None and not (self.settings.wait_for_first_key and self.steering.started):
             return
         yaw_rate = self.steering.teacher_yaw_rate(self.keys.command(self._now_s()))
         if yaw_rate is not None:
