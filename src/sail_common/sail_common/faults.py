@@ -52,11 +52,12 @@ class FaultCounter:
         """Record one dropped message on ``topic`` for ``fault`` (a short phrase)."""
         self.count(topic, fault, f"dropped a message on {topic}: {fault}")
 
-    def count(self, topic: str, fault: str, warning: str) -> None:
+    def count(self, topic: str, fault: str, warning: str | None) -> None:
         """Record one ``topic:fault`` that is not a dropped message (a lost reply, a change made by another
-        node), warning ``warning`` through the summary."""
+        node), warning ``warning`` through the summary (None: the caller warns, once for several counts)."""
         self._counts[f"{topic}:{fault}"] += 1
-        self.summary.add(warning)
+        if warning is not None:
+            self.summary.add(warning)
         if self.total % self._publish_every == 0:
             self.publish()
 

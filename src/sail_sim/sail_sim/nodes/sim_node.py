@@ -184,10 +184,12 @@ class SimNode(Node):
             return
         self._resume()
         for frame in self.lockstep.timed_out():
+            missing = [self.params.boats[i] for i in frame.missing(self.answers.awaited)]
+            for boat in missing:
+                self.faults.count(f"{boat}/cmd_vel", TIMEOUT_FAULT, None)
             waited = self.params.lockstep_start_timeout if self.world.frame == 0 else self.params.lockstep_timeout
-            for boat in (self.params.boats[i] for i in frame.missing(self.answers.awaited)):
-                self.faults.count(f"{boat}/cmd_vel", TIMEOUT_FAULT, f"lockstep: no answer on {boat}/cmd_vel within "
-                                  f"{waited} s: its frame stepped with its last command")
+            self.faults.summary.add(f"lockstep: no answer from {missing} within {waited} s; going on with their last "
+                                    f"commands")
             self._step()
 
     def _step(self) -> None:
