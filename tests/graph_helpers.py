@@ -181,8 +181,8 @@ def _odom_drops(boat: str, teacher: str) -> list[tuple[str, str]]:
 
 def _odom_fault(boat: str, teacher: str, fault: str, agent: Drops) -> list[tuple[str, str]]:
     drops = agent(boat, teacher)
-    if boat == teacher:  # the autopilot drives the teacher boat from its odom
-        drops.append((AUTOPILOT, f"{boat}/odom:{fault}"))
+    # The autopilot drives the teacher boat from its odom and watches the robots' (its takeover_boats).
+    drops.append((AUTOPILOT, f"{boat}/odom:{fault}"))
     return drops
 
 

@@ -215,13 +215,12 @@ def compiled_kernels(package_prefix: str = "sail_") -> dict[str, frozenset]:
     its frame for numba."""
     import sys
 
-    from numba.core.registry import CPUDispatcher
-
     kernels = {}
     for module_name, module in list(sys.modules.items()):
         if not module_name.startswith(package_prefix) or module is None:
             continue
         for name, value in vars(module).items():
-            if isinstance(value, CPUDispatcher) and value.__module__ == module_name:
+            # A numba dispatcher: its Python function and the signatures compiled (no numba import needed here).
+            if hasattr(value, "py_func") and hasattr(value, "signatures") and value.__module__ == module_name:
                 kernels[f"{module_name}.{name}"] = frozenset(value.signatures)
     return kernels
