@@ -47,3 +47,18 @@ def odometry_fault(odom) -> str | None:
     if not (math.isfinite(v.x) and math.isfinite(v.y)):
         return "non-finite velocity"
     return None
+
+
+def odom_pose_velocity(odom) -> tuple[str | None, tuple | None]:
+    """A boat's pose (x m, y m, yaw rad) and body velocity (surge, sway m/s) of a nav_msgs/Odometry as
+    ``(None, (pose, velocity))`` arrays, or ``(fault, None)``: ``pose_fault``, or a non-finite velocity."""
+    import numpy as np
+
+    fault = pose_fault(odom.pose.pose)
+    if fault is not None:
+        return fault, None
+    p, t = odom.pose.pose.position, odom.twist.twist.linear
+    velocity = np.array([t.x, t.y])
+    if not np.isfinite(velocity).all():
+        return "non-finite velocity", None
+    return None, (np.array([p.x, p.y, yaw_of_quaternion(odom.pose.pose.orientation)]), velocity)

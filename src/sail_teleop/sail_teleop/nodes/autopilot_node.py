@@ -22,7 +22,7 @@ from sail_common.description import WorldListener
 from sail_common.faults import FaultCounter
 from sail_common.frames import FRAME_WINDOW_NS, FrameAssembler, offer_counted
 from sail_common.hops import hop_log
-from sail_common.messages import pose_fault, yaw_of_quaternion
+from sail_common.messages import odom_pose_velocity
 from sail_common.params import ParamSpec, declare
 from sail_common.qos import COMMAND, STEPPING_MODES, stream_qos
 from sail_common.runtime import run
@@ -122,18 +122,12 @@ class AutopilotNode(Node):
             self.watch.on_wind(msg.header.stamp, wind)
 
     def _on_odom(self, msg: Odometry) -> None:
-        fault = pose_fault(msg.pose.pose)
+        fault, parts = odom_pose_velocity(msg)
         if fault is not None:
             self.faults.drop(self._odom_topic, fault)
             return
-        p, t = msg.pose.pose.position, msg.twist.twist.linear
-        pose = np.array([p.x, p.y, yaw_of_quaternion(msg.pose.pose.orientation)])
-        velocity = np.array([t.x, t.y])
-        if not np.isfinite(velocity).all():
-            self.faults.drop(self._odom_topic, "non-finite velocity")
-            return
         self.hops.mark(stamp_ns(msg.header.stamp), "odom")
-        self._offer("odom", self._odom_topic, msg.header.stamp, (pose, velocity, msg))
+        self._offer("odom", self._odom_topic, msg.header.stamp, (*parts, msg))
 
     def _offer(self, part: str, topic: str, stamp, value) -> None:
         """Offer a part to the pairing; count a stamp far from the current frame's; answer what it releases."""
