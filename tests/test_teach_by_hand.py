@@ -12,6 +12,7 @@ import re
 import numpy as np
 import pytest
 from sail_agent.core import SharedAgent
+from sail_bringup.demo import PERSON_TRAIN_EVERY_STEPS
 
 from tests.test_demo import REALTIME_SHARE, demo, finish
 
@@ -35,6 +36,7 @@ def test_a_person_teaches_in_realtime_and_the_released_robots_sail_from_the_chec
     saved = SharedAgent.load(run / "agent_checkpoint.npz")
     c = saved.config
     assert (c.learner, c.takeover, c.reaction_steps, c.teach_rounds) == ("bc_takeover", True, 10, 1)
+    assert c.train_every_steps == PERSON_TRAIN_EVERY_STEPS  # realtime leaves the agent time for more updates
     assert saved.step_count >= REALTIME_SHARE * FRAMES and saved.learner_step.started  # realtime: a frame may be lost
     # Replayed: the robots greedy from the run's checkpoint in the lockstep graph.
     replay = demo(tmp_path / "replay", "--checkpoint", str(run / "agent_checkpoint.npz"), "--evaluate",

@@ -75,6 +75,10 @@ REPLAY_MEASURE_EVERY = 100  # a replay's frames (odoms) per summed-reward row: 1
 # round: about 4 minutes at the keys); then the robots sail on their own to the end of the run. The paper's schedule
 # (ten teaching rounds, 500,000 anchored frames, again and again) stays a matter of --teach-rounds and --anchor-steps.
 PERSON_TEACH_ROUNDS = 5
+# A network learner taught by a person learns in realtime, where a frame leaves the agent 25 ms: one update every
+# other frame (a twentieth of that budget) instead of its preset's every 16th, so that the few minutes of teaching
+# and the robots' first minutes alone give it as many updates as a headless run's schedule.
+PERSON_TRAIN_EVERY_STEPS = 2
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -210,6 +214,8 @@ def graph_config(args: argparse.Namespace, run_dir: Path) -> GraphConfig:
         cfg = replace(cfg, sim_parameters=(("lockstep_start_after", [READY_TOPIC]),
                                            ("lockstep_paced_by", [PROGRESS_TOPIC])))
     if args.checkpoint is None:
+        if args.teacher in HUMAN_TEACHERS and AgentConfig.preset(args.learner).network:
+            cfg = replace(cfg, agent_parameters=(("train_every_steps", PERSON_TRAIN_EVERY_STEPS),))
         return cfg
     # The agent resumes only a checkpoint of its own configuration: take every setting from it.
     saved, settings = checkpoint_settings(args.checkpoint, run_dir)
