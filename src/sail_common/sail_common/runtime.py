@@ -40,6 +40,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from sail_common import stop_early
 from sail_common.description import WorldListener
 from sail_common.world import WorldMismatch
 
@@ -95,6 +96,7 @@ class StopSignals:
         self.requested.set()
         if self.starting:
             self.starting = False  # once: a second signal during the clean-up only asks
+            stop_early.arm_exit()  # should the exception be swallowed where it lands (sail_common.stop_early)
             raise StoppedStarting(signal.Signals(signum).name)
         if self.executor is not None:
             self.executor.wake()
@@ -146,6 +148,8 @@ def _spin(node: Node, signals: StopSignals) -> None:
 
 def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Spin the node made by ``make_node`` until Ctrl-C, SIGTERM or shutdown; return an exit code."""
+    if stop_early.requested.is_set():  # a stop came while the executable imported its modules
+        return 0
     signals = StopSignals()
     previous = {s: signal.signal(s, signals) for s in STOP_SIGNALS}
     node = None
