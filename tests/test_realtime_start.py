@@ -36,6 +36,9 @@ def test_realtime_frame_0_waits_for_the_graph_and_the_world_for_the_teachers_fir
     try:
         spin_until(executor, lambda: odom or bool(graph.dead()), 120.0, "frame 0")
         assert not graph.dead(), graph.dead()
+        # The sim let frame 0 out once it saw every node up; this probe's view of the graph may lag behind it.
+        spin_until(executor, lambda: not [name for name, up in world_nodes(probe).items() if not up], 30.0,
+                   "this probe to see every node up")
         starting = [name for name, up in world_nodes(probe).items() if not up]
         out = len(reports)
         spin_until(executor, lambda: len(reports) >= out + 3, 30.0, "three reports with frame 0 out")

@@ -162,7 +162,7 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         code = 2
     except (StoppedStarting, KeyboardInterrupt, ExternalShutdownException):
-        pass
+        stop_early.disarm_exit()  # taken, not swallowed: the clean-up below runs to its end
     finally:
         signals.starting = False
         if node is not None:

@@ -29,12 +29,23 @@ def node_executable(argv0: str | None = None) -> bool:
     return path.parent.parent.name == "lib" and path.parent.name.startswith("sail_")
 
 
+_armed: list[threading.Timer] = []
+
+
 def arm_exit() -> None:
-    """End the process STOP_GRACE_S from now unless it has ended (a node executable only)."""
+    """End the process STOP_GRACE_S from now unless it has ended or ``disarm_exit`` came first (a node executable
+    only)."""
     if node_executable():
         timer = threading.Timer(STOP_GRACE_S, os._exit, (0,))
         timer.daemon = True
         timer.start()
+        _armed.append(timer)
+
+
+def disarm_exit() -> None:
+    """The stop was taken where it landed: the process ends by its own clean-up, however long that takes."""
+    while _armed:
+        _armed.pop().cancel()
 
 
 def _on_stop(signum, frame) -> None:  # a signal handler
