@@ -85,18 +85,6 @@ def colcon_install(tmp_path_factory) -> ColconInstall:
     return install
 
 
-@pytest.fixture(params=[0, 3], ids=["quiet", "3-busy-loops"])
-def busy_loops(request):
-    """The test on a quiet machine, and beside ``request.param`` processes spinning on the CPU (killed after)."""
-    loops = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(request.param)]
-    try:
-        yield len(loops)
-    finally:
-        for loop in loops:
-            loop.kill()
-            loop.wait()
-
-
 def pytest_collection_modifyitems(items):
     """The tests that run a graph of node processes share one xdist worker (``--dist loadgroup``): two such graphs
     at once on the two cores stall each other's processes past their timeouts."""

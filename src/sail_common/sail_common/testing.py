@@ -9,6 +9,7 @@
 - ``executor``: a SingleThreadedExecutor on that context.
 - ``launch``: starts node executables as subprocesses on the test's domain, each in
   its own process group, and kills every group on teardown.
+- ``busy_loops``: the test quiet, and beside 3 processes spinning on the CPU.
 - ``compiled_kernels()``: the types each numba kernel of the workspace has been compiled for.
 - ``spin_until(...)``, ``wait_for_count(...)``, ``MessageCollector``: wait on graph
   counts and on messages with a timeout, never on fixed sleeps.
@@ -21,6 +22,7 @@ import os
 from pathlib import Path
 import signal
 import subprocess
+import sys
 import time
 import weakref
 
@@ -205,7 +207,19 @@ def launch(tmp_path: Path) -> Iterator[Launcher]:
         launcher.stop_all()
 
 
-__all__ = ["DOMAIN_ID", "Launcher", "MessageCollector", "executor", "launch", "ros_context", "ros_env",
+@pytest.fixture(params=[0, 3], ids=["quiet", "3-busy-loops"])
+def busy_loops(request):
+    """The test on a quiet machine, and beside ``request.param`` processes spinning on the CPU (killed after)."""
+    loops = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(request.param)]
+    try:
+        yield len(loops)
+    finally:
+        for loop in loops:
+            loop.kill()
+            loop.wait()
+
+
+__all__ = ["DOMAIN_ID", "busy_loops", "Launcher", "MessageCollector", "executor", "launch", "ros_context", "ros_env",
            "spin_until", "wait_for_count", "wait_for_messages"]
 
 

@@ -4,9 +4,6 @@ command of each boat of ``hold_until_command``."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -159,18 +156,6 @@ def test_frame_0_waits_until_every_listener_on_the_graph_is_matched(ros_context,
     peer.destroy_subscription(reliable)
     peer.destroy_subscription(clock)
     spin_until(executor, lambda: odom, 10.0, "frame 0 once every listener is matched")
-
-
-@pytest.fixture(params=[0, 3], ids=["quiet", "3-busy-loops"])
-def busy_loops(request):
-    """``request.param`` processes spinning on the CPU while the test runs."""
-    loops = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(request.param)]
-    try:
-        yield len(loops)
-    finally:
-        for loop in loops:
-            loop.kill()
-            loop.wait()
 
 
 def stamped(stamp, yaw_rate: float) -> TwistStamped:
